@@ -1,0 +1,176 @@
+//! One seeded RANSAC engine, generic over the model (plane, homography, rigid fit…).
+//!
+//! The engine follows Fischler & Bolles with the usual refinements:
+//! * the iteration count adapts to the best inlier ratio seen so far,
+//!   `k = log(1 − confidence) / log(1 − wᵐ)` (m = minimal sample size);
+//! * every random draw comes from a `ChaCha8Rng` seeded by [`RansacConfig::seed`], so the same
+//!   input and seed give the same model, inliers and iteration count on every machine;
+//! * the winning hypothesis is refit by least squares on all its inliers, and the inlier set is
+//!   recomputed against the refit model (one pass; repeated while it grows, at most 3 times).
+//!
+//! An [`Estimator`] supplies the minimal solver, the least-squares refit and the residual.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+/// What a model needs to be estimated robustly.
+pub trait Estimator: Sync {
+    /// One datum (a 3D point, a correspondence…).
+    type Datum: Sync;
+    /// The model estimated from data.
+    type Model: Clone + Send + Sync;
+    /// Size of the minimal sample (3 for a plane, 4 for a homography).
+    const MIN_SAMPLES: usize;
+    /// Fits a model to a minimal sample; `None` for a degenerate sample.
+    fn fit_minimal(&self, sample: &[&Self::Datum]) -> Option<Self::Model>;
+    /// Least-squares fit to all inliers; `None` if degenerate.
+    fn fit_least_squares(&self, inliers: &[&Self::Datum]) -> Option<Self::Model>;
+    /// Residual of one datum against a model, in the unit of [`RansacConfig::inlier_threshold`].
+    fn residual(&self, model: &Self::Model, datum: &Self::Datum) -> f64;
+}
+
+/// Parameters of a RANSAC run.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RansacConfig {
+    /// A datum is an inlier when its residual is at most this.
+    pub inlier_threshold: f64,
+    /// Upper bound on hypotheses drawn.
+    pub max_iterations: usize,
+    /// Probability that at least one all-inlier sample is drawn (adaptive stop).
+    pub confidence: f64,
+    /// Seed of the random sampler.
+    pub seed: u64,
+}
+
+impl Default for RansacConfig {
+    fn default() -> Self {
+        Self { inlier_threshold: 0.005, max_iterations: 1000, confidence: 0.999, seed: 0 }
+    }
+}
+
+/// The outcome of a successful run.
+#[derive(Debug, Clone)]
+pub struct RansacFit<M> {
+    /// The model refit on its inliers.
+    pub model: M,
+    /// Indices of the inliers of `model`, ascending.
+    pub inliers: Vec<usize>,
+    /// Hypotheses drawn before the adaptive stop.
+    pub iterations: usize,
+}
+
+/// Why RANSAC found no model.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RansacError {
+    /// Fewer data than the minimal sample.
+    #[error("RANSAC needs at least {needed} data, got {found}")]
+    TooFewData {
+        /// Data given.
+        found: usize,
+        /// Minimal sample size.
+        needed: usize,
+    },
+    /// No hypothesis gathered the minimal number of inliers.
+    #[error("RANSAC found no model with at least {needed} inliers (best had {found})")]
+    TooFewInliers {
+        /// Inliers of the best hypothesis.
+        found: usize,
+        /// Inliers required.
+        needed: usize,
+    },
+}
+
+/// Counts the inliers of `model` (parallel over large data sets).
+fn count_inliers<E: Estimator>(estimator: &E, model: &E::Model, data: &[E::Datum], threshold: f64) -> usize {
+    const PARALLEL_ABOVE: usize = 20_000;
+    if data.len() > PARALLEL_ABOVE {
+        data.par_chunks(8192)
+            .map(|chunk| chunk.iter().filter(|d| estimator.residual(model, d) <= threshold).count())
+            .sum()
+    } else {
+        data.iter().filter(|d| estimator.residual(model, d) <= threshold).count()
+    }
+}
+
+fn collect_inliers<E: Estimator>(estimator: &E, model: &E::Model, data: &[E::Datum], threshold: f64) -> Vec<usize> {
+    data.iter().enumerate().filter(|(_, d)| estimator.residual(model, d) <= threshold).map(|(i, _)| i).collect()
+}
+
+/// Number of hypotheses needed to reach `confidence` at inlier ratio `ratio`.
+pub fn required_iterations(ratio: f64, min_samples: usize, confidence: f64) -> usize {
+    let all_inlier = ratio.clamp(0.0, 1.0).powi(min_samples as i32);
+    if all_inlier >= 1.0 - f64::EPSILON {
+        return 1;
+    }
+    if all_inlier <= f64::EPSILON {
+        return usize::MAX;
+    }
+    let k = (1.0 - confidence).ln() / (1.0 - all_inlier).ln();
+    if k.is_finite() { k.ceil().max(1.0) as usize } else { usize::MAX }
+}
+
+/// Runs seeded RANSAC. `min_inliers` is the smallest consensus accepted (at least `MIN_SAMPLES`).
+pub fn ransac<E: Estimator>(
+    estimator: &E,
+    data: &[E::Datum],
+    config: &RansacConfig,
+    min_inliers: usize,
+) -> Result<RansacFit<E::Model>, RansacError> {
+    let needed = min_inliers.max(E::MIN_SAMPLES);
+    if data.len() < E::MIN_SAMPLES {
+        return Err(RansacError::TooFewData { found: data.len(), needed: E::MIN_SAMPLES });
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let mut best: Option<(E::Model, usize)> = None;
+    let mut sample_idx = vec![0usize; E::MIN_SAMPLES];
+    let mut budget = config.max_iterations.max(1);
+    let mut iterations = 0;
+    while iterations < budget {
+        iterations += 1;
+        draw_distinct(&mut rng, data.len(), &mut sample_idx);
+        let sample: Vec<&E::Datum> = sample_idx.iter().map(|&i| &data[i]).collect();
+        let Some(model) = estimator.fit_minimal(&sample) else { continue };
+        let count = count_inliers(estimator, &model, data, config.inlier_threshold);
+        if best.as_ref().is_none_or(|(_, c)| count > *c) {
+            best = Some((model, count));
+            let ratio = count as f64 / data.len() as f64;
+            budget = budget.min(required_iterations(ratio, E::MIN_SAMPLES, config.confidence));
+        }
+    }
+    let Some((mut model, count)) = best else {
+        return Err(RansacError::TooFewInliers { found: 0, needed });
+    };
+    if count < needed {
+        return Err(RansacError::TooFewInliers { found: count, needed });
+    }
+    let mut inliers = collect_inliers(estimator, &model, data, config.inlier_threshold);
+    for _ in 0..3 {
+        let refs: Vec<&E::Datum> = inliers.iter().map(|&i| &data[i]).collect();
+        let Some(refit) = estimator.fit_least_squares(&refs) else { break };
+        let refit_inliers = collect_inliers(estimator, &refit, data, config.inlier_threshold);
+        if refit_inliers.len() < inliers.len() {
+            break;
+        }
+        let grew = refit_inliers.len() > inliers.len();
+        model = refit;
+        inliers = refit_inliers;
+        if !grew {
+            break;
+        }
+    }
+    Ok(RansacFit { model, inliers, iterations })
+}
+
+/// Fills `out` with distinct indices below `n` (n ≥ out.len()).
+fn draw_distinct(rng: &mut ChaCha8Rng, n: usize, out: &mut [usize]) {
+    for k in 0..out.len() {
+        loop {
+            let candidate = rng.random_range(0..n);
+            if !out[..k].contains(&candidate) {
+                out[k] = candidate;
+                break;
+            }
+        }
+    }
+}

@@ -1,0 +1,142 @@
+//! The 3D point behind a *color* pixel of an unregistered RGB-D pair (Kinect V2: 1920×1080
+//! color, 512×424 depth, different fields of view).
+//!
+//! Every valid depth pixel is back-projected, moved into the color camera with
+//! `color_from_depth`, and splatted into a color-sized z-buffer (nearest surface wins). A query
+//! takes the median of the valid z-buffer samples in a small window around the pixel, so a single
+//! dropout or a flying pixel does not decide the answer; with no sample it says why
+//! ([`NoDepthReason`]): the pixel is outside the depth camera's view, or inside it where the
+//! sensor gave no reading.
+
+use crate::{DepthImage, GeometryError, PinholeCamera, Pixel, Point3, RigidTransform};
+use serde::{Deserialize, Serialize};
+
+/// Why no 3D point could be given for a color pixel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoDepthReason {
+    /// The pixel lies outside the color image.
+    OutsideColorImage,
+    /// The depth camera does not see this pixel's ray (outside its field of view).
+    OutsideDepthView,
+    /// The depth camera sees it but had no valid reading in the window (dropout, absorbing or
+    /// specular surface, out of range).
+    InvalidDepth,
+    /// The frame carries no depth image at all.
+    NoDepthImage,
+}
+
+/// No depth for a pixel, and why.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, thiserror::Error)]
+#[error("no depth at color pixel ({:.1}, {:.1}): {reason:?}", pixel.x, pixel.y)]
+pub struct NoDepth {
+    /// The queried pixel.
+    pub pixel: Pixel,
+    /// Why.
+    pub reason: NoDepthReason,
+}
+
+/// Depth splatted into the color camera, ready for per-pixel queries.
+#[derive(Debug, Clone)]
+pub struct DepthRegistration {
+    color_camera: PinholeCamera,
+    depth_camera: PinholeCamera,
+    depth_from_color: RigidTransform,
+    /// z in the color camera frame per color pixel, NaN where nothing landed.
+    z_in_color: Vec<f32>,
+}
+
+/// Distances at which a color ray is tested against the depth camera's view.
+const VIEW_TEST_DEPTHS_M: [f64; 5] = [0.5, 1.0, 2.0, 4.0, 8.0];
+
+impl DepthRegistration {
+    /// Splats `depth` (seen by `depth_camera`) into `color_camera`.
+    pub fn new(
+        depth: &DepthImage,
+        depth_camera: &PinholeCamera,
+        color_camera: &PinholeCamera,
+        color_from_depth: &RigidTransform,
+    ) -> Result<Self, GeometryError> {
+        depth_camera.validate()?;
+        color_camera.validate()?;
+        if depth.width() != depth_camera.width || depth.height() != depth_camera.height {
+            return Err(GeometryError::SizeMismatch {
+                what: "depth image for the depth camera",
+                width: depth_camera.width,
+                height: depth_camera.height,
+                expected: depth_camera.pixel_count(),
+                found: depth.as_slice().len(),
+            });
+        }
+        let (cw, ch) = (color_camera.width as usize, color_camera.height as usize);
+        let mut z_in_color = vec![f32::NAN; cw * ch];
+        let cloud = crate::back_project(depth, depth_camera)?;
+        let m = color_from_depth.to_matrix().cast::<f32>();
+        for p in cloud.valid_points() {
+            let q = m.transform_point(p);
+            let Some(px) = color_camera.project(&q.cast::<f64>()) else { continue };
+            let (u, v) = (px.x.round(), px.y.round());
+            if u < 0.0 || v < 0.0 || u >= cw as f64 || v >= ch as f64 {
+                continue;
+            }
+            let slot = &mut z_in_color[v as usize * cw + u as usize];
+            if slot.is_nan() || q.z < *slot {
+                *slot = q.z;
+            }
+        }
+        Ok(Self {
+            color_camera: *color_camera,
+            depth_camera: *depth_camera,
+            depth_from_color: color_from_depth.inverse(),
+            z_in_color,
+        })
+    }
+
+    /// The color camera.
+    pub fn color_camera(&self) -> &PinholeCamera {
+        &self.color_camera
+    }
+
+    /// The 3D point (color camera frame) behind `pixel`: the median z of valid samples within
+    /// `radius` pixels (a (2r+1)² window, r ≤ 10), unprojected through the color camera.
+    pub fn point_at(&self, pixel: &Pixel, radius: u32) -> Result<Point3, NoDepth> {
+        let z = self.median_z(pixel, radius)?;
+        Ok(self.color_camera.unproject(pixel, z as f64))
+    }
+
+    /// Median z (color camera frame) of valid samples around `pixel`.
+    pub fn median_z(&self, pixel: &Pixel, radius: u32) -> Result<f32, NoDepth> {
+        if !self.color_camera.contains(pixel) {
+            return Err(NoDepth { pixel: *pixel, reason: NoDepthReason::OutsideColorImage });
+        }
+        let r = radius.min(10) as i64;
+        let (w, h) = (self.color_camera.width as i64, self.color_camera.height as i64);
+        let (cu, cv) = (pixel.x.round() as i64, pixel.y.round() as i64);
+        let mut samples = [0f32; 441];
+        let mut count = 0;
+        for v in (cv - r).max(0)..=(cv + r).min(h - 1) {
+            for u in (cu - r).max(0)..=(cu + r).min(w - 1) {
+                let z = self.z_in_color[(v * w + u) as usize];
+                if !z.is_nan() {
+                    samples[count] = z;
+                    count += 1;
+                }
+            }
+        }
+        if count == 0 {
+            return Err(NoDepth { pixel: *pixel, reason: self.why_empty(pixel) });
+        }
+        let valid = &mut samples[..count];
+        let mid = count / 2;
+        let (_, median, _) = valid.select_nth_unstable_by(mid, f32::total_cmp);
+        Ok(*median)
+    }
+
+    fn why_empty(&self, pixel: &Pixel) -> NoDepthReason {
+        let seen = VIEW_TEST_DEPTHS_M.iter().any(|&z| {
+            let in_depth = self.depth_from_color.transform_point(&self.color_camera.unproject(pixel, z));
+            self.depth_camera.project(&in_depth).is_some_and(|px| self.depth_camera.contains(&px))
+        });
+        if seen { NoDepthReason::InvalidDepth } else { NoDepthReason::OutsideDepthView }
+    }
+}
