@@ -137,7 +137,7 @@ impl PinholeCamera {
 
     /// Projects a point in the camera frame; `None` behind or on the camera plane.
     pub fn project(&self, point_in_camera: &Point3) -> Option<Pixel> {
-        if !(point_in_camera.z > 0.0) {
+        if point_in_camera.z.is_nan() || point_in_camera.z <= 0.0 {
             return None;
         }
         let x = point_in_camera.x / point_in_camera.z;

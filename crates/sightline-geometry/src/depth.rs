@@ -75,7 +75,7 @@ impl DepthEncoding {
             Self::Scaled { metres_per_unit } => metres / metres_per_unit,
             Self::SunBitRotatedMm => {
                 let mm = (metres * 1000.0).round();
-                return (mm >= 1.0 && mm <= 8191.0).then(|| (mm as u16).rotate_left(3));
+                return (1.0..=8191.0).contains(&mm).then(|| (mm as u16).rotate_left(3));
             }
         };
         let rounded = raw.round();

@@ -46,7 +46,7 @@ impl PoseFormat {
     }
 
     /// Number of values in the encoding.
-    pub fn len(&self) -> usize {
+    pub fn value_count(&self) -> usize {
         match self {
             Self::Abb | Self::Ros => 7,
             Self::Kuka | Self::Fanuc | Self::Ur => 6,
@@ -84,8 +84,8 @@ impl PoseFormat {
     /// Decodes values of this format into `base_from_tool`.
     pub fn decode(&self, values: &[f64]) -> Result<RigidTransform, GeometryError> {
         let invalid = |reason: String| GeometryError::InvalidPose { format: self.name(), reason };
-        if values.len() != self.len() {
-            return Err(invalid(format!("expected {} values, got {}", self.len(), values.len())));
+        if values.len() != self.value_count() {
+            return Err(invalid(format!("expected {} values, got {}", self.value_count(), values.len())));
         }
         if let Some(i) = values.iter().position(|v| !v.is_finite()) {
             return Err(invalid(format!("value {i} is not finite")));

@@ -1,1 +1,44 @@
-fn main() {}
+//! `sightline`: the command line of the perception engine.
+//!
+//! Every subcommand returns `anyhow::Result`; errors print as one line naming the input and exit
+//! with status 1 (2 for command-line usage errors, from clap).
+
+mod commands;
+mod dataset;
+mod ply;
+
+use clap::{Parser, Subcommand};
+
+/// Vision-guided picking and placing: where is object N, and can I grasp it?
+#[derive(Debug, Parser)]
+#[command(name = "sightline", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Summarize a scene folder (or a TUM RGB-D folder).
+    Info(commands::info::Args),
+    /// Back-project one frame's depth into a PLY point cloud in the robot base frame.
+    Cloud(commands::cloud::Args),
+    /// Compute base_from_camera from camera/base point pairs (Kabsch) and write a cell file.
+    Calibrate(commands::calibrate::Args),
+    /// Find the dominant plane of a frame by RANSAC (JSON, base frame).
+    Plane(commands::plane::Args),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Info(args) => commands::info::run(args),
+        Command::Cloud(args) => commands::cloud::run(args),
+        Command::Calibrate(args) => commands::calibrate::run(args),
+        Command::Plane(args) => commands::plane::run(args),
+    };
+    if let Err(error) = result {
+        eprintln!("error: {error:#}");
+        std::process::exit(1);
+    }
+}

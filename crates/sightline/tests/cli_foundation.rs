@@ -1,0 +1,136 @@
+//! The foundation subcommands run as a user runs them: `calibrate`, `info`, `cloud`, `plane`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn sightline(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sightline")).args(args).output().unwrap()
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+#[test]
+fn calibrate_recovers_the_shipped_transform() {
+    let pairs = repo().join("examples/calibration/pairs.csv");
+    let output = sightline(&["calibrate", "--pairs", pairs.to_str().unwrap(), "--json"]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let fit: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(repo().join("examples/calibration/truth.json")).unwrap())
+            .unwrap();
+    for i in 0..9 {
+        let (a, b) = (fit["rotation"][i].as_f64().unwrap(), truth["rotation"][i].as_f64().unwrap());
+        assert!((a - b).abs() < 2e-3, "rotation[{i}] {a} vs {b}");
+    }
+    for i in 0..3 {
+        let (a, b) = (fit["translation"][i].as_f64().unwrap(), truth["translation"][i].as_f64().unwrap());
+        assert!((a - b).abs() < 1.5e-3, "translation[{i}] {a} vs {b}");
+    }
+    // 0.4 mm per coordinate noise: the residual RMS is near sqrt(3)·0.4 mm.
+    let rms = fit["rms_m"].as_f64().unwrap();
+    assert!((0.0003..0.0012).contains(&rms), "rms {rms}");
+}
+
+#[test]
+fn calibrate_refuses_and_names_bad_input() {
+    let pairs = repo().join("examples/calibration/pairs.csv");
+    let refused = sightline(&["calibrate", "--pairs", pairs.to_str().unwrap(), "--max-rms-mm", "0.1"]);
+    assert_eq!(refused.status.code(), Some(1));
+    assert!(stderr(&refused).contains("calibration refused"), "{}", stderr(&refused));
+
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(&bad, "camera_x,camera_y,camera_z,base_x,base_y,base_z\n1,2,3,4,5,6\n1,2,x,4,5,6\n").unwrap();
+    let output = sightline(&["calibrate", "--pairs", bad.to_str().unwrap()]);
+    let message = stderr(&output);
+    assert_eq!(output.status.code(), Some(1));
+    assert!(message.contains("line 3") && message.contains("camera_z"), "{message}");
+    assert_eq!(message.trim().lines().count(), 1, "one clear line: {message}");
+
+    std::fs::write(&bad, "x,y,z\n1,2,3\n").unwrap();
+    let message = stderr(&sightline(&["calibrate", "--pairs", bad.to_str().unwrap()]));
+    assert!(message.contains("camera_x"), "{message}");
+
+    std::fs::write(&bad, "camera_x,camera_y,camera_z,base_x,base_y,base_z\n0,0,1,0,0,1\n0,0,2,0,0,2\n").unwrap();
+    let message = stderr(&sightline(&["calibrate", "--pairs", bad.to_str().unwrap()]));
+    assert!(message.contains("at least 3"), "{message}");
+}
+
+#[test]
+fn missing_scene_is_one_clear_line() {
+    let output = sightline(&["info", "/nonexistent/scene"]);
+    assert_eq!(output.status.code(), Some(1));
+    assert!(stderr(&output).contains("/nonexistent/scene"), "{}", stderr(&output));
+}
+
+/// A scene of one frame: a camera 1.2 m above a floor (base z = 0), tilted 20°, seeing the floor.
+fn floor_scene(dir: &Path) {
+    use sightline_geometry::depth::DepthRange;
+    use sightline_geometry::{DepthEncoding, DepthImage, PinholeCamera, Plane, Point3, Ray, RigidTransform, Vector3};
+    let camera = PinholeCamera::new(160, 120, 130.0, 130.0, 79.5, 59.5);
+    let base_from_camera =
+        RigidTransform::look_at(Point3::new(0.0, 0.0, 1.2), Point3::new(1.2, 0.3, 0.0), Vector3::z()).unwrap();
+    let floor = Plane::from_point_normal(&Point3::origin(), &Vector3::z()).unwrap();
+    let camera_from_base = base_from_camera.inverse();
+    let depth: Vec<f32> = (0..120)
+        .flat_map(|v| (0..160).map(move |u| (u, v)))
+        .map(|(u, v)| {
+            let ray = Ray::from_pixel(&camera, &base_from_camera, &sightline_geometry::Pixel::new(u as f64, v as f64));
+            ray.intersect_plane(&floor).map_or(f32::NAN, |p| (camera_from_base * p).z as f32)
+        })
+        .collect();
+    let frame = sightline_scene::Frame {
+        index: 0,
+        timestamp_s: 0.0,
+        color: image::RgbImage::from_pixel(160, 120, image::Rgb([90, 90, 90])),
+        depth: Some(DepthImage::new(160, 120, depth).unwrap()),
+        rig: sightline_scene::CameraRig::registered(camera),
+        base_from_camera,
+    };
+    let mut writer = sightline_scene::SceneWriter::create(dir).unwrap();
+    writer.write_frame(&frame, &[], DepthEncoding::MILLIMETRES, DepthRange::ANY).unwrap();
+    writer.finish().unwrap();
+}
+
+#[test]
+fn plane_cloud_and_info_on_a_written_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("floor");
+    floor_scene(&scene);
+    let scene = scene.to_str().unwrap();
+
+    let output = sightline(&["plane", scene, "--threshold", "0.005"]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let plane: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let normal: Vec<f64> = (0..3).map(|i| plane["normal"][i].as_f64().unwrap()).collect();
+    // The floor in the base frame: normal +z (towards the camera), d = 0 within millimetre rounding.
+    assert!(normal[2] > 0.9999, "normal {normal:?}");
+    assert!(plane["d"].as_f64().unwrap().abs() < 0.002, "{plane}");
+    assert!(plane["inlier_fraction"].as_f64().unwrap() > 0.99, "{plane}");
+
+    let ply = dir.path().join("floor.ply");
+    let output = sightline(&["cloud", scene, "--out", ply.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let bytes = std::fs::read(&ply).unwrap();
+    let header_end = bytes.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    let header = String::from_utf8_lossy(&bytes[..header_end]);
+    let count: usize = header.lines().find_map(|l| l.strip_prefix("element vertex ")).unwrap().parse().unwrap();
+    assert_eq!(bytes.len() - header_end, count * 15);
+    // Every point lies on the floor (base z ≈ 0).
+    for vertex in bytes[header_end..].chunks_exact(15).step_by(97) {
+        let z = f32::from_le_bytes(vertex[8..12].try_into().unwrap());
+        assert!(z.abs() < 0.003, "z = {z}");
+    }
+
+    let output = sightline(&["info", scene]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    assert!(String::from_utf8_lossy(&output.stdout).contains("frames      1"));
+    let output = sightline(&["plane", scene, "--frame", "3"]);
+    assert!(stderr(&output).contains("no frame 3"), "{}", stderr(&output));
+}
