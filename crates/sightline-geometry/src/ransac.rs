@@ -5,6 +5,9 @@
 //!   `k = log(1 − confidence) / log(1 − wᵐ)` (m = minimal sample size);
 //! * every random draw comes from a `ChaCha8Rng` seeded by [`RansacConfig::seed`], so the same
 //!   input and seed give the same model, inliers and iteration count on every machine;
+//! * on large data sets (more than [`SCORING_SUBSET`] data) hypotheses are scored on a seeded
+//!   random subset of that size, as in preemptive RANSAC (Nistér 2003); the winner is then
+//!   counted on all data, so the consensus, the inlier set and the refit use every datum;
 //! * the winning hypothesis is refit by least squares on all its inliers, and the inlier set is
 //!   recomputed against the refit model (one pass; repeated while it grows, at most 3 times).
 //!
@@ -81,20 +84,33 @@ pub enum RansacError {
     },
 }
 
-/// Counts the inliers of `model` (parallel over large data sets).
-fn count_inliers<E: Estimator>(estimator: &E, model: &E::Model, data: &[E::Datum], threshold: f64) -> usize {
-    const PARALLEL_ABOVE: usize = 20_000;
-    if data.len() > PARALLEL_ABOVE {
-        data.par_chunks(8192)
-            .map(|chunk| chunk.iter().filter(|d| estimator.residual(model, d) <= threshold).count())
-            .sum()
-    } else {
-        data.iter().filter(|d| estimator.residual(model, d) <= threshold).count()
-    }
+/// Largest number of data a hypothesis is scored on during the search.
+pub const SCORING_SUBSET: usize = 8192;
+
+/// Data sets above this size are scanned in parallel.
+const PARALLEL_ABOVE: usize = 20_000;
+
+/// Counts the inliers of `model` among `data`.
+fn count_inliers<'a, E: Estimator>(
+    estimator: &E,
+    model: &E::Model,
+    data: impl Iterator<Item = &'a E::Datum>,
+    threshold: f64,
+) -> usize
+where
+    E::Datum: 'a,
+{
+    data.filter(|d| estimator.residual(model, d) <= threshold).count()
 }
 
+/// Indices of the inliers of `model`, ascending (parallel over large data sets).
 fn collect_inliers<E: Estimator>(estimator: &E, model: &E::Model, data: &[E::Datum], threshold: f64) -> Vec<usize> {
-    data.iter().enumerate().filter(|(_, d)| estimator.residual(model, d) <= threshold).map(|(i, _)| i).collect()
+    let is_inlier = |(i, d): (usize, &E::Datum)| (estimator.residual(model, d) <= threshold).then_some(i);
+    if data.len() > PARALLEL_ABOVE {
+        data.par_iter().enumerate().filter_map(is_inlier).collect()
+    } else {
+        data.iter().enumerate().filter_map(is_inlier).collect()
+    }
 }
 
 /// Number of hypotheses needed to reach `confidence` at inlier ratio `ratio`.
@@ -122,6 +138,13 @@ pub fn ransac<E: Estimator>(
         return Err(RansacError::TooFewData { found: data.len(), needed: E::MIN_SAMPLES });
     }
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let scoring: Vec<usize> = if data.len() > SCORING_SUBSET {
+        let mut subset = vec![0; SCORING_SUBSET];
+        draw_distinct_sparse(&mut rng, data.len(), &mut subset);
+        subset
+    } else {
+        (0..data.len()).collect()
+    };
     let mut best: Option<(E::Model, usize)> = None;
     let mut sample_idx = vec![0usize; E::MIN_SAMPLES];
     let mut budget = config.max_iterations.max(1);
@@ -131,20 +154,20 @@ pub fn ransac<E: Estimator>(
         draw_distinct(&mut rng, data.len(), &mut sample_idx);
         let sample: Vec<&E::Datum> = sample_idx.iter().map(|&i| &data[i]).collect();
         let Some(model) = estimator.fit_minimal(&sample) else { continue };
-        let count = count_inliers(estimator, &model, data, config.inlier_threshold);
+        let count = count_inliers(estimator, &model, scoring.iter().map(|&i| &data[i]), config.inlier_threshold);
         if best.as_ref().is_none_or(|(_, c)| count > *c) {
             best = Some((model, count));
-            let ratio = count as f64 / data.len() as f64;
+            let ratio = count as f64 / scoring.len() as f64;
             budget = budget.min(required_iterations(ratio, E::MIN_SAMPLES, config.confidence));
         }
     }
-    let Some((mut model, count)) = best else {
+    let Some((mut model, _)) = best else {
         return Err(RansacError::TooFewInliers { found: 0, needed });
     };
-    if count < needed {
-        return Err(RansacError::TooFewInliers { found: count, needed });
-    }
     let mut inliers = collect_inliers(estimator, &model, data, config.inlier_threshold);
+    if inliers.len() < needed {
+        return Err(RansacError::TooFewInliers { found: inliers.len(), needed });
+    }
     for _ in 0..3 {
         let refs: Vec<&E::Datum> = inliers.iter().map(|&i| &data[i]).collect();
         let Some(refit) = estimator.fit_least_squares(&refs) else { break };
@@ -160,6 +183,21 @@ pub fn ransac<E: Estimator>(
         }
     }
     Ok(RansacFit { model, inliers, iterations })
+}
+
+/// Fills `out` with distinct indices below `n` (for `out.len()` much smaller than `n`), sorted
+/// so the subset is scanned in memory order.
+fn draw_distinct_sparse(rng: &mut ChaCha8Rng, n: usize, out: &mut [usize]) {
+    let mut taken = std::collections::HashSet::with_capacity(out.len());
+    for slot in out.iter_mut() {
+        *slot = loop {
+            let candidate = rng.random_range(0..n);
+            if taken.insert(candidate) {
+                break candidate;
+            }
+        };
+    }
+    out.sort_unstable();
 }
 
 /// Fills `out` with distinct indices below `n` (n ≥ out.len()).

@@ -27,6 +27,8 @@ enum Command {
     Calibrate(commands::calibrate::Args),
     /// Find the dominant plane of a frame by RANSAC (JSON, base frame).
     Plane(commands::plane::Args),
+    /// Time the hot paths on this machine.
+    Bench(commands::bench::Args),
 }
 
 fn main() {
@@ -36,6 +38,7 @@ fn main() {
         Command::Cloud(args) => commands::cloud::run(args),
         Command::Calibrate(args) => commands::calibrate::run(args),
         Command::Plane(args) => commands::plane::run(args),
+        Command::Bench(args) => commands::bench::run(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");
