@@ -1,0 +1,244 @@
+//! Per-keypoint measures of ORB (Rublee et al., "ORB: an efficient alternative to SIFT or
+//! SURF", ICCV 2011), following OpenCV's `orb.cpp` function by function:
+//! * [`harris_response`] — `HarrisResponses`: 7x7 block, Sobel-like gradients, `k = 0.04`;
+//! * [`ic_angle`] — `IC_Angle`: intensity centroid over the radius-15 disc, `atan2(m01, m10)`;
+//! * [`steered_brief`] — `computeOrbDescriptors`: 256 point pairs rotated by the keypoint angle,
+//!   each rounded to the nearest pixel of the σ = 2 blurred level, bit = `I(a) < I(b)`.
+//!
+//! The pair pattern departs from OpenCV: instead of the learned `bit_pattern_31_` table, it is
+//! BRIEF's "G II" pattern (Calonder et al., ECCV 2010): both points i.i.d. isotropic Gaussian
+//! with σ² = S²/25 for the S = 31 patch, rounded and clipped to `[−13, 13]`, drawn from a
+//! SplitMix64 stream with a fixed seed, so it is the same on every machine and every run.
+//! Descriptors are therefore **not** interchangeable with OpenCV's.
+
+use std::sync::OnceLock;
+
+/// Radius of the orientation disc (OpenCV `HALF_PATCH_SIZE`).
+pub(crate) const HALF_PATCH: usize = 15;
+/// Largest pattern coordinate, px.
+const PATTERN_LIMIT: i32 = 13;
+/// Seed of the pattern stream ("sightline" in ASCII, hex).
+const PATTERN_SEED: u64 = 0x7369_6768_746c_696e;
+
+/// One BRIEF test: compare the pixel at `a` with the pixel at `b` (offsets from the keypoint).
+pub(crate) type Pair = [(i8, i8); 2];
+
+/// SplitMix64 (Steele, Lea & Flood 2014): tiny, portable, exactly reproducible.
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in (0, 1].
+    fn next_unit(&mut self) -> f64 {
+        ((self.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64
+    }
+
+    /// Standard normal by Box–Muller (one of the pair).
+    fn next_gaussian(&mut self) -> f64 {
+        let u = self.next_unit();
+        let v = self.next_unit();
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+}
+
+/// The 256 BRIEF pairs, generated once.
+pub(crate) fn pattern() -> &'static [Pair; 256] {
+    static PATTERN: OnceLock<[Pair; 256]> = OnceLock::new();
+    PATTERN.get_or_init(|| {
+        let sigma = 31.0 / 5.0;
+        let mut rng = SplitMix64(PATTERN_SEED);
+        let mut coord = || {
+            let v = (rng.next_gaussian() * sigma).round() as i32;
+            v.clamp(-PATTERN_LIMIT, PATTERN_LIMIT) as i8
+        };
+        let mut out = [[(0i8, 0i8); 2]; 256];
+        for pair in out.iter_mut() {
+            loop {
+                let a = (coord(), coord());
+                let b = (coord(), coord());
+                if a != b {
+                    *pair = [a, b];
+                    break;
+                }
+            }
+        }
+        out
+    })
+}
+
+/// Half-widths of the orientation disc's rows (OpenCV's symmetric `umax`).
+pub(crate) fn disc_half_widths() -> [usize; HALF_PATCH + 1] {
+    let mut umax = [0usize; HALF_PATCH + 1];
+    let r = HALF_PATCH as f64;
+    let vmax = (r * std::f64::consts::SQRT_2 / 2.0 + 1.0).floor() as usize;
+    let vmin = (r * std::f64::consts::SQRT_2 / 2.0).ceil() as usize;
+    for (v, u) in umax.iter_mut().enumerate().take(vmax + 1) {
+        *u = (r * r - (v * v) as f64).sqrt().round() as usize;
+    }
+    // Make the disc symmetric under transposition.
+    let mut v0 = 0;
+    for v in (vmin..=HALF_PATCH).rev() {
+        while umax[v0] == umax[v0 + 1] {
+            v0 += 1;
+        }
+        umax[v] = v0;
+        v0 += 1;
+    }
+    umax
+}
+
+/// Harris corner response at `(x, y)` over a 7x7 block (needs 4 px of margin).
+pub(crate) fn harris_response(img: &[u8], width: usize, x: usize, y: usize, k: f32) -> f32 {
+    const BLOCK: usize = 7;
+    let w = width;
+    let (mut a, mut b, mut c) = (0i64, 0i64, 0i64);
+    for yy in y - BLOCK / 2..=y + BLOCK / 2 {
+        for xx in x - BLOCK / 2..=x + BLOCK / 2 {
+            let p = yy * w + xx;
+            let at = |q: usize| i32::from(img[q]);
+            let ix = (at(p + 1) - at(p - 1)) * 2 + (at(p - w + 1) - at(p - w - 1)) + (at(p + w + 1) - at(p + w - 1));
+            let iy = (at(p + w) - at(p - w)) * 2 + (at(p + w - 1) - at(p - w - 1)) + (at(p + w + 1) - at(p - w + 1));
+            a += i64::from(ix * ix);
+            b += i64::from(iy * iy);
+            c += i64::from(ix * iy);
+        }
+    }
+    let scale = 1.0 / (4.0 * BLOCK as f64 * 255.0);
+    let s4 = scale * scale * scale * scale;
+    let (a, b, c) = (a as f64, b as f64, c as f64);
+    ((a * b - c * c - f64::from(k) * (a + b) * (a + b)) * s4) as f32
+}
+
+/// Intensity-centroid orientation at `(x, y)`, radians, `atan2(m01, m10)` in image axes
+/// (x right, y down). Needs [`HALF_PATCH`] px of margin.
+pub(crate) fn ic_angle(img: &[u8], width: usize, x: usize, y: usize, umax: &[usize; HALF_PATCH + 1]) -> f32 {
+    let center = y * width + x;
+    let r = HALF_PATCH as i64;
+    let mut m10 = 0i64;
+    let mut m01 = 0i64;
+    for (u, &v) in img[center - HALF_PATCH..=center + HALF_PATCH].iter().enumerate() {
+        m10 += (u as i64 - r) * i64::from(v);
+    }
+    for (dv, &d) in umax.iter().enumerate().skip(1) {
+        let below = &img[center + dv * width - d..=center + dv * width + d];
+        let above = &img[center - dv * width - d..=center - dv * width + d];
+        let mut v_sum = 0i64;
+        for (u, (&p, &m)) in below.iter().zip(above).enumerate() {
+            let (p, m) = (i64::from(p), i64::from(m));
+            v_sum += p - m;
+            m10 += (u as i64 - d as i64) * (p + m);
+        }
+        m01 += dv as i64 * v_sum;
+    }
+    (m01 as f64).atan2(m10 as f64) as f32
+}
+
+/// The pattern as four coordinate arrays (first x, first y, second x, second y), so that the
+/// rotation of all 256 pairs is one vectorisable loop.
+struct PatternSoa {
+    ax: [f32; 256],
+    ay: [f32; 256],
+    bx: [f32; 256],
+    by: [f32; 256],
+}
+
+fn pattern_soa() -> &'static PatternSoa {
+    static SOA: OnceLock<PatternSoa> = OnceLock::new();
+    SOA.get_or_init(|| {
+        let p = pattern();
+        PatternSoa {
+            ax: std::array::from_fn(|i| f32::from(p[i][0].0)),
+            ay: std::array::from_fn(|i| f32::from(p[i][0].1)),
+            bx: std::array::from_fn(|i| f32::from(p[i][1].0)),
+            by: std::array::from_fn(|i| f32::from(p[i][1].1)),
+        }
+    })
+}
+
+/// Offsets `round(R(angle)·(x, y))` as linear indices for a row stride `w`. Rounds half away
+/// from zero, like `f32::round` (and OpenCV's `cvRound` on these values), by adding ±0.5 and
+/// truncating, which vectorises where a libm `round` call would not.
+#[inline(always)]
+fn rotated_offsets(xs: &[f32; 256], ys: &[f32; 256], cos: f32, sin: f32, w: i32) -> [i32; 256] {
+    let mut out = [0i32; 256];
+    for ((o, &x), &y) in out.iter_mut().zip(xs).zip(ys) {
+        let fx = x * cos - y * sin;
+        let fy = x * sin + y * cos;
+        let rx = (fx + 0.5f32.copysign(fx)) as i32;
+        let ry = (fy + 0.5f32.copysign(fy)) as i32;
+        *o = ry * w + rx;
+    }
+    out
+}
+
+/// Steered BRIEF descriptor at `(x, y)` of the blurred level (needs 19 px of margin).
+/// Bit `i` (word `i / 64`, bit `i % 64`) is set when pair `i`'s first point is darker.
+pub(crate) fn steered_brief(blurred: &[u8], width: usize, x: usize, y: usize, angle: f32) -> [u64; 4] {
+    let (sin, cos) = angle.sin_cos();
+    let soa = pattern_soa();
+    let w = width as i32;
+    let off_a = rotated_offsets(&soa.ax, &soa.ay, cos, sin, w);
+    let off_b = rotated_offsets(&soa.bx, &soa.by, cos, sin, w);
+    let center = y * width + x;
+    let mut desc = [0u64; 4];
+    for (i, (&a, &b)) in off_a.iter().zip(&off_b).enumerate() {
+        let va = blurred[center.wrapping_add_signed(a as isize)];
+        let vb = blurred[center.wrapping_add_signed(b as isize)];
+        desc[i / 64] |= u64::from(va < vb) << (i % 64);
+    }
+    desc
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pattern_is_deterministic_and_inside_the_patch() {
+        let p = pattern();
+        assert!(p.iter().all(|[a, b]| a != b));
+        let inside = |v: i8| (-PATTERN_LIMIT..=PATTERN_LIMIT).contains(&i32::from(v));
+        assert!(p.iter().all(|[a, b]| inside(a.0) && inside(a.1) && inside(b.0) && inside(b.1)));
+        // Spread close to σ = 6.2 (clipping at 13 shrinks it a little).
+        let n = (p.len() * 4) as f64;
+        let var: f64 = p.iter().flat_map(|[a, b]| [a.0, a.1, b.0, b.1]).map(|v| f64::from(v).powi(2)).sum::<f64>() / n;
+        assert!((4.5..6.5).contains(&var.sqrt()), "sigma {}", var.sqrt());
+        // Same values on a second generation (pinned: first pair).
+        let mut rng = SplitMix64(PATTERN_SEED);
+        let first = (rng.next_gaussian() * 6.2).round().clamp(-13.0, 13.0) as i8;
+        assert_eq!(p[0][0].0, first);
+    }
+
+    #[test]
+    fn disc_matches_opencv_umax() {
+        // OpenCV's umax for HALF_PATCH_SIZE = 15.
+        assert_eq!(disc_half_widths(), [15, 15, 15, 15, 14, 14, 14, 13, 13, 12, 11, 10, 9, 8, 6, 3]);
+    }
+
+    #[test]
+    fn orientation_points_to_the_bright_side() {
+        let (w, h) = (41usize, 41usize);
+        let umax = disc_half_widths();
+        for (dx, dy, expect) in
+            [(1i32, 0i32, 0.0f32), (0, 1, std::f32::consts::FRAC_PI_2), (-1, 0, std::f32::consts::PI)]
+        {
+            let img: Vec<u8> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as i32 - 20, (i / w) as i32 - 20);
+                    (128 + 4 * (dx * x + dy * y)).clamp(0, 255) as u8
+                })
+                .collect();
+            let a = ic_angle(&img, w, 20, 20, &umax);
+            let d = (a - expect).rem_euclid(std::f32::consts::TAU);
+            let diff = d.min(std::f32::consts::TAU - d);
+            assert!(diff < 1e-3, "gradient ({dx},{dy}): angle {a} vs {expect}");
+        }
+    }
+}

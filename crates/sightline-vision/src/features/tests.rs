@@ -1,0 +1,123 @@
+use super::*;
+use crate::homography::rectangle_corners;
+use crate::{PlanarConfig, match_planar};
+use image::Luma;
+use imageproc::drawing::{draw_filled_circle_mut, draw_filled_rect_mut};
+use imageproc::geometric_transformations::{Interpolation, Projection, warp};
+use imageproc::rect::Rect as DrawRect;
+
+/// Textured test image: random filled rectangles and discs on a smooth background, blurred.
+pub(crate) fn textured(width: u32, height: u32, seed: u64) -> GrayImage {
+    let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut next = move |n: u32| {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s % u64::from(n)) as u32
+    };
+    let mut img = GrayImage::from_fn(width, height, |x, y| Luma([(96 + (x / 7 + y / 5) % 64) as u8]));
+    for _ in 0..(width * height / 900) {
+        let (x, y, v) = (next(width) as i32, next(height) as i32, next(256) as u8);
+        if next(2) == 0 {
+            let rect = DrawRect::at(x, y).of_size(4 + next(40), 4 + next(40));
+            draw_filled_rect_mut(&mut img, rect, Luma([v]));
+        } else {
+            draw_filled_circle_mut(&mut img, (x, y), 3 + next(20) as i32, Luma([v]));
+        }
+    }
+    imageproc::filter::gaussian_blur_f32(&img, 0.8)
+}
+
+#[test]
+fn detects_requested_number_inside_the_image_deterministically() {
+    let img = textured(640, 480, 1);
+    let cfg = OrbConfig { n_features: 500, ..OrbConfig::default() };
+    let f = detect_and_compute(&img, &cfg).expect("features");
+    assert!(f.len() > 400 && f.len() <= 500, "{} keypoints", f.len());
+    assert_eq!(f.descriptors.len(), f.len());
+    assert_eq!((f.width, f.height), (640, 480));
+    for kp in &f.keypoints {
+        assert!(kp.x >= EDGE as f32 - 1.0 && kp.x <= 640.0 - EDGE as f32, "{kp:?}");
+        assert!(kp.y >= EDGE as f32 - 1.0 && kp.y <= 480.0 - EDGE as f32, "{kp:?}");
+        assert!(kp.angle.abs() <= std::f32::consts::PI + 1e-6);
+    }
+    assert!(f.keypoints.iter().any(|k| k.level > 2), "coarse levels contribute");
+    assert_eq!(detect_and_compute(&img, &cfg).expect("features"), f);
+}
+
+#[test]
+fn grid_spreads_keypoints_into_low_contrast_regions() {
+    // Strong texture on the left, the same texture at 1/6 contrast on the right.
+    let strong = textured(640, 480, 2);
+    let img = GrayImage::from_fn(640, 480, |x, y| {
+        let v = strong.get_pixel(x, y)[0];
+        if x < 320 { Luma([v]) } else { Luma([(100 + i32::from(v) / 6) as u8]) }
+    });
+    let f = detect_and_compute(&img, &OrbConfig { n_features: 500, ..OrbConfig::default() }).expect("features");
+    let right = f.keypoints.iter().filter(|k| k.x > 330.0).count();
+    let share = right as f64 / f.len() as f64;
+    println!("{} keypoints, {:.0}% in the weak half", f.len(), 100.0 * share);
+    assert!(share > 0.25, "weak half starved: {:.1}%", 100.0 * share);
+}
+
+#[test]
+fn bad_inputs_are_typed_errors() {
+    let cfg = OrbConfig::default();
+    assert_eq!(detect_and_compute(&GrayImage::new(0, 0), &cfg), Err(VisionError::EmptyImage { width: 0, height: 0 }));
+    assert_eq!(
+        detect_and_compute(&GrayImage::new(30, 200), &cfg),
+        Err(VisionError::ImageTooSmall { width: 30, height: 200, min_width: 39, min_height: 39 })
+    );
+    assert_eq!(
+        detect_and_compute(&GrayImage::from_pixel(200, 100, Luma([128])), &cfg),
+        Err(VisionError::NoFeatures { width: 200, height: 100, fast_threshold: 20 })
+    );
+    assert!(matches!(
+        detect_and_compute(&textured(100, 100, 3), &OrbConfig { scale_factor: 1.0, ..cfg }),
+        Err(VisionError::InvalidParameter { name: "scale_factor", .. })
+    ));
+    // The smallest accepted image works (or reports no features, never panics).
+    let tiny = textured(MIN_IMAGE_SIDE, MIN_IMAGE_SIDE, 4);
+    match detect_and_compute(&tiny, &cfg) {
+        Ok(f) => assert!(f.keypoints.iter().all(|k| k.x >= 18.0 && k.x <= 20.0)),
+        Err(e) => assert!(matches!(e, VisionError::NoFeatures { .. }), "{e}"),
+    }
+}
+
+#[test]
+fn rotated_and_scaled_copy_gives_the_true_homography() {
+    let (w, h) = (640u32, 480u32);
+    let img = textured(w, h, 5);
+    // scene_from_reference: rotate 30° and scale 1.2 about the image centre.
+    let (s, c) = 30f64.to_radians().sin_cos();
+    let k = 1.2;
+    let (cx, cy) = (f64::from(w) / 2.0, f64::from(h) / 2.0);
+    let m = nalgebra::Matrix3::new(
+        k * c,
+        -k * s,
+        cx - k * (c * cx - s * cy),
+        k * s,
+        k * c,
+        cy - k * (s * cx + c * cy),
+        0.0,
+        0.0,
+        1.0,
+    );
+    let truth = crate::homography::Homography::from_matrix(m).expect("regular");
+    let proj = Projection::from_matrix(std::array::from_fn(|i| m[(i / 3, i % 3)] as f32)).expect("invertible");
+    let scene =
+        warp(&img, proj, Interpolation::Bilinear, imageproc::geometric_transformations::Border::Constant(Luma([0])));
+    let cfg = OrbConfig { n_features: 1500, ..OrbConfig::default() };
+    let reference = detect_and_compute(&img, &cfg).expect("reference features");
+    let found = detect_and_compute(&scene, &cfg).expect("scene features");
+    let planar = match_planar(&reference, &found, &PlanarConfig::default()).expect("planar match");
+    // Corners of the central 320x240 region (the part of the reference that stays in view).
+    let corners = rectangle_corners(320.0, 240.0).map(|p| nalgebra::Point2::new(p.x + 160.0, p.y + 120.0));
+    let err = planar.scene_from_reference.mean_transfer_difference(&truth, &corners);
+    println!(
+        "rotated+scaled: {} tentative, {} inliers, corner error {err:.3} px",
+        planar.tentative_matches, planar.inlier_count
+    );
+    assert!(err < 2.0, "corner error {err} px");
+    assert!(planar.inlier_count >= 50, "{} inliers", planar.inlier_count);
+}
