@@ -52,7 +52,7 @@ impl RigidTransform {
             .try_normalize(1e-12)
             .ok_or_else(|| GeometryError::Degenerate("look_at: eye and target coincide".to_string()))?;
         let x = z
-            .cross(&-up)
+            .cross(&up)
             .try_normalize(1e-12)
             .ok_or_else(|| GeometryError::Degenerate("look_at: view direction parallel to up".to_string()))?;
         let y = z.cross(&x);

@@ -193,3 +193,18 @@ fn ray_plane_intersection_matches_seed_001_eq_4() {
     assert!(behind.intersect_plane(&door).is_none());
     let _ = Pixel::new(0.0, 0.0);
 }
+
+#[test]
+fn look_at_keeps_the_image_upright() {
+    // Looking along +x with z up: a point above the axis is in the upper half of the image
+    // (smaller v) and a point to the right (−y) has larger u.
+    let camera = PinholeCamera::new(640, 480, 525.0, 525.0, 319.5, 239.5);
+    let world_from_camera =
+        RigidTransform::look_at(Point3::new(0.0, 0.0, 1.0), Point3::new(3.0, 0.0, 1.0), Vector3::z()).unwrap();
+    let camera_from_world = world_from_camera.inverse();
+    let above = camera.project(&(camera_from_world * Point3::new(3.0, 0.0, 1.5))).unwrap();
+    let right = camera.project(&(camera_from_world * Point3::new(3.0, -0.5, 1.0))).unwrap();
+    assert!(above.y < 239.5 && (above.x - 319.5).abs() < 1e-9, "{above:?}");
+    assert!(right.x > 319.5 && (right.y - 239.5).abs() < 1e-9, "{right:?}");
+    assert!((world_from_camera.rotation_matrix().determinant() - 1.0).abs() < 1e-12);
+}

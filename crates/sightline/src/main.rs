@@ -27,6 +27,8 @@ enum Command {
     Calibrate(commands::calibrate::Args),
     /// Find the dominant plane of a frame by RANSAC (JSON, base frame).
     Plane(commands::plane::Args),
+    /// Render a simulated robot cell (labware, door, belt, sheet) with exact ground truth.
+    Sim(commands::sim::Args),
     /// Time the hot paths on this machine.
     Bench(commands::bench::Args),
 }
@@ -39,6 +41,7 @@ fn main() {
         Command::Calibrate(args) => commands::calibrate::run(args),
         Command::Plane(args) => commands::plane::run(args),
         Command::Bench(args) => commands::bench::run(args),
+        Command::Sim(args) => commands::sim::run(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");

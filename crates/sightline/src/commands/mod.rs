@@ -5,3 +5,4 @@ pub mod calibrate;
 pub mod cloud;
 pub mod info;
 pub mod plane;
+pub mod sim;

@@ -1,0 +1,400 @@
+//! The four cell generators and the code they share: camera rigs of the sensors in the papers,
+//! ground-truth projection and visibility, rendering one frame, writing a scene folder.
+
+mod belt;
+mod door;
+mod labware;
+mod sheet;
+
+pub use belt::BeltConfig;
+pub use door::DoorConfig;
+pub use labware::LabwareConfig;
+pub use sheet::SheetConfig;
+
+use crate::SimError;
+use crate::desc::{CameraDesc, SceneDesc};
+use crate::render::CompiledScene;
+use crate::sensor::color::{ColorSensor, render_color};
+use crate::sensor::depth::{DepthModel, render_depth};
+use serde::{Deserialize, Serialize};
+use sightline_geometry::depth::DepthRange;
+use sightline_geometry::{DepthEncoding, PinholeCamera, Point3, RigidTransform, Vector3};
+use sightline_scene::{CameraRig, Frame, GtObject, SceneWriter};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+/// Which cell to generate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CellKind {
+    /// Seed 000: labware marks on a workstation, Kinect V2 on a mobile robot.
+    Labware,
+    /// Seed 001: door, handle, lock with keyhole, doorplate, switch; Kinect v1 head + arm camera.
+    Door,
+    /// Seed 002: shaver handles on a belt under a top-down 2D camera.
+    Belt,
+    /// Seed 003: laser-cut parts on a slatted support, Kinect v1 at 1.0–1.7 m.
+    Sheet,
+}
+
+impl CellKind {
+    /// The cell's name as used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Labware => "labware",
+            Self::Door => "door",
+            Self::Belt => "belt",
+            Self::Sheet => "sheet",
+        }
+    }
+}
+
+impl std::fmt::Display for CellKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for CellKind {
+    type Err = SimError;
+    fn from_str(s: &str) -> Result<Self, SimError> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "labware" => Ok(Self::Labware),
+            "door" => Ok(Self::Door),
+            "belt" => Ok(Self::Belt),
+            "sheet" => Ok(Self::Sheet),
+            _ => Err(SimError::UnknownCell { name: s.to_string() }),
+        }
+    }
+}
+
+/// What [`generate`] wrote.
+#[derive(Debug, Clone, Serialize)]
+pub struct GenerateSummary {
+    /// The scene folder.
+    pub dir: PathBuf,
+    /// Frames written.
+    pub frames: usize,
+    /// Ground-truth objects written over all frames.
+    pub objects: usize,
+    /// Wall-clock seconds spent.
+    pub seconds: f64,
+}
+
+/// A depth camera and how it measures.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct DepthSetup {
+    pub camera: CameraDesc,
+    pub model: DepthModel,
+    /// How `depth/NNNNNN.png` stores it.
+    pub encoding: DepthEncoding,
+}
+
+/// Ground truth before projection: world points are projected into the color image by
+/// [`CellScene::finish`].
+#[derive(Debug, Clone)]
+pub(crate) struct GtItem {
+    pub gt: GtObject,
+    /// World corners to project into `corners_px`.
+    pub corners: Vec<Point3>,
+    /// Named world points; projected into `pixels_of_interest` too.
+    pub points: BTreeMap<String, Point3>,
+    /// For marks: the object index of the printed quad and its corners (tl, tr, br, bl), to
+    /// measure the occluded fraction by ray casting from the color camera.
+    pub surface: Option<(usize, [Point3; 4])>,
+}
+
+impl GtItem {
+    pub fn new(gt: GtObject) -> Self {
+        Self { gt, corners: Vec::new(), points: BTreeMap::new(), surface: None }
+    }
+}
+
+/// A generated cell frame before rendering.
+#[derive(Debug, Clone)]
+pub(crate) struct CellScene {
+    pub desc: SceneDesc,
+    pub color: CameraDesc,
+    pub sensor: ColorSensor,
+    pub depth: Option<DepthSetup>,
+    pub items: Vec<GtItem>,
+    /// Seed for the sensors' noise.
+    pub noise_seed: u64,
+    pub frame_index: usize,
+}
+
+impl CellScene {
+    /// Renders and fills the ground truth's image-space fields.
+    pub fn finish(self) -> Result<RenderedCell, SimError> {
+        let scene = CompiledScene::new(&self.desc)?;
+        self.finish_with(scene)
+    }
+
+    pub fn finish_with(self, scene: CompiledScene) -> Result<RenderedCell, SimError> {
+        let (color, depth) = rayon::join(
+            || render_color(&scene, &self.color, &self.sensor, self.noise_seed),
+            || self.depth.as_ref().map(|d| render_depth(&scene, &d.camera, &d.model, self.noise_seed ^ 0xD)),
+        );
+        let depth = depth.transpose()?;
+        let camera_from_world = self.color.world_from_camera.inverse();
+        let intr = self.color.intrinsics;
+        let project = |p: &Point3| intr.project(&camera_from_world.transform_point(p)).map(|px| [px.x, px.y]);
+        let eye = self.color.world_from_camera.transform_point(&Point3::origin());
+        let mut gts = Vec::with_capacity(self.items.len());
+        for item in self.items {
+            let mut gt = item.gt;
+            gt.corners_px = item.corners.iter().filter_map(project).collect();
+            for (name, p) in &item.points {
+                gt.points_of_interest.insert(name.clone(), [p.x, p.y, p.z]);
+                if let Some(px) = project(p) {
+                    gt.pixels_of_interest.insert(name.clone(), px);
+                }
+            }
+            if let Some((object, c)) = item.surface {
+                let occluded = occluded_fraction(&scene, &eye, &intr, &camera_from_world, object, &c);
+                gt.attributes
+                    .insert("occluded_fraction".into(), serde_json::json!((occluded * 1000.0).round() / 1000.0));
+                gt.attributes.insert("visible".into(), serde_json::json!(occluded < 1.0));
+            }
+            gts.push(gt);
+        }
+        let rig = CameraRig {
+            color: self.color.intrinsics,
+            depth: self.depth.as_ref().map(|d| d.camera.intrinsics),
+            color_from_depth: self
+                .depth
+                .as_ref()
+                .map(|d| camera_from_world * d.camera.world_from_camera)
+                .unwrap_or_else(RigidTransform::identity),
+        };
+        let frame = Frame {
+            index: self.frame_index,
+            timestamp_s: self.frame_index as f64 / 30.0,
+            color,
+            depth: depth.as_ref().map(|d| d.image.clone()),
+            rig,
+            base_from_camera: self.color.world_from_camera,
+        };
+        Ok(RenderedCell {
+            frame,
+            gt: gts,
+            encoding: self.depth.map(|d| d.encoding),
+            range: self.depth.map(|d| d.model.range()).unwrap_or(DepthRange::ANY),
+        })
+    }
+}
+
+/// A rendered frame with everything the writer needs.
+pub(crate) struct RenderedCell {
+    pub frame: Frame,
+    pub gt: Vec<GtObject>,
+    pub encoding: Option<DepthEncoding>,
+    pub range: DepthRange,
+}
+
+/// Fraction of a 16×12 grid of points on a quad that the color camera does not see (hidden by
+/// another object or outside the image).
+fn occluded_fraction(
+    scene: &CompiledScene,
+    eye: &Point3,
+    intr: &PinholeCamera,
+    camera_from_world: &RigidTransform,
+    object: usize,
+    c: &[Point3; 4],
+) -> f64 {
+    let (nu, nv) = (16, 12);
+    let mut hidden = 0;
+    for j in 0..nv {
+        for i in 0..nu {
+            let (a, b) = ((i as f64 + 0.5) / nu as f64, (j as f64 + 0.5) / nv as f64);
+            let top = c[0] + (c[1] - c[0]) * a;
+            let bottom = c[3] + (c[2] - c[3]) * a;
+            let p = top + (bottom - top) * b;
+            let inside = intr.project(&camera_from_world.transform_point(&p)).is_some_and(|px| intr.contains(&px));
+            let to = p - eye;
+            let dist = to.norm();
+            let seen = inside
+                && scene
+                    .tracer
+                    .intersect(eye, &(to / dist), dist + 1e-3)
+                    .is_some_and(|h| h.object as usize == object || (h.t - dist).abs() < 1e-5);
+            if !seen {
+                hidden += 1;
+            }
+        }
+    }
+    hidden as f64 / (nu * nv) as f64
+}
+
+/// Kinect V2: 1920×1080 color (84.1°×53.8°) and 512×424 ToF depth (70.6°×60°), the depth camera
+/// 5.2 cm along the color camera's +x, unregistered (seed 000 Table 1; Microsoft's specification).
+pub(crate) fn kinect_v2_rig(world_from_color: RigidTransform, model: DepthModel) -> (CameraDesc, DepthSetup) {
+    let color = PinholeCamera::from_fov(1920, 1080, 84.1, 53.8).with_distortion(sightline_geometry::Distortion {
+        k1: 0.02,
+        k2: -0.01,
+        ..Default::default()
+    });
+    let depth = PinholeCamera::from_fov(512, 424, 70.6, 60.0).with_distortion(sightline_geometry::Distortion {
+        k1: 0.09,
+        k2: -0.27,
+        ..Default::default()
+    });
+    let color_from_depth = RigidTransform::from_translation(Vector3::new(0.052, 0.0, 0.0));
+    (
+        CameraDesc { intrinsics: color, world_from_camera: world_from_color },
+        DepthSetup {
+            camera: CameraDesc { intrinsics: depth, world_from_camera: world_from_color * color_from_depth },
+            model,
+            encoding: DepthEncoding::MILLIMETRES,
+        },
+    )
+}
+
+/// Kinect v1: 640×480 color (62°×48.6°) and 640×480 structured-light depth (57°×43°) from the IR
+/// camera 2.5 cm along the color camera's −x; depth stored as raw 11-bit values or millimetres.
+pub(crate) fn kinect_v1_rig(
+    world_from_color: RigidTransform,
+    model: DepthModel,
+    raw: bool,
+) -> (CameraDesc, DepthSetup) {
+    let color = PinholeCamera::from_fov(640, 480, 62.0, 48.6).with_distortion(sightline_geometry::Distortion {
+        k1: 0.18,
+        k2: -0.45,
+        ..Default::default()
+    });
+    let depth = PinholeCamera::from_fov(640, 480, 57.0, 43.0);
+    let color_from_depth = RigidTransform::from_translation(Vector3::new(-0.025, 0.0, 0.0));
+    (
+        CameraDesc { intrinsics: color, world_from_camera: world_from_color },
+        DepthSetup {
+            camera: CameraDesc { intrinsics: depth, world_from_camera: world_from_color * color_from_depth },
+            model,
+            encoding: if raw { DepthEncoding::KinectV1Raw } else { DepthEncoding::MILLIMETRES },
+        },
+    )
+}
+
+/// A seed for one frame of one cell.
+pub(crate) fn frame_seed(seed: u64, cell: CellKind, frame_index: usize) -> u64 {
+    let mut x = seed
+        ^ (cell as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (frame_index as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    // splitmix64 finalizer
+    x ^= x >> 30;
+    x = x.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    x ^= x >> 27;
+    x = x.wrapping_mul(0x94D0_49BB_1331_11EB);
+    x ^ (x >> 31)
+}
+
+fn build(cell: CellKind, seed: u64, frame_index: usize, overrides: &[(String, String)]) -> Result<CellScene, SimError> {
+    match cell {
+        CellKind::Labware => LabwareConfig::from_overrides(overrides)?.scene(seed, frame_index),
+        CellKind::Door => DoorConfig::from_overrides(overrides)?.scene(seed, frame_index),
+        CellKind::Belt => BeltConfig::from_overrides(overrides)?.scene(seed, frame_index),
+        CellKind::Sheet => SheetConfig::from_overrides(overrides)?.scene(seed, frame_index),
+    }
+}
+
+/// Renders one frame of a cell in memory (nothing touches the disk): the frame as the sensors
+/// would give it, and the exact ground truth.
+pub fn render_cell(
+    cell: CellKind,
+    seed: u64,
+    frame_index: usize,
+    overrides: &[(String, String)],
+) -> Result<(Frame, Vec<GtObject>), SimError> {
+    let rendered = build(cell, seed, frame_index, overrides)?.finish()?;
+    Ok((rendered.frame, rendered.gt))
+}
+
+/// Writes `frames` frames of a cell as a BOP-style scene folder in `out_dir` (plus `layout.csv`
+/// for the sheet cell and `config.json` with the knobs used); `progress(done, total)` is called
+/// after each frame.
+pub fn generate(
+    cell: CellKind,
+    seed: u64,
+    frames: usize,
+    overrides: &[(String, String)],
+    out_dir: &Path,
+    progress: &dyn Fn(usize, usize),
+) -> Result<GenerateSummary, SimError> {
+    let start = std::time::Instant::now();
+    let scene_err = |e: sightline_scene::SceneError| SimError::Scene(e.to_string());
+    let mut writer = SceneWriter::create(out_dir).map_err(scene_err)?;
+    let config = match cell {
+        CellKind::Labware => serde_json::to_value(LabwareConfig::from_overrides(overrides)?),
+        CellKind::Door => serde_json::to_value(DoorConfig::from_overrides(overrides)?),
+        CellKind::Belt => serde_json::to_value(BeltConfig::from_overrides(overrides)?),
+        CellKind::Sheet => {
+            let config = SheetConfig::from_overrides(overrides)?;
+            let path = out_dir.join("layout.csv");
+            std::fs::write(&path, config.layout_csv()?).map_err(|source| SimError::Io {
+                action: "writing",
+                path: path.clone(),
+                source,
+            })?;
+            serde_json::to_value(config)
+        }
+    }
+    .map_err(|e| SimError::InvalidScene(e.to_string()))?;
+    let meta = serde_json::json!({ "cell": cell.name(), "seed": seed, "frames": frames, "config": config });
+    let path = out_dir.join("config.json");
+    let text = serde_json::to_string_pretty(&meta).map_err(|e| SimError::InvalidScene(e.to_string()))?;
+    std::fs::write(&path, text + "\n").map_err(|source| SimError::Io {
+        action: "writing",
+        path: path.clone(),
+        source,
+    })?;
+    let mut objects = 0;
+    for index in 0..frames {
+        let rendered = build(cell, seed, index, overrides)?.finish()?;
+        objects += rendered.gt.len();
+        writer
+            .write_frame(
+                &rendered.frame,
+                &rendered.gt,
+                rendered.encoding.unwrap_or(DepthEncoding::MILLIMETRES),
+                rendered.range,
+            )
+            .map_err(scene_err)?;
+        progress(index + 1, frames);
+    }
+    let dir = writer.finish().map_err(scene_err)?;
+    Ok(GenerateSummary { dir, frames, objects, seconds: start.elapsed().as_secs_f64() })
+}
+
+/// `world_from_camera` for a camera at `eye` looking at `target` (x right, y down, z forward),
+/// image up close to `up`.
+///
+/// `sightline_geometry::RigidTransform::look_at` builds x = z × (−up), which turns the image
+/// upside down (x left, y up); this one builds x = z × up, y = z × x.
+pub(crate) fn look_at(eye: Point3, target: Point3, up: Vector3) -> Result<RigidTransform, SimError> {
+    let z = (target - eye)
+        .try_normalize(1e-12)
+        .ok_or_else(|| SimError::InvalidScene("camera eye and target coincide".to_string()))?;
+    let x = z
+        .cross(&up)
+        .try_normalize(1e-12)
+        .ok_or_else(|| SimError::InvalidScene("camera view direction parallel to up".to_string()))?;
+    let y = z.cross(&x);
+    Ok(RigidTransform::from_matrix_parts(nalgebra::Matrix3::from_columns(&[x, y, z]), eye.coords)?)
+}
+
+/// Shorthand: a rotation about z by `yaw` then translation.
+pub(crate) fn pose_xyz_yaw(x: f64, y: f64, z: f64, yaw: f64) -> RigidTransform {
+    RigidTransform::from_parts(
+        nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+        Vector3::new(x, y, z),
+    )
+}
+
+/// Checks a value lies in a range, naming the key.
+pub(crate) fn check_range(key: &str, value: f64, lo: f64, hi: f64) -> Result<(), SimError> {
+    if value.is_finite() && value >= lo && value <= hi {
+        Ok(())
+    } else {
+        Err(SimError::bad(key, value, format!("must lie in [{lo}, {hi}]")))
+    }
+}

@@ -1,0 +1,156 @@
+//! Cell generators: ground truth lands on the rendered marks, the same seed gives the same bytes,
+//! knobs are checked by name.
+
+use sightline_sim::{CellKind, generate, render_cell};
+
+fn o(k: &str, v: &str) -> (String, String) {
+    (k.to_string(), v.to_string())
+}
+
+/// Bilinear grey level at a sub-pixel position (pixel centres at integers).
+fn grey_at(img: &image::RgbImage, x: f64, y: f64) -> f64 {
+    let (x0, y0) = (x.floor(), y.floor());
+    let (ax, ay) = (x - x0, y - y0);
+    let g = |u: f64, v: f64| {
+        let p = img
+            .get_pixel(u.clamp(0.0, img.width() as f64 - 1.0) as u32, v.clamp(0.0, img.height() as f64 - 1.0) as u32);
+        (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0
+    };
+    let top = g(x0, y0) * (1.0 - ax) + g(x0 + 1.0, y0) * ax;
+    let bottom = g(x0, y0 + 1.0) * (1.0 - ax) + g(x0 + 1.0, y0 + 1.0) * ax;
+    top * (1.0 - ay) + bottom * ay
+}
+
+#[test]
+fn mark_corners_land_on_the_rendered_mark() {
+    // Flat white marks on black lids, no noise or blur: each edge of the ground-truth polygon must
+    // sit where the rendered intensity crosses half-way between inside and outside.
+    let overrides = [
+        o("flat_marks", "true"),
+        o("noise", "false"),
+        o("blur_px", "0"),
+        o("depth_model", "ideal"),
+        o("holder_marks", "false"),
+        o("positions", "2,4,7"),
+    ];
+    let (frame, gt) = render_cell(CellKind::Labware, 5, 0, &overrides).unwrap();
+    let marks: Vec<_> = gt.iter().filter(|g| g.class == "labware_mark").collect();
+    assert_eq!(marks.len(), 3);
+    for mark in marks {
+        let c = &mark.corners_px;
+        assert_eq!(c.len(), 4);
+        for k in 0..4 {
+            let (a, b) = (c[k], c[(k + 1) % 4]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len = (dx * dx + dy * dy).sqrt();
+            // Outward normal of a clockwise (in image, y down) polygon.
+            let (nx, ny) = (dy / len, -dx / len);
+            for frac in [0.3, 0.5, 0.7] {
+                let (mx, my) = (a[0] + dx * frac, a[1] + dy * frac);
+                let profile: Vec<f64> = (-40..=40)
+                    .map(|i| grey_at(&frame.color, mx + nx * i as f64 * 0.1, my + ny * i as f64 * 0.1))
+                    .collect();
+                let inside = profile[0];
+                let outside = profile[80];
+                assert!(inside > outside + 60.0, "mark {} edge {k}: inside {inside} outside {outside}", mark.obj_id);
+                let half = 0.5 * (inside + outside);
+                let crossing = (0..80)
+                    .find(|&i| profile[i] >= half && profile[i + 1] < half)
+                    .map(|i| (i as f64 - 40.0) * 0.1 + 0.1 * (profile[i] - half) / (profile[i] - profile[i + 1]))
+                    .unwrap();
+                assert!(
+                    crossing.abs() < 0.6,
+                    "mark {} edge {k}: rendered edge {crossing:.2} px from ground truth",
+                    mark.obj_id
+                );
+            }
+        }
+        let centre = mark.pixels_of_interest["mark_centre"];
+        assert!(grey_at(&frame.color, centre[0], centre[1]) > 150.0);
+        assert_eq!(mark.attributes["visible"], serde_json::json!(true));
+        assert_eq!(mark.attributes["occluded_fraction"], serde_json::json!(0.0));
+    }
+}
+
+#[test]
+fn occlusion_is_measured_not_assumed() {
+    let overrides = [o("occlusion", "0.4"), o("occluded_position", "3"), o("positions", "3"), o("noise", "false")];
+    let (_, gt) = render_cell(CellKind::Labware, 1, 0, &overrides).unwrap();
+    let mark = gt.iter().find(|g| g.class == "labware_mark").unwrap();
+    let f = mark.attributes["occluded_fraction"].as_f64().unwrap();
+    assert!((f - 0.4).abs() < 0.1, "occluded fraction {f}");
+}
+
+#[test]
+fn same_seed_gives_identical_files() {
+    let a = tempfile::tempdir().unwrap();
+    let b = tempfile::tempdir().unwrap();
+    let overrides = [o("positions", "1,5"), o("lighting", "N_L")];
+    generate(CellKind::Labware, 9, 2, &overrides, a.path(), &|_, _| {}).unwrap();
+    generate(CellKind::Labware, 9, 2, &overrides, b.path(), &|_, _| {}).unwrap();
+    let mut files = Vec::new();
+    for sub in ["", "rgb", "depth"] {
+        for entry in std::fs::read_dir(a.path().join(sub)).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_file() {
+                files.push(path.strip_prefix(a.path()).unwrap().to_path_buf());
+            }
+        }
+    }
+    assert!(files.len() >= 7, "{files:?}");
+    for f in files {
+        assert_eq!(
+            std::fs::read(a.path().join(&f)).unwrap(),
+            std::fs::read(b.path().join(&f)).unwrap(),
+            "{f:?} differs"
+        );
+    }
+    let other = render_cell(CellKind::Labware, 10, 0, &overrides).unwrap().0.color;
+    let first = image::open(a.path().join("rgb/000000.png")).unwrap().to_rgb8();
+    assert_ne!(other, first, "a different seed gives a different frame");
+}
+
+#[test]
+fn knobs_are_checked_by_name() {
+    let err = render_cell(CellKind::Labware, 1, 0, &[o("lightning", "N")]).unwrap_err().to_string();
+    assert!(err.contains("lightning") && err.contains("lighting"), "{err}");
+    let err = render_cell(CellKind::Labware, 1, 0, &[o("lighting", "dusk")]).unwrap_err().to_string();
+    assert!(err.contains("dusk"), "{err}");
+    let err = render_cell(CellKind::Labware, 1, 0, &[o("positions", "0,9")]).unwrap_err().to_string();
+    assert!(err.contains("positions"), "{err}");
+    assert!("kitchen".parse::<CellKind>().is_err());
+}
+
+#[test]
+fn sheet_parts_follow_the_given_states_and_tilts() {
+    let overrides = [
+        o("grid_cols", "2"),
+        o("grid_rows", "2"),
+        o("states", "aligned,tilted,fallen,absent"),
+        o("tilts_deg", "0,22"),
+        o("depth_model", "ideal"),
+        o("noise", "false"),
+    ];
+    let (frame, gt) = render_cell(CellKind::Sheet, 3, 0, &overrides).unwrap();
+    let states: Vec<_> = gt.iter().map(|g| g.state.clone().unwrap()).collect();
+    assert_eq!(states, ["aligned", "tilted", "fallen", "absent"]);
+    assert_eq!(gt[1].tilt_deg, Some(22.0));
+    // The tilted part's frame really is tilted by 22° against the sheet's z.
+    let z = gt[1].base_from_object.transform_vector(&sightline_geometry::Vector3::z());
+    assert!((z.z.acos().to_degrees() - 22.0).abs() < 1e-9);
+    // Ideal depth at the aligned part's centre: the ray through that depth pixel meets z = 0.
+    let depth = frame.depth.as_ref().unwrap();
+    let cam = frame.rig.depth.unwrap();
+    let base_from_depth = frame.base_from_depth_camera();
+    let centre = gt[0].points_of_interest["part_centre"];
+    let p =
+        base_from_depth.inverse().transform_point(&sightline_geometry::Point3::new(centre[0], centre[1], centre[2]));
+    let px = cam.project(&p).unwrap();
+    let (u, v) = (px.x.round(), px.y.round());
+    let z_px = depth.get(u as u32, v as u32).unwrap() as f64;
+    let ray = base_from_depth.transform_vector(&cam.unproject(&sightline_geometry::Pixel::new(u, v), 1.0).coords);
+    let eye = base_from_depth.transform_point(&sightline_geometry::Point3::origin());
+    let z_plane = -eye.z / ray.z; // depth (along the optical axis, z = 1 per unit) where the ray meets z = 0
+    assert!((z_px - z_plane).abs() < 1e-5, "depth {z_px} vs plane {z_plane}");
+    assert!((1.0..1.8).contains(&z_px), "part at {z_px} m");
+}
