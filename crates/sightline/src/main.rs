@@ -34,6 +34,13 @@ enum Command {
 }
 
 fn main() {
+    // Behave like a Unix tool when the reader goes away (`sightline plane … | head`): end quietly
+    // on SIGPIPE instead of panicking on the failed write.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Info(args) => commands::info::run(args),
