@@ -1,0 +1,269 @@
+//! Configuration of the labware application, serde (TOML or JSON), every field defaulted.
+
+use serde::{Deserialize, Serialize};
+use sightline_geometry::RansacConfig;
+use sightline_vision::features::OrbConfig;
+use sightline_vision::matching::MatchConfig;
+use sightline_vision::preprocess::{PreprocessChain, PreprocessStep};
+
+/// How references are taught (see [`super::catalog`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TeachConfig {
+    /// Resolution the reference is resampled to, pixels per millimetre. Best close to the
+    /// resolution the mark has in the detection image.
+    pub px_per_mm: f64,
+    /// Gaussian blur of the resampled reference, σ in pixels (the camera's optics and the
+    /// rectification's resampling blur the scene; a crisp reference matches worse).
+    pub blur_sigma_px: f64,
+    /// Edge-replicated border added before ORB so keypoints can lie on the mark's border.
+    pub pad_px: u32,
+    /// ORB on the reference.
+    pub orb: OrbConfig,
+    /// Fewest keypoints a usable reference has.
+    pub min_keypoints: usize,
+}
+
+impl Default for TeachConfig {
+    fn default() -> Self {
+        Self {
+            px_per_mm: 1.25,
+            blur_sigma_px: 0.7,
+            pad_px: 20,
+            orb: OrbConfig {
+                n_features: 400,
+                scale_factor: 1.25,
+                n_levels: 3,
+                fast_threshold: 12,
+                min_fast_threshold: 5,
+                features_per_cell: 2.0,
+                harris_k: 0.04,
+            },
+            min_keypoints: 20,
+        }
+    }
+}
+
+/// Top view of the workstation: the colour image resampled onto a horizontal plane of the
+/// robot base frame. Marks lying on the bench or on lids (planes parallel to it) then appear
+/// undistorted, upright and at a known scale, whatever the position P1–P8. This is this
+/// project's generalisation of the paper's Y-band crop (Fig. 8): the band is the strip of bench
+/// where labware can be, given the ±3 cm robot–bench distance error.
+///
+/// Rectified image axes: columns run along base −y (left to right as seen by a camera looking
+/// along +x), rows along base −x (far at the top). Pixel centres at integers.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RectifyConfig {
+    /// Height of the plane, base frame z, metres (between the holder marks on the bench and
+    /// the lid marks: both are then within ~15 % of nominal scale).
+    pub plane_z_m: f64,
+    /// Base x range covered, metres `[near, far]`.
+    pub x_range_m: [f64; 2],
+    /// Base y range covered, metres `[right, left]`.
+    pub y_range_m: [f64; 2],
+    /// Resolution of the top view, pixels per millimetre on the plane.
+    pub px_per_mm: f64,
+}
+
+impl Default for RectifyConfig {
+    fn default() -> Self {
+        Self { plane_z_m: 0.80, x_range_m: [0.55, 0.85], y_range_m: [-0.62, 0.62], px_per_mm: 1.2 }
+    }
+}
+
+/// Acceptance gates: a homography becomes a detection only if it passes all of them. They are
+/// what keeps false positives at zero; each rejection says which number failed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GateConfig {
+    /// Fewest RANSAC inliers.
+    pub min_inliers: usize,
+    /// Area of the projected reference over the reference's area (detection image), `[min, max]`.
+    pub area_ratio: [f64; 2],
+    /// Largest relative error of the projected aspect ratio against the reference's,
+    /// `|aspect / reference − 1|` (detection image; the top view keeps aspect).
+    pub max_aspect_error: f64,
+    /// Largest deviation of a projected corner angle from 90°, degrees.
+    pub max_skew_deg: f64,
+    /// The inliers' bounding box must cover at least this fraction of the reference's width
+    /// and of its height (a cluster in one corner is no evidence for the whole mark).
+    pub min_inlier_extent: f64,
+    /// Largest relative error of the mark's physical width and height measured at its depth
+    /// (corner rays cut with the plane fitted to the depth) against the catalog size.
+    pub max_size_error: f64,
+    /// Two detections whose centres lie inside each other's polygon: the one with fewer
+    /// inliers is rejected.
+    pub suppress_overlaps: bool,
+}
+
+impl Default for GateConfig {
+    fn default() -> Self {
+        Self {
+            min_inliers: 12,
+            area_ratio: [0.35, 2.5],
+            max_aspect_error: 0.25,
+            max_skew_deg: 15.0,
+            min_inlier_extent: 0.3,
+            max_size_error: 0.2,
+            suppress_overlaps: true,
+        }
+    }
+}
+
+/// Depth lookup and the mark's plane.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DepthConfig {
+    /// Half size of the median window of a single depth lookup (the paper's centre point),
+    /// colour pixels.
+    pub window_radius_px: u32,
+    /// Samples across and down the mark for its plane (a grid in mark coordinates).
+    pub plane_grid: [u32; 2],
+    /// Grid spans this fraction of the mark, centred (keeps off its edges, where depth mixes
+    /// with the background).
+    pub plane_extent: f64,
+    /// RANSAC inlier distance for the plane, metres.
+    pub plane_inlier_m: f64,
+    /// Fewest depth samples for a plane; below, the answer is `no_depth`.
+    pub min_plane_points: usize,
+}
+
+impl Default for DepthConfig {
+    fn default() -> Self {
+        Self { window_radius_px: 3, plane_grid: [12, 8], plane_extent: 0.8, plane_inlier_m: 0.004, min_plane_points: 12 }
+    }
+}
+
+/// Everything the labware application can be told.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LabwareConfig {
+    /// Photometric preprocessing (brightness/contrast, grayscale, equalize, CLAHE, HSV red
+    /// segmentation), applied to the detection image and, at teach time, to the references.
+    /// No crop steps here: the region of interest is [`LabwareConfig::rectify`] or
+    /// [`LabwareConfig::roi_band_px`].
+    pub preprocess: PreprocessChain,
+    /// Top view of the bench (default). `None` works on the colour image itself.
+    pub rectify: Option<RectifyConfig>,
+    /// Without `rectify`: the paper's Y-band crop `[first_row, rows]` of the colour image
+    /// (Fig. 8); `None` uses the whole image.
+    pub roi_band_px: Option<[u32; 2]>,
+    /// ORB on the detection image.
+    pub orb: OrbConfig,
+    /// Teaching references.
+    pub teach: TeachConfig,
+    /// Descriptor matching (scene keypoints against the references; the ratio test runs over
+    /// all the marks searched, so features two marks share are dropped).
+    pub matching: MatchConfig,
+    /// Homography RANSAC (`inlier_threshold` in detection-image pixels; seeded).
+    pub ransac: RansacConfig,
+    /// Acceptance gates.
+    pub gates: GateConfig,
+    /// Instances of one mark searched per frame.
+    pub max_instances: usize,
+    /// Depth lookup and plane.
+    pub depth: DepthConfig,
+    /// Distance of the approach pose from the grasp pose, back along the tool z, metres.
+    pub approach_offset_m: f64,
+}
+
+impl Default for LabwareConfig {
+    fn default() -> Self {
+        Self {
+            preprocess: PreprocessChain::default(),
+            rectify: Some(RectifyConfig::default()),
+            roi_band_px: None,
+            orb: OrbConfig {
+                n_features: 1500,
+                scale_factor: 1.25,
+                n_levels: 3,
+                fast_threshold: 12,
+                min_fast_threshold: 6,
+                features_per_cell: 3.0,
+                harris_k: 0.04,
+            },
+            teach: TeachConfig::default(),
+            matching: MatchConfig { ratio: Some(0.8), cross_check: false, max_distance: 80 },
+            ransac: RansacConfig { inlier_threshold: 3.0, max_iterations: 2000, confidence: 0.999, seed: 0 },
+            gates: GateConfig::default(),
+            max_instances: 2,
+            depth: DepthConfig::default(),
+            approach_offset_m: 0.10,
+        }
+    }
+}
+
+impl LabwareConfig {
+    /// Checks ranges and the chain; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        check_photometric(&self.preprocess)?;
+        if let Some(r) = &self.rectify {
+            let ok_range = |a: [f64; 2]| a.iter().all(|v| v.is_finite()) && a[1] > a[0];
+            if !r.plane_z_m.is_finite() || !ok_range(r.x_range_m) || !ok_range(r.y_range_m) {
+                return Err(format!("rectify: plane_z_m {} and ranges {:?} {:?} must be finite, low < high", r.plane_z_m, r.x_range_m, r.y_range_m));
+            }
+            if !(r.px_per_mm.is_finite() && r.px_per_mm > 0.0) {
+                return Err(format!("rectify.px_per_mm {} must be positive", r.px_per_mm));
+            }
+            let pixels = (r.x_range_m[1] - r.x_range_m[0]) * (r.y_range_m[1] - r.y_range_m[0]) * (r.px_per_mm * 1000.0).powi(2);
+            if pixels > 16.0e6 {
+                return Err(format!("rectify: the top view would have {pixels:.0} pixels (at most 16 M)"));
+            }
+        }
+        if let Some([_, rows]) = self.roi_band_px
+            && rows == 0
+        {
+            return Err("roi_band_px: the band has no rows".to_string());
+        }
+        let g = &self.gates;
+        if g.min_inliers < 4 {
+            return Err(format!("gates.min_inliers {} must be at least 4", g.min_inliers));
+        }
+        if !(g.area_ratio[0] > 0.0 && g.area_ratio[1] > g.area_ratio[0]) {
+            return Err(format!("gates.area_ratio {:?} must be 0 < min < max", g.area_ratio));
+        }
+        if self.max_instances == 0 {
+            return Err("max_instances must be at least 1".to_string());
+        }
+        if self.depth.window_radius_px > 10 {
+            return Err(format!("depth.window_radius_px {} must be at most 10", self.depth.window_radius_px));
+        }
+        if !(self.depth.plane_extent > 0.0 && self.depth.plane_extent <= 1.0) {
+            return Err(format!("depth.plane_extent {} must be in (0, 1]", self.depth.plane_extent));
+        }
+        Ok(())
+    }
+}
+
+/// Refuses crop steps in a photometric chain (the region of interest is configured apart, and
+/// a reference must not be cropped).
+pub(crate) fn check_photometric(chain: &PreprocessChain) -> Result<(), String> {
+    for (i, step) in chain.steps.iter().enumerate() {
+        if matches!(step, PreprocessStep::Crop(_) | PreprocessStep::CropPolygon { .. }) {
+            return Err(format!(
+                "preprocess step {i} is a crop; set the region of interest with `rectify` or `roi_band_px`"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The paper's preprocessing conditions as chains (seed 000 §4.1): `N` (none), `Br_Co`
+/// (brightness and contrast), `GS_HE` (grayscale + histogram equalization) and `red` (brightness,
+/// equalization of the value channel, HSV red segmentation to a binary image, Fig. 16).
+pub fn paper_chain(name: &str) -> Option<PreprocessChain> {
+    use sightline_vision::preprocess::HsvSegmentation;
+    let steps = match name {
+        "N" | "none" => vec![],
+        "Br_Co" => vec![PreprocessStep::BrightnessContrast { alpha: 1.25, beta: -15.0 }],
+        "GS_HE" => vec![PreprocessStep::Grayscale, PreprocessStep::Equalize],
+        "red" | "HSV" => vec![
+            PreprocessStep::BrightnessContrast { alpha: 1.1, beta: 0.0 },
+            PreprocessStep::Equalize,
+            PreprocessStep::HsvSegment(HsvSegmentation::red()),
+        ],
+        _ => return None,
+    };
+    Some(PreprocessChain { steps })
+}

@@ -1,0 +1,343 @@
+//! Recognition: scene keypoints matched against the references of the marks searched (one
+//! ratio test over all of them), a seeded RANSAC homography per mark, then the acceptance
+//! gates. Several instances of a mark are found by removing an accepted instance's matches and
+//! searching again.
+
+use super::catalog::TaughtMark;
+use super::config::{GateConfig, LabwareConfig};
+use nalgebra::Point2;
+use serde::{Deserialize, Serialize};
+use sightline_geometry::RansacError;
+use sightline_vision::VisionError;
+use sightline_vision::features::Features;
+use sightline_vision::homography::{Correspondence, Homography, QuadCheck, estimate_homography};
+use sightline_vision::matching::match_descriptors;
+use std::fmt;
+
+/// Why a candidate is not a detection. Every variant carries the numbers that decided.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "gate", rename_all = "snake_case")]
+pub enum Rejection {
+    /// The detection image gave no keypoints.
+    NoSceneFeatures {
+        /// What the feature stage said.
+        message: String,
+    },
+    /// Too few descriptor matches to try a homography.
+    TooFewMatches {
+        /// Matches found.
+        found: usize,
+        /// Matches needed.
+        needed: usize,
+    },
+    /// No homography gathered enough inliers.
+    TooFewInliers {
+        /// Best consensus found (0 when RANSAC found no model at all).
+        found: usize,
+        /// Inliers needed.
+        needed: usize,
+    },
+    /// The projected mark is not a convex quadrilateral (or maps to infinity).
+    NotConvex,
+    /// The projected mark is mirrored.
+    Mirrored,
+    /// The projected mark's area is implausible for its size.
+    Area {
+        /// Projected area over the reference's area.
+        ratio: f64,
+        /// Smallest accepted.
+        min: f64,
+        /// Largest accepted.
+        max: f64,
+    },
+    /// The projected mark's aspect ratio differs from the reference's.
+    Aspect {
+        /// Projected aspect.
+        found: f64,
+        /// Reference aspect.
+        expected: f64,
+        /// Largest relative error accepted.
+        tolerance: f64,
+    },
+    /// A corner angle of the projected mark is too far from 90°.
+    Skew {
+        /// Largest deviation, degrees.
+        deg: f64,
+        /// Largest accepted, degrees.
+        max: f64,
+    },
+    /// The inliers cover too little of the mark.
+    InlierExtent {
+        /// Fraction of the width covered.
+        width: f64,
+        /// Fraction of the height covered.
+        height: f64,
+        /// Smallest accepted.
+        min: f64,
+    },
+    /// At its measured depth the mark has the wrong physical size.
+    PhysicalSize {
+        /// Measured width, mm.
+        width_mm: f64,
+        /// Measured height, mm.
+        height_mm: f64,
+        /// Catalog width, mm.
+        expected_width_mm: f64,
+        /// Catalog height, mm.
+        expected_height_mm: f64,
+        /// Largest relative error accepted.
+        tolerance: f64,
+    },
+    /// Another detection with more inliers covers the same place.
+    Overlap {
+        /// The stronger detection, `kind:id`.
+        stronger: String,
+        /// Its inliers.
+        stronger_inliers: usize,
+    },
+}
+
+impl fmt::Display for Rejection {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Rejection::NoSceneFeatures { message } => write!(f, "no keypoints in the detection image ({message})"),
+            Rejection::TooFewMatches { found, needed } => {
+                write!(f, "{found} descriptor matches, at least {needed} needed")
+            }
+            Rejection::TooFewInliers { found, needed } => write!(f, "{found} homography inliers, at least {needed} needed"),
+            Rejection::NotConvex => write!(f, "projected mark is not a convex quadrilateral"),
+            Rejection::Mirrored => write!(f, "projected mark is mirrored"),
+            Rejection::Area { ratio, min, max } => {
+                write!(f, "projected area ratio {ratio:.2} outside [{min:.2}, {max:.2}]")
+            }
+            Rejection::Aspect { found, expected, tolerance } => write!(
+                f,
+                "projected aspect {found:.2} vs reference {expected:.2} (error {:.0} % > {:.0} %)",
+                100.0 * (found / expected - 1.0).abs(),
+                100.0 * tolerance
+            ),
+            Rejection::Skew { deg, max } => write!(f, "corner skew {deg:.1} deg > {max:.1} deg"),
+            Rejection::InlierExtent { width, height, min } => write!(
+                f,
+                "inliers cover {:.0} % x {:.0} % of the mark, at least {:.0} % needed",
+                100.0 * width,
+                100.0 * height,
+                100.0 * min
+            ),
+            Rejection::PhysicalSize { width_mm, height_mm, expected_width_mm, expected_height_mm, tolerance } => write!(
+                f,
+                "measured size {width_mm:.1} x {height_mm:.1} mm vs {expected_width_mm:.1} x {expected_height_mm:.1} mm (tolerance {:.0} %)",
+                100.0 * tolerance
+            ),
+            Rejection::Overlap { stronger, stronger_inliers } => {
+                write!(f, "overlaps {stronger} with {stronger_inliers} inliers")
+            }
+        }
+    }
+}
+
+/// A homography that passed the 2D gates.
+#[derive(Debug, Clone)]
+pub(crate) struct Hit {
+    /// Index of the mark in the searched list.
+    pub mark: usize,
+    /// Instance number of this mark in the frame (0 first).
+    pub instance: usize,
+    /// Mark coordinates → detection-image pixels.
+    pub homography: Homography,
+    pub tentative: usize,
+    pub inliers: usize,
+    pub iterations: usize,
+    pub quad: QuadCheck,
+    pub extent: [f64; 2],
+}
+
+/// The outcome of the search for one mark: its hits and, when none, the best rejection.
+#[derive(Debug, Clone)]
+pub(crate) struct MarkSearch {
+    pub hits: Vec<Hit>,
+    pub rejection: Option<(Rejection, usize)>,
+}
+
+/// Matches scene features against every searched mark and runs RANSAC + gates per mark.
+pub(crate) fn search(marks: &[&TaughtMark], scene: &Features, config: &LabwareConfig) -> Vec<MarkSearch> {
+    let needed = config.gates.min_inliers;
+    let empty = || MarkSearch { hits: Vec::new(), rejection: None };
+    let mut out: Vec<MarkSearch> = marks.iter().map(|_| empty()).collect();
+    // Union of all references; `owner[i]` = mark of reference descriptor i.
+    let mut train = Vec::new();
+    let mut owner = Vec::new();
+    for (m, mark) in marks.iter().enumerate() {
+        train.extend_from_slice(&mark.descriptors);
+        owner.extend(std::iter::repeat_n(m, mark.descriptors.len()));
+    }
+    let matches = if train.is_empty() || scene.is_empty() {
+        Vec::new()
+    } else {
+        match match_descriptors(&scene.descriptors, &train, &config.matching) {
+            Ok(m) => m,
+            Err(e) => {
+                for s in &mut out {
+                    s.rejection = Some((Rejection::NoSceneFeatures { message: e.to_string() }, 0));
+                }
+                return out;
+            }
+        }
+    };
+    let mut per_mark: Vec<Vec<Correspondence>> = marks.iter().map(|_| Vec::new()).collect();
+    let mut offsets = Vec::with_capacity(marks.len());
+    let mut start = 0;
+    for mark in marks {
+        offsets.push(start);
+        start += mark.descriptors.len();
+    }
+    for m in &matches {
+        let mi = owner[m.train];
+        let r = marks[mi].keypoints[m.train - offsets[mi]];
+        let s = scene.keypoints[m.query];
+        per_mark[mi].push(Correspondence {
+            src: Point2::new(f64::from(r.x), f64::from(r.y)),
+            dst: Point2::new(f64::from(s.x), f64::from(s.y)),
+        });
+    }
+    for (mi, (mark, mut corr)) in marks.iter().zip(per_mark).enumerate() {
+        let result = &mut out[mi];
+        for instance in 0..config.max_instances {
+            if corr.len() < needed {
+                if instance == 0 {
+                    result.rejection = Some((Rejection::TooFewMatches { found: corr.len(), needed }, 0));
+                }
+                break;
+            }
+            let mut ransac = config.ransac;
+            ransac.seed = ransac.seed ^ (u64::from(mark.id) << 8) ^ ((mark.kind as u64) << 40) ^ instance as u64;
+            let fit = match estimate_homography(&corr, &ransac, needed) {
+                Ok(fit) => fit,
+                Err(e) => {
+                    if instance == 0 {
+                        let found = match e {
+                            VisionError::Ransac(RansacError::TooFewInliers { found, .. }) => found,
+                            _ => 0,
+                        };
+                        result.rejection = Some((Rejection::TooFewInliers { found, needed }, found));
+                    }
+                    break;
+                }
+            };
+            let (w, h) = mark.size_px_f64();
+            let quad = fit.model.check_rectangle(w, h);
+            let extent = inlier_extent(&corr, &fit.inliers, w, h);
+            let hit = Hit {
+                mark: mi,
+                instance,
+                homography: fit.model,
+                tentative: corr.len(),
+                inliers: fit.inliers.len(),
+                iterations: fit.iterations,
+                quad,
+                extent,
+            };
+            match gate_2d(&hit, &config.gates) {
+                Ok(()) => {
+                    // Remove this instance's matches: its inliers and anything inside it.
+                    let polygon = quad.corners.map(|p| [p.x, p.y]);
+                    let mut keep = vec![true; corr.len()];
+                    for &i in &fit.inliers {
+                        keep[i] = false;
+                    }
+                    let mut k = 0;
+                    corr.retain(|c| {
+                        let inside = point_in_polygon([c.dst.x, c.dst.y], &polygon);
+                        let kept = keep[k] && !inside;
+                        k += 1;
+                        kept
+                    });
+                    result.hits.push(hit);
+                }
+                Err(rejection) => {
+                    if result.hits.is_empty() {
+                        result.rejection = Some((rejection, hit.inliers));
+                    }
+                    break;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Fraction of the mark's width and height spanned by the inliers' reference points.
+fn inlier_extent(corr: &[Correspondence], inliers: &[usize], w: f64, h: f64) -> [f64; 2] {
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for &i in inliers {
+        let p = corr[i].src;
+        x0 = x0.min(p.x);
+        y0 = y0.min(p.y);
+        x1 = x1.max(p.x);
+        y1 = y1.max(p.y);
+    }
+    if inliers.is_empty() { [0.0, 0.0] } else { [((x1 - x0) / w).clamp(0.0, 1.0), ((y1 - y0) / h).clamp(0.0, 1.0)] }
+}
+
+/// The gates that need no depth.
+pub(crate) fn gate_2d(hit: &Hit, gates: &GateConfig) -> Result<(), Rejection> {
+    let q = &hit.quad;
+    if hit.inliers < gates.min_inliers {
+        return Err(Rejection::TooFewInliers { found: hit.inliers, needed: gates.min_inliers });
+    }
+    if !q.finite || !q.convex {
+        return Err(Rejection::NotConvex);
+    }
+    if !q.orientation_preserved {
+        return Err(Rejection::Mirrored);
+    }
+    let [min, max] = gates.area_ratio;
+    if !(q.area_ratio >= min && q.area_ratio <= max) {
+        return Err(Rejection::Area { ratio: q.area_ratio, min, max });
+    }
+    let aspect_error = (q.aspect_ratio / q.reference_aspect_ratio - 1.0).abs();
+    if !(aspect_error <= gates.max_aspect_error) {
+        return Err(Rejection::Aspect {
+            found: q.aspect_ratio,
+            expected: q.reference_aspect_ratio,
+            tolerance: gates.max_aspect_error,
+        });
+    }
+    if !(q.max_skew_deg <= gates.max_skew_deg) {
+        return Err(Rejection::Skew { deg: q.max_skew_deg, max: gates.max_skew_deg });
+    }
+    let [ew, eh] = hit.extent;
+    if ew < gates.min_inlier_extent || eh < gates.min_inlier_extent {
+        return Err(Rejection::InlierExtent { width: ew, height: eh, min: gates.min_inlier_extent });
+    }
+    Ok(())
+}
+
+/// Even–odd point-in-polygon test.
+pub(crate) fn point_in_polygon(p: [f64; 2], polygon: &[[f64; 2]]) -> bool {
+    let mut inside = false;
+    let n = polygon.len();
+    for i in 0..n {
+        let (a, b) = (polygon[i], polygon[(i + 1) % n]);
+        if (a[1] > p[1]) != (b[1] > p[1]) {
+            let x = a[0] + (p[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
+            if p[0] < x {
+                inside = !inside;
+            }
+        }
+    }
+    inside
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn polygon_test() {
+        let square = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]];
+        assert!(point_in_polygon([5.0, 5.0], &square));
+        assert!(!point_in_polygon([15.0, 5.0], &square));
+        assert!(!point_in_polygon([5.0, -1.0], &square));
+    }
+}

@@ -1,0 +1,120 @@
+//! The detection image: a top view of the bench plane ([`RectifyConfig`]) or the paper's Y band
+//! of the colour image, and the mapping of its pixels back to colour pixels.
+
+use super::config::RectifyConfig;
+use image::RgbImage;
+use sightline_geometry::{PinholeCamera, Pixel, Point3, RigidTransform};
+use std::sync::Arc;
+
+/// Where each top-view pixel samples the colour image (a look-up table, cached per camera pose).
+#[derive(Debug)]
+pub(crate) struct TopView {
+    pub config: RectifyConfig,
+    pub width: u32,
+    pub height: u32,
+    camera: PinholeCamera,
+    base_from_camera: RigidTransform,
+    camera_from_base: RigidTransform,
+    /// Per top-view pixel: index of the top-left colour pixel (u32::MAX = outside) and the
+    /// bilinear weights of x and y in 1/256.
+    lut: Vec<(u32, u8, u8)>,
+}
+
+impl TopView {
+    pub fn new(config: RectifyConfig, camera: &PinholeCamera, base_from_camera: &RigidTransform) -> Self {
+        let s = config.px_per_mm * 1000.0;
+        let width = ((config.y_range_m[1] - config.y_range_m[0]) * s).round().max(1.0) as u32;
+        let height = ((config.x_range_m[1] - config.x_range_m[0]) * s).round().max(1.0) as u32;
+        let camera_from_base = base_from_camera.inverse();
+        let mut view = Self {
+            config,
+            width,
+            height,
+            camera: *camera,
+            base_from_camera: *base_from_camera,
+            camera_from_base,
+            lut: Vec::new(),
+        };
+        let (cw, ch) = (camera.width, camera.height);
+        let mut lut = Vec::with_capacity(width as usize * height as usize);
+        for v in 0..height {
+            for u in 0..width {
+                let entry = view
+                    .to_color(f64::from(u), f64::from(v))
+                    .filter(|p| p.x >= 0.0 && p.y >= 0.0 && p.x < f64::from(cw - 1) && p.y < f64::from(ch - 1))
+                    .map(|p| {
+                        let (x0, y0) = (p.x.floor(), p.y.floor());
+                        let idx = y0 as u32 * cw + x0 as u32;
+                        let fx = ((p.x - x0) * 256.0).round().min(255.0) as u8;
+                        let fy = ((p.y - y0) * 256.0).round().min(255.0) as u8;
+                        (idx, fx, fy)
+                    })
+                    .unwrap_or((u32::MAX, 0, 0));
+                lut.push(entry);
+            }
+        }
+        view.lut = lut;
+        view
+    }
+
+    /// Whether this view was built for this camera and pose.
+    pub fn fits(&self, config: &RectifyConfig, camera: &PinholeCamera, base_from_camera: &RigidTransform) -> bool {
+        self.config == *config && self.camera == *camera && self.base_from_camera == *base_from_camera
+    }
+
+    /// The point of the plane at top-view pixel `(u, v)`, base frame.
+    pub fn plane_point(&self, u: f64, v: f64) -> Point3 {
+        let s = self.config.px_per_mm * 1000.0;
+        Point3::new(self.config.x_range_m[1] - (v + 0.5) / s, self.config.y_range_m[1] - (u + 0.5) / s, self.config.plane_z_m)
+    }
+
+    /// The colour pixel seeing top-view pixel `(u, v)` (with lens distortion).
+    pub fn to_color(&self, u: f64, v: f64) -> Option<Pixel> {
+        let p = self.camera_from_base.transform_point(&self.plane_point(u, v));
+        self.camera.project(&p)
+    }
+
+    /// Resamples the colour image into the top view (bilinear; black outside the image).
+    pub fn warp(&self, color: &RgbImage) -> RgbImage {
+        let mut out = RgbImage::new(self.width, self.height);
+        let cw = color.width() as usize;
+        let src: &[u8] = color.as_raw();
+        if color.width() != self.camera.width || color.height() != self.camera.height {
+            return out;
+        }
+        let dst: &mut [u8] = &mut out;
+        for (px, &(idx, fx, fy)) in dst.chunks_exact_mut(3).zip(&self.lut) {
+            if idx == u32::MAX {
+                continue;
+            }
+            let i = idx as usize * 3;
+            let j = i + cw * 3;
+            let (wx, wy) = (u32::from(fx), u32::from(fy));
+            for c in 0..3 {
+                let top = u32::from(src[i + c]) * (256 - wx) + u32::from(src[i + 3 + c]) * wx;
+                let bottom = u32::from(src[j + c]) * (256 - wx) + u32::from(src[j + 3 + c]) * wx;
+                px[c] = ((top * (256 - wy) + bottom * wy + (1 << 15)) >> 16) as u8;
+            }
+        }
+        out
+    }
+}
+
+/// How detection-image pixels map to colour pixels.
+#[derive(Debug, Clone)]
+pub(crate) enum DetectionSpace {
+    /// A top view of the bench plane.
+    TopView(Arc<TopView>),
+    /// A crop of the colour image with its offset.
+    Crop { offset: (u32, u32) },
+}
+
+impl DetectionSpace {
+    /// The colour pixel of a detection-image point.
+    pub fn to_color(&self, x: f64, y: f64) -> Option<Pixel> {
+        match self {
+            DetectionSpace::TopView(view) => view.to_color(x, y),
+            DetectionSpace::Crop { offset } => Some(Pixel::new(x + f64::from(offset.0), y + f64::from(offset.1))),
+        }
+    }
+}

@@ -1,0 +1,458 @@
+//! The part layout from the cutting job: where each part lies on the sheet (sheet frame = robot
+//! base frame, metres, z up) and how large it is.
+//!
+//! Three sources, chosen by [`Layout::load`] from the file extension:
+//! * CSV with a header, columns `id,x_m,y_m,shape,width_m,height_m` (any order, extra columns
+//!   ignored) — the `layout.csv` that `sightline sim` writes;
+//! * JSON, either an array of parts or `{"parts": [...]}`, each with the same fields;
+//! * DXF (the nesting drawing): every closed `LWPOLYLINE`/`POLYLINE` and every `CIRCLE` is a
+//!   contour; contours inside another contour are holes of that part and are skipped; when one
+//!   contour encloses all the others it is the sheet outline and is skipped too. A part's centre
+//!   is its contour's area centroid, its size the contour's bounding box, ids are 1, 2, … in file
+//!   order. Lengths are converted with the header's `$INSUNITS` (millimetres when unset, as
+//!   cutting jobs are). An open polyline is an error; polyline bulges (arcs) are approximated by
+//!   their chord; `LINE`/`ARC` chains are not assembled into contours (they are counted in
+//!   [`Layout::notes`]).
+//!
+//! Every error names the file and, for tables, the row (1-based, counting the header as row 1).
+
+use crate::TaskError;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Outline kind of a part.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PartShape {
+    /// Axis-aligned rectangle `width_m × height_m` (x × y).
+    Rectangle,
+    /// Disc of diameter `width_m`.
+    Circle,
+    /// Any closed contour (from a DXF); `outline_m` holds it.
+    Polygon,
+}
+
+impl PartShape {
+    /// Parses `rectangle`/`rect`/`square`, `circle`/`disc`, `polygon`.
+    pub fn parse(text: &str) -> Option<Self> {
+        match text.trim().to_ascii_lowercase().as_str() {
+            "rectangle" | "rect" | "square" | "box" => Some(Self::Rectangle),
+            "circle" | "disc" | "disk" | "round" => Some(Self::Circle),
+            "polygon" | "poly" | "contour" => Some(Self::Polygon),
+            _ => None,
+        }
+    }
+}
+
+/// One part of the cutting job.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Part {
+    /// Part id (unique in the layout).
+    pub id: u32,
+    /// Centre x in the sheet (base) frame, metres.
+    pub x_m: f64,
+    /// Centre y in the sheet (base) frame, metres.
+    pub y_m: f64,
+    /// Outline kind.
+    pub shape: PartShape,
+    /// Extent along x, metres (diameter for a circle).
+    pub width_m: f64,
+    /// Extent along y, metres (diameter for a circle).
+    pub height_m: f64,
+    /// Contour in the sheet frame, metres (DXF parts only).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub outline_m: Vec<[f64; 2]>,
+}
+
+impl Part {
+    /// Radius of the largest circle centred on the part that its bounding box holds, metres
+    /// (half the smaller side).
+    pub fn inscribed_radius_m(&self) -> f64 {
+        0.5 * self.width_m.min(self.height_m)
+    }
+
+    /// The part's outline in the sheet frame: the DXF contour, the rectangle's corners or a
+    /// 32-gon for a circle.
+    pub fn outline(&self) -> Vec<[f64; 2]> {
+        if !self.outline_m.is_empty() {
+            return self.outline_m.clone();
+        }
+        let (hw, hh) = (0.5 * self.width_m, 0.5 * self.height_m);
+        match self.shape {
+            PartShape::Circle => (0..32)
+                .map(|k| {
+                    let a = k as f64 / 32.0 * std::f64::consts::TAU;
+                    [self.x_m + hw * a.cos(), self.y_m + hh * a.sin()]
+                })
+                .collect(),
+            _ => vec![
+                [self.x_m - hw, self.y_m - hh],
+                [self.x_m + hw, self.y_m - hh],
+                [self.x_m + hw, self.y_m + hh],
+                [self.x_m - hw, self.y_m + hh],
+            ],
+        }
+    }
+}
+
+/// The parts of one cutting job.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Layout {
+    /// Parts, in file order.
+    pub parts: Vec<Part>,
+    /// Where it was read from (file name, or `memory`).
+    #[serde(default)]
+    pub source: String,
+    /// What the reader skipped or approximated (sheet outline, holes, bulges, LINE entities…).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
+}
+
+fn bad(source: &str, message: impl Into<String>) -> TaskError {
+    TaskError::BadInput { source_name: source.to_string(), message: message.into() }
+}
+
+impl Layout {
+    /// A layout from parts built in memory (checks ids and sizes).
+    pub fn new(parts: Vec<Part>) -> Result<Self, TaskError> {
+        let layout = Self { parts, source: "memory".to_string(), notes: Vec::new() };
+        layout.validate()?;
+        Ok(layout)
+    }
+
+    /// Reads a layout, choosing the reader from the extension (`.csv`, `.json`, `.dxf`).
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, TaskError> {
+        let path = path.as_ref();
+        let name = path.display().to_string();
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        match ext.as_str() {
+            "csv" => {
+                let text = std::fs::read_to_string(path).map_err(|e| bad(&name, format!("cannot read: {e}")))?;
+                Self::from_csv_str(&text, &name)
+            }
+            "json" => {
+                let text = std::fs::read_to_string(path).map_err(|e| bad(&name, format!("cannot read: {e}")))?;
+                Self::from_json_str(&text, &name)
+            }
+            "dxf" => Self::from_dxf_file(path),
+            _ => Err(bad(&name, format!("unknown layout format {ext:?}: expected .csv, .json or .dxf"))),
+        }
+    }
+
+    /// Parses CSV text (`source` names it in errors).
+    pub fn from_csv_str(text: &str, source: &str) -> Result<Self, TaskError> {
+        let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).flexible(true).from_reader(text.as_bytes());
+        let headers = reader.headers().map_err(|e| bad(source, format!("row 1 (header): {e}")))?.clone();
+        let column = |name: &str| headers.iter().position(|h| h.eq_ignore_ascii_case(name));
+        let mut columns = [0usize; 6];
+        for (slot, name) in columns.iter_mut().zip(COLUMNS) {
+            *slot = column(name).ok_or_else(|| {
+                bad(source, format!("row 1 (header): missing column {name:?} (need {})", COLUMNS.join(",")))
+            })?;
+        }
+        let mut parts = Vec::new();
+        for (index, record) in reader.records().enumerate() {
+            let row = index + 2;
+            let record = record.map_err(|e| bad(source, format!("row {row}: {e}")))?;
+            if record.iter().all(|f| f.is_empty()) {
+                continue;
+            }
+            let field = |k: usize| -> Result<&str, TaskError> {
+                match record.get(columns[k]) {
+                    Some(v) if !v.is_empty() => Ok(v),
+                    _ => Err(bad(source, format!("row {row}: missing field {}", COLUMNS[k]))),
+                }
+            };
+            let number = |k: usize| -> Result<f64, TaskError> {
+                let text = field(k)?;
+                text.parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| bad(source, format!("row {row}: {} = {text:?} is not a number", COLUMNS[k])))
+            };
+            let id_text = field(0)?;
+            let id = id_text
+                .parse::<u32>()
+                .map_err(|_| bad(source, format!("row {row}: id = {id_text:?} is not a whole number")))?;
+            let shape_text = field(3)?;
+            let shape = PartShape::parse(shape_text).ok_or_else(|| {
+                bad(source, format!("row {row}: shape = {shape_text:?} (expected rectangle, circle or polygon)"))
+            })?;
+            parts.push(Part {
+                id,
+                x_m: number(1)?,
+                y_m: number(2)?,
+                shape,
+                width_m: number(4)?,
+                height_m: number(5)?,
+                outline_m: Vec::new(),
+            });
+        }
+        let layout = Self { parts, source: source.to_string(), notes: Vec::new() };
+        layout.validate()?;
+        Ok(layout)
+    }
+
+    /// Parses JSON text: an array of parts or an object with a `parts` array.
+    pub fn from_json_str(text: &str, source: &str) -> Result<Self, TaskError> {
+        let value: serde_json::Value =
+            serde_json::from_str(text).map_err(|e| bad(source, format!("not valid JSON: {e}")))?;
+        let array = match &value {
+            serde_json::Value::Array(items) => items,
+            serde_json::Value::Object(map) => match map.get("parts") {
+                Some(serde_json::Value::Array(items)) => items,
+                _ => return Err(bad(source, "expected an array of parts or an object with a \"parts\" array")),
+            },
+            _ => return Err(bad(source, "expected an array of parts or an object with a \"parts\" array")),
+        };
+        let mut parts = Vec::with_capacity(array.len());
+        for (index, item) in array.iter().enumerate() {
+            let mut item = item.clone();
+            if let Some(shape) = item.get("shape").and_then(|s| s.as_str()).and_then(PartShape::parse)
+                && let Some(map) = item.as_object_mut()
+            {
+                map.insert("shape".to_string(), serde_json::to_value(shape).unwrap_or_default());
+            }
+            let part: Part = serde_json::from_value(item)
+                .map_err(|e| bad(source, format!("part {} (index {index}): {e}", index + 1)))?;
+            parts.push(part);
+        }
+        let layout = Self { parts, source: source.to_string(), notes: Vec::new() };
+        layout.validate()?;
+        Ok(layout)
+    }
+
+    /// Reads a DXF nesting drawing (see the module doc for the rules).
+    pub fn from_dxf_file(path: &Path) -> Result<Self, TaskError> {
+        let name = path.display().to_string();
+        let drawing = dxf::Drawing::load_file(path).map_err(|e| bad(&name, format!("cannot read DXF: {e}")))?;
+        Self::from_dxf_drawing(&drawing, &name)
+    }
+
+    /// Extracts parts from a loaded DXF drawing.
+    pub fn from_dxf_drawing(drawing: &dxf::Drawing, source: &str) -> Result<Self, TaskError> {
+        use dxf::entities::EntityType;
+        use dxf::enums::Units;
+        let unit_m = match drawing.header.default_drawing_units {
+            Units::Meters => 1.0,
+            Units::Centimeters => 0.01,
+            Units::Inches => 0.0254,
+            Units::Feet => 0.3048,
+            _ => 0.001,
+        };
+        let mut contours: Vec<Contour> = Vec::new();
+        let mut notes = Vec::new();
+        let (mut bulges, mut ignored) = (0usize, 0usize);
+        for (index, entity) in drawing.entities().enumerate() {
+            let what = |kind: &str| format!("entity #{} ({kind}, handle {:X})", index + 1, entity.common.handle.0);
+            match &entity.specific {
+                EntityType::LwPolyline(poly) => {
+                    if !poly.is_closed() {
+                        return Err(bad(
+                            source,
+                            format!("{} is an open polyline; parts must be closed contours", what("LWPOLYLINE")),
+                        ));
+                    }
+                    bulges += poly.vertices.iter().filter(|v| v.bulge != 0.0).count();
+                    let points: Vec<[f64; 2]> = poly.vertices.iter().map(|v| [v.x * unit_m, v.y * unit_m]).collect();
+                    contours.push(Contour::polygon(points, what("LWPOLYLINE"), source)?);
+                }
+                EntityType::Polyline(poly) => {
+                    if !poly.is_closed() {
+                        return Err(bad(
+                            source,
+                            format!("{} is an open polyline; parts must be closed contours", what("POLYLINE")),
+                        ));
+                    }
+                    let points: Vec<[f64; 2]> =
+                        poly.vertices().map(|v| [v.location.x * unit_m, v.location.y * unit_m]).collect();
+                    contours.push(Contour::polygon(points, what("POLYLINE"), source)?);
+                }
+                EntityType::Circle(circle) => {
+                    let r = circle.radius * unit_m;
+                    if r.is_nan() || r <= 0.0 {
+                        return Err(bad(source, format!("{} has radius {}", what("CIRCLE"), circle.radius)));
+                    }
+                    let (cx, cy) = (circle.center.x * unit_m, circle.center.y * unit_m);
+                    contours.push(Contour {
+                        centre: [cx, cy],
+                        min: [cx - r, cy - r],
+                        max: [cx + r, cy + r],
+                        area: std::f64::consts::PI * r * r,
+                        circle: true,
+                        points: Vec::new(),
+                        radius: r,
+                    });
+                }
+                _ => ignored += 1,
+            }
+        }
+        if bulges > 0 {
+            notes.push(format!("{bulges} polyline bulges (arcs) approximated by their chords"));
+        }
+        if ignored > 0 {
+            notes.push(format!("{ignored} entities that are not closed polylines or circles ignored"));
+        }
+        // Contours inside another are holes; one that encloses all others is the sheet outline.
+        let mut keep: Vec<bool> = vec![true; contours.len()];
+        if contours.len() > 2
+            && let Some(outer) =
+                (0..contours.len()).find(|&i| (0..contours.len()).all(|j| j == i || contours[i].encloses(&contours[j])))
+        {
+            keep[outer] = false;
+            notes.push(format!("contour {} encloses all others: taken as the sheet outline", outer + 1));
+        }
+        let mut holes = 0;
+        for i in 0..contours.len() {
+            if keep[i] && (0..contours.len()).any(|j| j != i && keep[j] && contours[j].encloses(&contours[i])) {
+                keep[i] = false;
+                holes += 1;
+            }
+        }
+        if holes > 0 {
+            notes.push(format!("{holes} contours inside parts skipped as holes"));
+        }
+        let parts = contours
+            .into_iter()
+            .zip(keep)
+            .filter(|(_, k)| *k)
+            .enumerate()
+            .map(|(index, (c, _))| Part {
+                id: index as u32 + 1,
+                x_m: c.centre[0],
+                y_m: c.centre[1],
+                shape: if c.circle { PartShape::Circle } else { PartShape::Polygon },
+                width_m: c.max[0] - c.min[0],
+                height_m: c.max[1] - c.min[1],
+                outline_m: c.points,
+            })
+            .collect();
+        let layout = Self { parts, source: source.to_string(), notes };
+        layout.validate()?;
+        Ok(layout)
+    }
+
+    /// Checks unique ids, finite positions and positive sizes.
+    pub fn validate(&self) -> Result<(), TaskError> {
+        if self.parts.is_empty() {
+            return Err(bad(&self.source, "the layout has no parts"));
+        }
+        let mut ids: Vec<u32> = self.parts.iter().map(|p| p.id).collect();
+        ids.sort_unstable();
+        if let Some(pair) = ids.windows(2).find(|w| w[0] == w[1]) {
+            return Err(bad(&self.source, format!("part id {} appears twice", pair[0])));
+        }
+        for p in &self.parts {
+            if !(p.x_m.is_finite() && p.y_m.is_finite()) {
+                return Err(bad(&self.source, format!("part {}: centre is not finite", p.id)));
+            }
+            if !(p.width_m > 0.0 && p.height_m > 0.0 && p.width_m.is_finite() && p.height_m.is_finite()) {
+                return Err(bad(
+                    &self.source,
+                    format!("part {}: size {} × {} m is not positive", p.id, p.width_m, p.height_m),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The part with this id.
+    pub fn part(&self, id: u32) -> Option<&Part> {
+        self.parts.iter().find(|p| p.id == id)
+    }
+
+    /// Bounding box of all parts in the sheet frame: `([x_min, y_min], [x_max, y_max])`.
+    pub fn bounds(&self) -> ([f64; 2], [f64; 2]) {
+        let mut lo = [f64::INFINITY; 2];
+        let mut hi = [f64::NEG_INFINITY; 2];
+        for p in &self.parts {
+            lo[0] = lo[0].min(p.x_m - 0.5 * p.width_m);
+            lo[1] = lo[1].min(p.y_m - 0.5 * p.height_m);
+            hi[0] = hi[0].max(p.x_m + 0.5 * p.width_m);
+            hi[1] = hi[1].max(p.y_m + 0.5 * p.height_m);
+        }
+        (lo, hi)
+    }
+
+    /// Writes the layout as CSV (`id,x_m,y_m,shape,width_m,height_m`).
+    pub fn to_csv(&self) -> String {
+        let mut out = String::from("id,x_m,y_m,shape,width_m,height_m\n");
+        for p in &self.parts {
+            let shape = match p.shape {
+                PartShape::Rectangle => "rectangle",
+                PartShape::Circle => "circle",
+                PartShape::Polygon => "polygon",
+            };
+            out.push_str(&format!("{},{},{},{},{},{}\n", p.id, p.x_m, p.y_m, shape, p.width_m, p.height_m));
+        }
+        out
+    }
+}
+
+const COLUMNS: [&str; 6] = ["id", "x_m", "y_m", "shape", "width_m", "height_m"];
+
+/// A closed DXF contour in metres.
+struct Contour {
+    centre: [f64; 2],
+    min: [f64; 2],
+    max: [f64; 2],
+    area: f64,
+    circle: bool,
+    points: Vec<[f64; 2]>,
+    radius: f64,
+}
+
+impl Contour {
+    fn polygon(mut points: Vec<[f64; 2]>, what: String, source: &str) -> Result<Self, TaskError> {
+        if points.len() > 1 && points.first() == points.last() {
+            points.pop();
+        }
+        if points.len() < 3 {
+            return Err(bad(source, format!("{what} has {} vertices; a contour needs 3", points.len())));
+        }
+        let (mut area2, mut cx, mut cy) = (0.0, 0.0, 0.0);
+        let mut min = [f64::INFINITY; 2];
+        let mut max = [f64::NEG_INFINITY; 2];
+        for (i, a) in points.iter().enumerate() {
+            let b = points[(i + 1) % points.len()];
+            let cross = a[0] * b[1] - b[0] * a[1];
+            area2 += cross;
+            cx += (a[0] + b[0]) * cross;
+            cy += (a[1] + b[1]) * cross;
+            for k in 0..2 {
+                min[k] = min[k].min(a[k]);
+                max[k] = max[k].max(a[k]);
+            }
+        }
+        if area2.abs() < 1e-12 {
+            return Err(bad(source, format!("{what} encloses no area")));
+        }
+        let centre = [cx / (3.0 * area2), cy / (3.0 * area2)];
+        Ok(Self { centre, min, max, area: 0.5 * area2.abs(), circle: false, points, radius: 0.0 })
+    }
+
+    fn contains_point(&self, p: [f64; 2]) -> bool {
+        if self.circle {
+            let (dx, dy) = (p[0] - self.centre[0], p[1] - self.centre[1]);
+            return dx * dx + dy * dy <= self.radius * self.radius;
+        }
+        let mut inside = false;
+        for (i, a) in self.points.iter().enumerate() {
+            let b = self.points[(i + 1) % self.points.len()];
+            if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]) {
+                inside = !inside;
+            }
+        }
+        inside
+    }
+
+    /// True when `other` is smaller and its centre and bounding box lie inside this contour.
+    fn encloses(&self, other: &Contour) -> bool {
+        other.area < self.area
+            && other.min[0] >= self.min[0]
+            && other.min[1] >= self.min[1]
+            && other.max[0] <= self.max[0]
+            && other.max[1] <= self.max[1]
+            && self.contains_point(other.centre)
+    }
+}

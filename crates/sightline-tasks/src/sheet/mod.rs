@@ -1,0 +1,301 @@
+//! Laser-cut part alignment and adaptive picking (seed 003).
+//!
+//! Pipeline, per the paper:
+//! 1. **Input** — Kinect v1 depth (raw 11-bit decoded by Eq. 1 in the scene reader, or metres),
+//!    the depth camera's `base_from_camera` (Kabsch calibration, Eq. 3) and the part [`Layout`]
+//!    from the cutting job (CSV, JSON or DXF; [`layout`]).
+//! 2. **Pre-processing** ([`preprocess`]) — temporal median of `frames` (3) consecutive frames
+//!    where every frame is valid (Fig. 4), then the world-frame ROI crop (§3.2).
+//! 3. **Per part** ([`analysis`]) — circle in the depth map around the part's known position,
+//!    RANSAC + SVD plane, tilt against the sheet normal, `aligned` / `tilted` / `fallen` /
+//!    `absent` / `not_visible` with the numbers behind it (§3.3).
+//! 4. **Tool frame** — Eq. 4–5 at the part centre, and an approach pose along the normal.
+//! 5. **Outputs** — [`SheetReport`] (text table, JSON, the common [`Report`]), the Fig. 6b
+//!    picture ([`annotate_depth`]), the [`SheetLocator`] for transports, and the Table 1
+//!    evaluation ([`eval`]) on synthetic sheets ([`synth`]).
+
+pub mod analysis;
+pub mod eval;
+pub mod layout;
+pub mod preprocess;
+pub mod synth;
+
+pub use analysis::{PartResult, PartState, SheetAnalyzer, SheetConfig, kinect_v1_threshold_m};
+pub use eval::{ConfusionMatrix, SheetEvalConfig, SheetEvaluation, TableRow, evaluate_sheet, format_evaluation};
+pub use layout::{Layout, Part, PartShape};
+pub use preprocess::{Roi, crop_to_roi, temporal_median};
+
+use crate::annotate;
+use crate::{Locator, Report, TargetQuery, TargetReport, TaskError};
+use image::RgbImage;
+use serde::Serialize;
+use sightline_geometry::{DepthImage, PinholeCamera, PoseFormat, RigidTransform};
+use sightline_scene::Frame;
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// The answer of the sheet application for a group of consecutive frames.
+#[derive(Debug, Clone, Serialize)]
+pub struct SheetReport {
+    /// Index of the last frame used.
+    pub frame_index: usize,
+    /// Frames in the temporal median.
+    pub frames_used: usize,
+    /// Per part, in layout order.
+    pub parts: Vec<PartResult>,
+    /// Milliseconds per stage (`median`, `roi`, `parts`, `total`).
+    pub timings_ms: Vec<(String, f64)>,
+    /// The median-filtered, ROI-cropped depth the parts were measured on.
+    #[serde(skip)]
+    pub depth: DepthImage,
+    /// The depth camera.
+    pub camera: PinholeCamera,
+}
+
+impl SheetReport {
+    /// The result for one part.
+    pub fn part(&self, id: u32) -> Option<&PartResult> {
+        self.parts.iter().find(|p| p.id == id)
+    }
+
+    /// Counts per state.
+    pub fn counts(&self) -> BTreeMap<PartState, usize> {
+        let mut counts = BTreeMap::new();
+        for p in &self.parts {
+            *counts.entry(p.state).or_insert(0) += 1;
+        }
+        counts
+    }
+
+    /// The common report (kind `part`): pose, approach pose and the numbers as details.
+    pub fn to_report(&self) -> Report {
+        let targets = self.parts.iter().map(part_target).collect();
+        Report {
+            task: "sheet".to_string(),
+            frame_index: self.frame_index,
+            targets,
+            timings_ms: self.timings_ms.clone(),
+        }
+    }
+
+    /// The per-part table as text: id, state, tilt, direction, pose (mm, quaternion w x y z).
+    pub fn to_table(&self) -> String {
+        let mut out = format!(
+            "{:>4}  {:<11}  {:>7}  {:>7}  {:>8} {:>8} {:>8}  {:>7} {:>7} {:>7} {:>7}  reason\n",
+            "id", "state", "tilt°", "dir°", "x mm", "y mm", "z mm", "qw", "qx", "qy", "qz"
+        );
+        for p in &self.parts {
+            let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1}"));
+            let pose = match &p.pose {
+                Some(pose) => {
+                    let v = PoseFormat::Abb.encode(pose).values;
+                    format!(
+                        "{:>8.1} {:>8.1} {:>8.1}  {:>7.4} {:>7.4} {:>7.4} {:>7.4}",
+                        v[0], v[1], v[2], v[3], v[4], v[5], v[6]
+                    )
+                }
+                None => format!("{:>8} {:>8} {:>8}  {:>7} {:>7} {:>7} {:>7}", "-", "-", "-", "-", "-", "-", "-"),
+            };
+            out.push_str(&format!(
+                "{:>4}  {:<11}  {:>7}  {:>7}  {pose}  {}\n",
+                p.id,
+                p.state.name(),
+                opt(p.tilt_deg),
+                opt(p.tilt_direction_deg),
+                p.reason
+            ));
+        }
+        out
+    }
+}
+
+fn part_target(p: &PartResult) -> TargetReport {
+    let mut details = BTreeMap::new();
+    let mut put = |k: &str, v: Option<f64>| {
+        if let Some(v) = v {
+            details.insert(k.to_string(), v);
+        }
+    };
+    put("tilt_deg", p.tilt_deg);
+    put("tilt_direction_deg", p.tilt_direction_deg);
+    put("tilt_svd_deg", p.tilt_svd_deg);
+    put("height_mm", p.height_m.map(|h| 1000.0 * h));
+    put("rms_mm", p.rms_mm);
+    put("radius_mm", Some(1000.0 * p.radius_m));
+    put("circle_pixels", Some(p.circle_pixels as f64));
+    put("valid_points", Some(p.valid_points as f64));
+    put("inliers", Some(p.inliers as f64));
+    let score = if p.circle_pixels > 0 { (p.inliers as f64 / p.circle_pixels as f64).min(1.0) } else { 0.0 };
+    TargetReport {
+        id: p.id,
+        kind: "part".to_string(),
+        state: p.state.name().to_string(),
+        actionable: p.pickable,
+        reason: p.reason.clone(),
+        score,
+        polygon_px: Vec::new(),
+        centre_px: p.centre_px,
+        pose: p.pose,
+        approach_pose: p.approach_pose,
+        details,
+    }
+}
+
+fn depth_camera(frame: &Frame) -> Result<PinholeCamera, TaskError> {
+    frame.rig.depth.ok_or_else(|| TaskError::BadFrame { index: frame.index, what: "no depth camera in the rig".into() })
+}
+
+fn check_frame<'a>(frame: &'a Frame, camera: &PinholeCamera) -> Result<&'a DepthImage, TaskError> {
+    let depth = frame
+        .depth
+        .as_ref()
+        .ok_or_else(|| TaskError::BadFrame { index: frame.index, what: "no depth image".into() })?;
+    if depth.width() != camera.width || depth.height() != camera.height {
+        return Err(TaskError::BadFrame {
+            index: frame.index,
+            what: format!(
+                "depth image is {}x{} but the depth camera is {}x{}",
+                depth.width(),
+                depth.height(),
+                camera.width,
+                camera.height
+            ),
+        });
+    }
+    Ok(depth)
+}
+
+/// Runs the whole pipeline on consecutive frames of one static sheet: median of the last
+/// `config.frames` frames (all given frames when fewer), ROI crop, per-part analysis. Every
+/// frame must come from the same depth camera and pose as the last one.
+pub fn analyze_sheet(frames: &[Frame], layout: &Layout, config: &SheetConfig) -> Result<SheetReport, TaskError> {
+    let Some(last) = frames.last() else {
+        return Err(TaskError::BadInput { source_name: "sheet".into(), message: "no frames".into() });
+    };
+    let camera = depth_camera(last)?;
+    let analyzer = SheetAnalyzer::new(&camera, last.base_from_depth_camera(), layout, config)?;
+    analyze_with(&analyzer, frames)
+}
+
+/// As [`analyze_sheet`] with a prepared analyzer (repeated calls on one cell).
+pub fn analyze_with(analyzer: &SheetAnalyzer, frames: &[Frame]) -> Result<SheetReport, TaskError> {
+    let start = Instant::now();
+    let Some(last) = frames.last() else {
+        return Err(TaskError::BadInput { source_name: "sheet".into(), message: "no frames".into() });
+    };
+    let camera = *analyzer.camera();
+    let n = analyzer.config().frames.min(frames.len());
+    let used = &frames[frames.len() - n..];
+    let mut depths = Vec::with_capacity(n);
+    for f in used {
+        depths.push(check_frame(f, &camera)?);
+    }
+    let median = temporal_median(&depths)?;
+    let t_median = start.elapsed().as_secs_f64() * 1000.0;
+    let cropped = crop_to_roi(&median, &camera, analyzer.base_from_camera(), analyzer.roi())?;
+    let t_roi = start.elapsed().as_secs_f64() * 1000.0;
+    let parts = analyzer.analyze(&cropped)?;
+    let t_parts = start.elapsed().as_secs_f64() * 1000.0;
+    Ok(SheetReport {
+        frame_index: last.index,
+        frames_used: n,
+        parts,
+        timings_ms: vec![
+            ("median".into(), t_median),
+            ("roi".into(), t_roi - t_median),
+            ("parts".into(), t_parts - t_roi),
+            ("total".into(), t_parts),
+        ],
+        depth: cropped,
+        camera,
+    })
+}
+
+/// Fig. 6b: the depth in grey (darker = farther, black = no reading or outside the ROI) with
+/// each part's circle green (aligned), orange (tilted) or red (fallen / absent), grey-blue when
+/// not visible, and its id; tilted parts get a tick towards their downhill direction.
+pub fn annotate_depth(report: &SheetReport, base_from_camera: &RigidTransform) -> RgbImage {
+    let valid = report.depth.sorted_valid();
+    let (near, far) = match (valid.first(), valid.last()) {
+        (Some(&a), Some(&b)) => (a as f64, b as f64),
+        _ => (0.5, 4.0),
+    };
+    let mut image = annotate::depth_to_grey(&report.depth, near, far);
+    let scale = if image.width() >= 1000 { 2 } else { 1 };
+    let camera_from_base = base_from_camera.inverse();
+    for p in &report.parts {
+        let Some(c) = p.centre_px else { continue };
+        let color = match p.state {
+            PartState::Aligned => annotate::GREEN,
+            PartState::Tilted => annotate::ORANGE,
+            PartState::Fallen | PartState::Absent => annotate::RED,
+            PartState::NotVisible => annotate::BLUE,
+        };
+        let r = p.radius_px.unwrap_or(5.0).max(3.0);
+        annotate::draw_circle(&mut image, c, r, 2.0 * scale as f64, color);
+        if let (PartState::Tilted, Some(n)) = (p.state, p.normal)
+            && let Some(pose) = &p.pose
+        {
+            let horizontal = nalgebra::Vector3::new(n[0], n[1], 0.0);
+            if let Some(dir) = horizontal.try_normalize(1e-9) {
+                let tip = pose.translation() + p.radius_m * dir;
+                if let Some(tip_px) = report.camera.project(&camera_from_base.transform_point(&tip.into())) {
+                    annotate::draw_thick_line(&mut image, c, [tip_px.x, tip_px.y], 2.0, color);
+                }
+            }
+        }
+        let label = p.id.to_string();
+        annotate::draw_text(&mut image, (c[0] - r) as i64, (c[1] - r) as i64 - 9 * scale as i64, &label, scale, color);
+    }
+    image
+}
+
+/// The sheet application behind the [`Locator`] trait: kind `part`, ids from the layout. Each
+/// call analyses one frame (a median of one; use [`analyze_sheet`] for the temporal median).
+#[derive(Debug, Clone)]
+pub struct SheetLocator {
+    layout: Layout,
+    config: SheetConfig,
+}
+
+impl SheetLocator {
+    /// A locator for a layout.
+    pub fn new(layout: Layout, config: SheetConfig) -> Result<Self, TaskError> {
+        layout.validate()?;
+        config.validate()?;
+        Ok(Self { layout, config })
+    }
+
+    /// The layout.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+}
+
+impl Locator for SheetLocator {
+    fn name(&self) -> &str {
+        "sheet"
+    }
+
+    fn locate(&self, frame: &Frame, query: &TargetQuery) -> Result<Report, TaskError> {
+        let ids = self.layout.parts.iter().map(|p| p.id.to_string()).collect::<Vec<_>>().join(",");
+        let wanted: Option<u32> = match query {
+            TargetQuery::All => None,
+            TargetQuery::Kind(kind) if kind == "part" => None,
+            TargetQuery::One { kind, id } if kind == "part" => {
+                if self.layout.part(*id).is_none() {
+                    return Err(TaskError::UnknownId { kind: kind.clone(), id: *id, known: ids });
+                }
+                Some(*id)
+            }
+            TargetQuery::Kind(kind) | TargetQuery::One { kind, .. } => {
+                return Err(TaskError::UnknownKind { kind: kind.clone(), known: "part".into() });
+            }
+        };
+        let mut report = analyze_sheet(std::slice::from_ref(frame), &self.layout, &self.config)?.to_report();
+        if let Some(id) = wanted {
+            report.targets.retain(|t| t.id == id);
+        }
+        Ok(report)
+    }
+}

@@ -1,0 +1,103 @@
+//! Layout readers: CSV, JSON and DXF, and their errors naming the input.
+
+use sightline_tasks::sheet::{Layout, PartShape};
+
+#[test]
+fn csv_with_any_column_order_and_extra_columns() {
+    let text =
+        "shape,id,y_m,x_m,height_m,width_m,note\nrectangle,1,0.2,0.1,0.05,0.08,a\ncircle,2,-0.3,0.4,0.06,0.06,\n";
+    let layout = Layout::from_csv_str(text, "parts.csv").unwrap();
+    assert_eq!(layout.parts.len(), 2);
+    assert_eq!(layout.parts[0].x_m, 0.1);
+    assert_eq!(layout.parts[0].width_m, 0.08);
+    assert_eq!(layout.parts[1].shape, PartShape::Circle);
+}
+
+#[test]
+fn csv_row_with_a_missing_field_names_file_row_and_field() {
+    let text = "id,x_m,y_m,shape,width_m,height_m\n1,0.1,0.2,rectangle,0.05,0.05\n2,0.3,,rectangle,0.05,0.05\n";
+    let err = Layout::from_csv_str(text, "parts.csv").unwrap_err().to_string();
+    assert!(err.contains("parts.csv") && err.contains("row 3") && err.contains("y_m"), "{err}");
+    let short = "id,x_m,y_m,shape,width_m,height_m\n1,0.1,0.2,rectangle,0.05\n";
+    let err = Layout::from_csv_str(short, "parts.csv").unwrap_err().to_string();
+    assert!(err.contains("row 2") && err.contains("height_m"), "{err}");
+    let no_column = "id,x_m,y_m,shape,width_m\n1,0.1,0.2,rectangle,0.05\n";
+    let err = Layout::from_csv_str(no_column, "parts.csv").unwrap_err().to_string();
+    assert!(err.contains("missing column") && err.contains("height_m"), "{err}");
+    let bad_number = "id,x_m,y_m,shape,width_m,height_m\n1,0.1,abc,rectangle,0.05,0.05\n";
+    let err = Layout::from_csv_str(bad_number, "parts.csv").unwrap_err().to_string();
+    assert!(err.contains("\"abc\""), "{err}");
+    let dup = "id,x_m,y_m,shape,width_m,height_m\n1,0,0,rect,0.05,0.05\n1,1,0,rect,0.05,0.05\n";
+    assert!(Layout::from_csv_str(dup, "parts.csv").unwrap_err().to_string().contains("twice"));
+}
+
+#[test]
+fn json_array_or_object() {
+    let text = r#"{"parts": [{"id": 3, "x_m": 0.5, "y_m": 0.25, "shape": "rect", "width_m": 0.1, "height_m": 0.2}]}"#;
+    let layout = Layout::from_json_str(text, "job.json").unwrap();
+    assert_eq!(layout.parts[0].id, 3);
+    assert_eq!(layout.parts[0].shape, PartShape::Rectangle);
+    let missing = r#"[{"id": 3, "x_m": 0.5, "shape": "circle", "width_m": 0.1, "height_m": 0.1}]"#;
+    let err = Layout::from_json_str(missing, "job.json").unwrap_err().to_string();
+    assert!(err.contains("job.json") && err.contains("part 1") && err.contains("y_m"), "{err}");
+}
+
+fn lwpolyline(points: &[(f64, f64)], closed: bool) -> dxf::entities::Entity {
+    let mut poly = dxf::entities::LwPolyline::default();
+    for &(x, y) in points {
+        poly.vertices.push(dxf::LwPolylineVertex { x, y, ..Default::default() });
+    }
+    poly.set_is_closed(closed);
+    dxf::entities::Entity::new(dxf::entities::EntityType::LwPolyline(poly))
+}
+
+fn square(x: f64, y: f64, s: f64) -> Vec<(f64, f64)> {
+    vec![(x, y), (x + s, y), (x + s, y + s), (x, y + s)]
+}
+
+#[test]
+fn dxf_closed_polylines_and_circles_become_parts() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("job.dxf");
+    let mut drawing = dxf::Drawing::new();
+    drawing.header.default_drawing_units = dxf::enums::Units::Millimeters;
+    drawing.add_entity(lwpolyline(&square(0.0, 0.0, 1000.0), true)); // the sheet outline
+    drawing.add_entity(lwpolyline(&square(100.0, 100.0, 80.0), true));
+    drawing.add_entity(lwpolyline(&square(120.0, 120.0, 20.0), true)); // a hole of part 1
+    let circle =
+        dxf::entities::Circle { center: dxf::Point::new(500.0, 300.0, 0.0), radius: 40.0, ..Default::default() };
+    drawing.add_entity(dxf::entities::Entity::new(dxf::entities::EntityType::Circle(circle)));
+    drawing.add_entity(dxf::entities::Entity::new(dxf::entities::EntityType::Line(dxf::entities::Line::default())));
+    drawing.save_file(&path).unwrap();
+    let layout = Layout::load(&path).unwrap();
+    assert_eq!(layout.parts.len(), 2, "{:?}", layout.notes);
+    let square_part = &layout.parts[0];
+    assert!((square_part.x_m - 0.14).abs() < 1e-9 && (square_part.y_m - 0.14).abs() < 1e-9);
+    assert!((square_part.width_m - 0.08).abs() < 1e-9);
+    assert_eq!(square_part.shape, PartShape::Polygon);
+    let disc = &layout.parts[1];
+    assert_eq!(disc.shape, PartShape::Circle);
+    assert!((disc.x_m - 0.5).abs() < 1e-9 && (disc.width_m - 0.08).abs() < 1e-9);
+    assert!(layout.notes.iter().any(|n| n.contains("sheet outline")), "{:?}", layout.notes);
+    assert!(layout.notes.iter().any(|n| n.contains("hole")), "{:?}", layout.notes);
+}
+
+#[test]
+fn dxf_with_an_open_polyline_is_an_error_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("open.dxf");
+    let mut drawing = dxf::Drawing::new();
+    drawing.add_entity(lwpolyline(&square(0.0, 0.0, 50.0), true));
+    drawing.add_entity(lwpolyline(&square(100.0, 0.0, 50.0), false));
+    drawing.save_file(&path).unwrap();
+    let err = Layout::load(&path).unwrap_err().to_string();
+    assert!(err.contains("open.dxf") && err.contains("entity #2") && err.contains("open polyline"), "{err}");
+}
+
+#[test]
+fn unknown_extension_and_missing_file_are_named() {
+    let err = Layout::load("/nonexistent/parts.csv").unwrap_err().to_string();
+    assert!(err.contains("/nonexistent/parts.csv"), "{err}");
+    let err = Layout::load("job.step").unwrap_err().to_string();
+    assert!(err.contains("job.step") && err.contains(".dxf"), "{err}");
+}
