@@ -29,6 +29,8 @@ enum Command {
     Plane(commands::plane::Args),
     /// Render a simulated robot cell (labware, door, belt, sheet) with exact ground truth.
     Sim(commands::sim::Args),
+    /// Check laser-cut parts on a sheet (seed 003): aligned, tilted, fallen or absent, with poses.
+    Sheet(commands::sheet::Args),
     /// Time the hot paths on this machine.
     Bench(commands::bench::Args),
 }
@@ -49,6 +51,7 @@ fn main() {
         Command::Plane(args) => commands::plane::run(args),
         Command::Bench(args) => commands::bench::run(args),
         Command::Sim(args) => commands::sim::run(args),
+        Command::Sheet(args) => commands::sheet::run(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");

@@ -81,6 +81,10 @@ pub struct SheetConfig {
     pub exposure: f64,
     /// Sensor noise on or off.
     pub noise: bool,
+    /// Every frame shows the same arrangement (consecutive captures of one sheet, as the
+    /// temporal median of seed 003 assumes), only the sensor noise differs; `false` draws a new
+    /// arrangement of states and tilts for every frame.
+    pub static_scene: bool,
 }
 
 impl Default for SheetConfig {
@@ -109,6 +113,7 @@ impl Default for SheetConfig {
             raw_depth: true,
             exposure: 1.3,
             noise: true,
+            static_scene: true,
         }
     }
 }
@@ -275,7 +280,8 @@ impl SheetConfig {
 
     pub(crate) fn scene(&self, seed: u64, frame_index: usize) -> Result<CellScene, SimError> {
         let fseed = frame_seed(seed, CellKind::Sheet, frame_index);
-        let mut rng = ChaCha8Rng::seed_from_u64(fseed);
+        let arrangement_frame = if self.static_scene { 0 } else { frame_index };
+        let mut rng = ChaCha8Rng::seed_from_u64(frame_seed(seed, CellKind::Sheet, arrangement_frame));
         let parts = self.parts()?;
         let t = self.thickness_m;
         let mut d = SceneDesc { background: [0.2, 0.2, 0.22], ..Default::default() };

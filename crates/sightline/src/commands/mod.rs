@@ -5,4 +5,5 @@ pub mod calibrate;
 pub mod cloud;
 pub mod info;
 pub mod plane;
+pub mod sheet;
 pub mod sim;

@@ -1,0 +1,88 @@
+//! `sightline sheet SCENE --layout parts.csv|job.dxf [--frames 3] [--serial /dev/ttyUSB0]`:
+//! the laser-cut part check of seed 003 on a recorded or simulated scene — per-part table, the
+//! Fig. 6b picture, and optionally each pick sent to an ABB robot over a serial line.
+
+use crate::dataset::Dataset;
+use anyhow::{Context, Result, bail};
+use sightline_serial::{LinkConfig, Pick, RobotLink};
+use sightline_tasks::sheet::{Layout, SheetConfig, analyze_sheet, annotate_depth};
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Scene folder (Kinect v1 frames, raw or metres).
+    scene: PathBuf,
+    /// Part layout from the cutting job: CSV, JSON or DXF. Defaults to SCENE/layout.csv.
+    #[arg(long)]
+    layout: Option<PathBuf>,
+    /// Frames in the temporal median (the paper uses 3).
+    #[arg(long, default_value_t = 3)]
+    frames: usize,
+    /// First frame of the median window.
+    #[arg(long, default_value_t = 0)]
+    first: usize,
+    /// Analysis settings (TOML with the fields of SheetConfig); the paper's defaults otherwise.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Where to write the Fig. 6b picture.
+    #[arg(long, default_value = "sheet.png")]
+    picture: PathBuf,
+    /// Print the report as JSON instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Serial port of the robot controller: each pickable part is sent and acknowledged.
+    #[arg(long)]
+    serial: Option<String>,
+    /// Baud rate of the serial port (8N1).
+    #[arg(long, default_value_t = 115_200)]
+    baud: u32,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let dataset = Dataset::open(&args.scene)?;
+    let layout_path = args.layout.clone().unwrap_or_else(|| args.scene.join("layout.csv"));
+    let layout = Layout::load(&layout_path)?;
+    let mut config = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+            toml::from_str::<SheetConfig>(&text).with_context(|| format!("{}", path.display()))?
+        }
+        None => SheetConfig::default(),
+    };
+    if args.frames == 0 {
+        bail!("--frames must be at least 1");
+    }
+    config.frames = args.frames;
+    let end = args.first + args.frames;
+    if end > dataset.len() {
+        bail!(
+            "{}: the median needs frames {}..{} but the scene has {}",
+            args.scene.display(),
+            args.first,
+            end,
+            dataset.len()
+        );
+    }
+    let frames = (args.first..end).map(|i| dataset.frame(i)).collect::<Result<Vec<_>>>()?;
+    let report = analyze_sheet(&frames, &layout, &config)?;
+    let base_from_depth = frames[frames.len() - 1].base_from_depth_camera();
+    let picture = annotate_depth(&report, &base_from_depth);
+    picture.save(&args.picture).with_context(|| format!("writing {}", args.picture.display()))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report.to_report())?);
+    } else {
+        print!("{}", report.to_table());
+        eprintln!("picture: {}", args.picture.display());
+    }
+    if let Some(port) = &args.serial {
+        let mut link = RobotLink::open(port, args.baud, LinkConfig::default())
+            .with_context(|| format!("opening robot link {port}"))?;
+        for part in report.parts.iter().filter(|p| p.pickable) {
+            let Some(target) = part.pose else { continue };
+            let pick = Pick { part_id: part.id, target, approach: part.approach_pose };
+            let seq = link.send(&pick).with_context(|| format!("sending part {} to {port}", part.id))?;
+            eprintln!("part {} sent as #{seq}, acknowledged", part.id);
+        }
+    }
+    Ok(())
+}
