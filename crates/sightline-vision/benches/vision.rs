@@ -10,7 +10,7 @@ use imageproc::geometric_transformations::{Border, Interpolation, Projection, wa
 use imageproc::rect::Rect;
 use nalgebra::Matrix3;
 use sightline_geometry::ransac::RansacConfig;
-use sightline_vision::features::{OrbConfig, detect_and_compute};
+use sightline_vision::features::{OrbConfig, OrbDetector, detect_and_compute};
 use sightline_vision::homography::{Correspondence, estimate_homography};
 use sightline_vision::matching::{MatchConfig, match_descriptors};
 use std::hint::black_box;
@@ -40,6 +40,11 @@ fn benches(c: &mut Criterion) {
     let full = scene(1920, 1080, 1);
     let orb = OrbConfig { n_features: 2000, ..OrbConfig::default() };
     c.bench_function("orb_1920x1080_2000", |b| b.iter(|| detect_and_compute(black_box(&full), &orb)));
+    if let Ok(mut detector) = OrbDetector::new(orb) {
+        c.bench_function("orb_1920x1080_2000_reused_detector", |b| {
+            b.iter(|| detector.detect_and_compute(black_box(&full)))
+        });
+    }
 
     // A rotated, scaled copy for matching and RANSAC.
     let (s, co) = 20f64.to_radians().sin_cos();

@@ -9,7 +9,7 @@
 //! Prints medians over R runs (default 15) after 2 warm-up runs, and with a label the mean
 //! corner error of the label rectangle against `--h` (label → scene).
 
-use sightline_vision::features::{OrbConfig, detect_and_compute};
+use sightline_vision::features::{OrbConfig, OrbDetector, detect_and_compute};
 use sightline_vision::homography::{Homography, rectangle_corners};
 use sightline_vision::matching::match_descriptors;
 use sightline_vision::{PlanarConfig, match_planar};
@@ -83,6 +83,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         f_scene.len(),
         show(ms_scene)
     );
+    let mut detector = OrbDetector::new(cfg)?;
+    let ms_reused = median_ms(runs, || {
+        let _ = detector.detect_and_compute(&scene);
+    });
+    println!("scene ORB with a reused OrbDetector (buffers kept between frames) median {}", show(ms_reused));
     if let Some(label_path) = paths.get(1) {
         let label = image::open(label_path)?.to_luma8();
         let f_label = detect_and_compute(&label, &cfg)?;

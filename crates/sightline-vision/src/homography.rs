@@ -9,6 +9,8 @@
 //! * Least squares (N ≥ 4 points): the right singular vector of the normalized 2N×9 system.
 //! * Residual: forward reprojection error `‖H·src − dst‖` in destination pixels, as OpenCV's
 //!   `findHomography` uses for RANSAC.
+//! * Refinement ([`refine_homography`]): Levenberg–Marquardt on that error over the inliers,
+//!   which the algebraic least squares does not minimise.
 //!
 //! Coordinates are pixels with pixel centres at integers.
 
@@ -354,6 +356,144 @@ pub fn estimate_homography(
         });
     }
     Ok(ransac(&HomographyEstimator, correspondences, config, needed)?)
+}
+
+/// Stopping rules of [`refine_homography`].
+const REFINE_MAX_ITERATIONS: usize = 30;
+
+/// Sum of squared reprojection errors of the normalized homography `h` (8 parameters,
+/// `h₃₃ = 1`) on normalized points, with its Gauss–Newton normal equations `JᵀJ` and `Jᵀr`
+/// when `normal` is given. `None` when a point maps to (near) infinity.
+fn reprojection_cost(
+    h: &SVector<f64, 8>,
+    points: &[(Point2<f64>, Point2<f64>, f64)],
+    mut normal: Option<(&mut SMatrix<f64, 8, 8>, &mut SVector<f64, 8>)>,
+) -> Option<f64> {
+    if let Some((jtj, jtr)) = normal.as_mut() {
+        jtj.fill(0.0);
+        jtr.fill(0.0);
+    }
+    let mut cost = 0.0;
+    for &(s, d, weight) in points {
+        let w = h[6] * s.x + h[7] * s.y + 1.0;
+        if !(w.is_finite() && w.abs() > 1e-12) {
+            return None;
+        }
+        let iw = 1.0 / w;
+        let u = (h[0] * s.x + h[1] * s.y + h[2]) * iw;
+        let v = (h[3] * s.x + h[4] * s.y + h[5]) * iw;
+        let (ru, rv) = (u - d.x, v - d.y);
+        cost += weight * (ru * ru + rv * rv);
+        if let Some((jtj, jtr)) = normal.as_mut() {
+            let (x, y) = (s.x * iw, s.y * iw);
+            let ju = SVector::<f64, 8>::from([x, y, iw, 0.0, 0.0, 0.0, -u * x, -u * y]);
+            let jv = SVector::<f64, 8>::from([0.0, 0.0, 0.0, x, y, iw, -v * x, -v * y]);
+            **jtj += (ju * ju.transpose() + jv * jv.transpose()) * weight;
+            **jtr += (ju * ru + jv * rv) * weight;
+        }
+    }
+    Some(cost)
+}
+
+/// Nonlinear refinement of a homography: Levenberg–Marquardt on the sum of squared forward
+/// reprojection errors `Σ ‖H·src − dst‖²` (destination pixels, the residual RANSAC scores),
+/// over the 8 parameters of `H` with `h₃₃ = 1` in Hartley-normalized coordinates (so that the
+/// parameters are of comparable size), as OpenCV's `findHomography` does after RANSAC.
+/// Start from `initial` (e.g. the RANSAC model) and give it its inliers only.
+///
+/// Never returns a model with a larger error than `initial` (steps that do not lower the cost
+/// are rejected). Errors: [`VisionError::TooFewCorrespondences`] below 4;
+/// [`VisionError::DegenerateHomography`] when the points cannot be normalized or `initial`
+/// sends one to infinity.
+pub fn refine_homography(initial: &Homography, correspondences: &[Correspondence]) -> Result<Homography, VisionError> {
+    refine_homography_weighted(initial, correspondences, &[])
+}
+
+/// [`refine_homography`] minimising `Σ wᵢ‖H·srcᵢ − dstᵢ‖²` (weights ≥ 0, e.g. the inverse
+/// variance of each match's localisation; an empty slice means all 1).
+///
+/// Errors: as [`refine_homography`], and [`VisionError::InvalidParameter`] when `weights` is
+/// neither empty nor one finite non-negative value per correspondence.
+pub fn refine_homography_weighted(
+    initial: &Homography,
+    correspondences: &[Correspondence],
+    weights: &[f64],
+) -> Result<Homography, VisionError> {
+    let n = correspondences.len();
+    if !(weights.is_empty() || weights.len() == n) {
+        return Err(VisionError::InvalidParameter {
+            name: "weights",
+            value: weights.len() as f64,
+            reason: "must be empty or one per correspondence",
+        });
+    }
+    if let Some(&bad) = weights.iter().find(|w| !(w.is_finite() && **w >= 0.0)) {
+        return Err(VisionError::InvalidParameter { name: "weights", value: bad, reason: "must be finite and >= 0" });
+    }
+    if n < 4 {
+        return Err(VisionError::TooFewCorrespondences { found: n, needed: 4 });
+    }
+    let degenerate = VisionError::DegenerateHomography { points: n };
+    let ts = normalization(correspondences.iter().map(|k| k.src)).ok_or(degenerate.clone())?;
+    let td = normalization(correspondences.iter().map(|k| k.dst)).ok_or(degenerate.clone())?;
+    let ts_inv = ts.try_inverse().ok_or(degenerate.clone())?;
+    let td_inv = td.try_inverse().ok_or(degenerate.clone())?;
+    let hn = td * initial.matrix * ts_inv;
+    if !(hn.norm().is_finite() && hn[(2, 2)].abs() > 1e-9 * hn.norm()) {
+        // h₃₃ = 0 in normalized coordinates (the centroid maps to infinity): keep the start.
+        return Ok(*initial);
+    }
+    let hn = hn / hn[(2, 2)];
+    let points: Vec<(Point2<f64>, Point2<f64>, f64)> = correspondences
+        .iter()
+        .enumerate()
+        .map(|(i, k)| (apply(&ts, k.src), apply(&td, k.dst), weights.get(i).copied().unwrap_or(1.0)))
+        .collect();
+    let mut h = SVector::<f64, 8>::from([
+        hn[(0, 0)],
+        hn[(0, 1)],
+        hn[(0, 2)],
+        hn[(1, 0)],
+        hn[(1, 1)],
+        hn[(1, 2)],
+        hn[(2, 0)],
+        hn[(2, 1)],
+    ]);
+    let mut jtj = SMatrix::<f64, 8, 8>::zeros();
+    let mut jtr = SVector::<f64, 8>::zeros();
+    let mut cost = reprojection_cost(&h, &points, Some((&mut jtj, &mut jtr))).ok_or(degenerate.clone())?;
+    let mut lambda = 1e-3;
+    for _ in 0..REFINE_MAX_ITERATIONS {
+        let mut accepted = false;
+        // Raise the damping until a step lowers the cost (or give up).
+        for _ in 0..10 {
+            let mut a = jtj;
+            for i in 0..8 {
+                a[(i, i)] += lambda * jtj[(i, i)].max(1e-12);
+            }
+            let Some(step) = a.cholesky().map(|c| c.solve(&(-jtr))) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let candidate = h + step;
+            match reprojection_cost(&candidate, &points, None) {
+                Some(c) if c.is_finite() && c < cost => {
+                    let relative = (cost - c) / cost.max(f64::MIN_POSITIVE);
+                    h = candidate;
+                    cost = reprojection_cost(&h, &points, Some((&mut jtj, &mut jtr))).ok_or(degenerate.clone())?;
+                    lambda = (lambda * 0.1).max(1e-12);
+                    accepted = relative > 1e-12;
+                    break;
+                }
+                _ => lambda *= 10.0,
+            }
+        }
+        if !accepted {
+            break;
+        }
+    }
+    let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0);
+    Ok(Homography::from_matrix(td_inv * hn * ts).unwrap_or(*initial))
 }
 
 #[cfg(test)]

@@ -9,8 +9,8 @@
 //!
 //! The flow for a planar mark is
 //! [`preprocess`] → [`features::detect_and_compute`] → [`matching::match_descriptors`] →
-//! [`homography::estimate_homography`] → [`homography::Homography::check_rectangle`], or in one
-//! call [`match_planar`].
+//! [`homography::estimate_homography`] → [`homography::refine_homography`] →
+//! [`homography::Homography::check_rectangle`], or in one call [`match_planar`].
 //!
 //! [`RansacConfig::seed`]: sightline_geometry::ransac::RansacConfig
 

@@ -4,7 +4,7 @@
 
 use crate::VisionError;
 use crate::features::Features;
-use crate::homography::{Correspondence, Homography, QuadCheck, estimate_homography};
+use crate::homography::{Correspondence, Homography, QuadCheck, estimate_homography, refine_homography_weighted};
 use crate::matching::{Match, MatchConfig, match_descriptors};
 use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
@@ -20,6 +20,12 @@ pub struct PlanarConfig {
     pub ransac: RansacConfig,
     /// Fewest inliers accepted.
     pub min_inliers: usize,
+    /// Refine the RANSAC homography by Levenberg–Marquardt on the inliers' reprojection error,
+    /// each match weighted by the inverse squared scale of its keypoints' pyramid levels
+    /// ([`refine_homography_weighted`]); the inlier set stays RANSAC's. Off by default: on the
+    /// Oxford pairs it helps graf (0.293 → 0.264 px) and bikes 1→2 (0.714 → 0.704 px) but not
+    /// bikes 1→3 (0.933 → 0.960 px), see BENCH_NOTES.md.
+    pub refine: bool,
 }
 
 impl Default for PlanarConfig {
@@ -28,6 +34,7 @@ impl Default for PlanarConfig {
             matching: MatchConfig::default(),
             ransac: RansacConfig { inlier_threshold: 3.0, max_iterations: 2000, confidence: 0.999, seed: 0 },
             min_inliers: 10,
+            refine: false,
         }
     }
 }
@@ -81,13 +88,30 @@ pub fn match_planar(reference: &Features, scene: &Features, config: &PlanarConfi
         })
         .collect();
     let fit = estimate_homography(&correspondences, &config.ransac, config.min_inliers)?;
-    let quad = fit.model.check_rectangle(f64::from(reference.width), f64::from(reference.height));
+    let inliers: Vec<Correspondence> = fit.inliers.iter().map(|&i| correspondences[i]).collect();
+    let model = if config.refine {
+        // Keypoint positions are only as precise as their pyramid level: weight each match by
+        // the inverse of its variance, taken ∝ the squared level scales of both keypoints.
+        let weights: Vec<f64> = fit
+            .inliers
+            .iter()
+            .map(|&i| {
+                let (r, s) = (reference.keypoints[matches[i].query], scene.keypoints[matches[i].train]);
+                let scale = |k: crate::features::KeyPoint| f64::from(k.size) / 31.0;
+                1.0 / (scale(r).powi(2) + scale(s).powi(2))
+            })
+            .collect();
+        refine_homography_weighted(&fit.model, &inliers, &weights).unwrap_or(fit.model)
+    } else {
+        fit.model
+    };
+    let quad = model.check_rectangle(f64::from(reference.width), f64::from(reference.height));
     Ok(PlanarMatch {
-        scene_from_reference: fit.model,
+        scene_from_reference: model,
         tentative_matches: matches.len(),
         inlier_count: fit.inliers.len(),
         inlier_matches: fit.inliers.iter().map(|&i| matches[i]).collect(),
-        inliers: fit.inliers.iter().map(|&i| correspondences[i]).collect(),
+        inliers,
         iterations: fit.iterations,
         quad,
     })

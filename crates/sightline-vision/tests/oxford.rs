@@ -41,6 +41,10 @@ fn pair_error(seq_dir: &str, target: &str, truth: Matrix3<f64>) -> f64 {
     let truth = Homography::from_matrix(truth).expect("regular ground truth");
     let corners = rectangle_corners(f64::from(img1.width()), f64::from(img1.height()));
     let err = planar.scene_from_reference.mean_transfer_difference(&truth, &corners);
+    let refined = match_planar(&f1, &f2, &PlanarConfig { refine: true, ..PlanarConfig::default() })
+        .expect("planar match with refinement");
+    let err_refined = refined.scene_from_reference.mean_transfer_difference(&truth, &corners);
+    println!("{seq_dir} img1->{target}: corner error without LM refinement {err:.3} px, with {err_refined:.3} px");
     println!(
         "{seq_dir} img1->{target}: {}x{} , kp {}/{}, tentative {}, inliers {}, iterations {}, corner error {err:.3} px, \
          convex {}, skew {:.1} deg ({:.0} ms)",

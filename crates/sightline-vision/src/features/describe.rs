@@ -95,6 +95,7 @@ pub(crate) fn disc_half_widths() -> [usize; HALF_PATCH + 1] {
 }
 
 /// Harris corner response at `(x, y)` over a 7x7 block (needs 4 px of margin).
+#[inline(always)]
 pub(crate) fn harris_response(img: &[u8], width: usize, x: usize, y: usize, k: f32) -> f32 {
     const BLOCK: usize = 7;
     let w = width;
@@ -118,6 +119,7 @@ pub(crate) fn harris_response(img: &[u8], width: usize, x: usize, y: usize, k: f
 
 /// Intensity-centroid orientation at `(x, y)`, radians, `atan2(m01, m10)` in image axes
 /// (x right, y down). Needs [`HALF_PATCH`] px of margin.
+#[inline(always)]
 pub(crate) fn ic_angle(img: &[u8], width: usize, x: usize, y: usize, umax: &[usize; HALF_PATCH + 1]) -> f32 {
     let center = y * width + x;
     let r = HALF_PATCH as i64;
@@ -180,6 +182,7 @@ fn rotated_offsets(xs: &[f32; 256], ys: &[f32; 256], cos: f32, sin: f32, w: i32)
 
 /// Steered BRIEF descriptor at `(x, y)` of the blurred level (needs 19 px of margin).
 /// Bit `i` (word `i / 64`, bit `i % 64`) is set when pair `i`'s first point is darker.
+#[inline(always)]
 pub(crate) fn steered_brief(blurred: &[u8], width: usize, x: usize, y: usize, angle: f32) -> [u64; 4] {
     let (sin, cos) = angle.sin_cos();
     let soa = pattern_soa();

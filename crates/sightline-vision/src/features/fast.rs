@@ -195,35 +195,90 @@ pub(crate) fn detect(img: &[u8], width: usize, rect: PixelRect, t: u8, scores: &
             // requirement `#[target_feature(enable = "avx2")]` puts on the caller.
             unsafe { scan_avx2(img, width, rect, t, scores, out) };
         } else {
-            scan(img, width, rect, t, scores, out);
+            scan(img, width, rect, t, scores, out, lane_mask);
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
-    scan(img, width, rect, t, scores, out);
-    suppress(width, scores, out, first);
+    scan(img, width, rect, t, scores, out, lane_mask);
+    debug_assert!(out[first..].windows(2).all(|p| (p[0].y, p[0].x) < (p[1].y, p[1].x)));
 }
 
 /// [`scan`] compiled with AVX2 so that the pretest runs 32 pixels per instruction.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn scan_avx2(img: &[u8], width: usize, rect: PixelRect, t: u8, scores: &mut [u8], out: &mut Vec<Corner>) {
-    scan(img, width, rect, t, scores, out);
+    use std::arch::x86_64::{__m256i, _mm256_cmpeq_epi8, _mm256_loadu_si256, _mm256_max_epu8, _mm256_movemask_epi8};
+    // One compare and one movemask instead of the generic 32-step fold.
+    let mask = |s: &[u8; LANES], t: u8| -> u32 {
+        let Some(t1) = t.checked_add(1) else { return 0 };
+        // SAFETY: `s` is 32 readable bytes (unaligned load); AVX2 is enabled on this function,
+        // which the closure inherits.
+        unsafe {
+            let v = _mm256_loadu_si256(s.as_ptr().cast::<__m256i>());
+            let ge = _mm256_cmpeq_epi8(_mm256_max_epu8(v, std::arch::x86_64::_mm256_set1_epi8(t1 as i8)), v);
+            _mm256_movemask_epi8(ge) as u32
+        }
+    };
+    scan(img, width, rect, t, scores, out, mask);
 }
 
-/// Finds all corners in `rect` (before suppression), writing their scores.
+/// Bit `i` set when `s[i] > t`.
 #[inline(always)]
-fn scan(img: &[u8], width: usize, rect: PixelRect, t: u8, scores: &mut [u8], out: &mut Vec<Corner>) {
+fn lane_mask(s: &[u8; LANES], t: u8) -> u32 {
+    s.iter().enumerate().fold(0u32, |m, (lane, &v)| m | (u32::from(v > t) << lane))
+}
+
+/// Finds all corners in `rect`, writing their scores, and appends those that survive 3x3
+/// non-maximum suppression to `out`. Each row is suppressed as soon as the row below it has
+/// been scanned, while its neighbourhood in the score map is still in cache.
+#[inline(always)]
+fn scan(
+    img: &[u8],
+    width: usize,
+    rect: PixelRect,
+    t: u8,
+    scores: &mut [u8],
+    out: &mut Vec<Corner>,
+    mask_of: impl Fn(&[u8; LANES], u8) -> u32,
+) {
+    // out[..keep]: suppressed; out[prev..]: the previous row's corners, not suppressed yet.
+    let mut keep = out.len();
+    let mut prev = keep;
+    for y in rect.y0..rect.y1 {
+        let cur = out.len();
+        scan_row(img, width, rect, y, t, scores, out, &mask_of);
+        keep = suppress(width, scores, out, prev..cur, keep);
+        out.copy_within(cur.., keep);
+        out.truncate(keep + (out.len() - cur));
+        prev = keep;
+    }
+    let end = out.len();
+    keep = suppress(width, scores, out, prev..end, keep);
+    out.truncate(keep);
+}
+
+/// Appends all corners of row `y` of `rect` (before suppression), writing their scores.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn scan_row(
+    img: &[u8],
+    width: usize,
+    rect: PixelRect,
+    y: usize,
+    t: u8,
+    scores: &mut [u8],
+    out: &mut Vec<Corner>,
+    mask_of: &impl Fn(&[u8; LANES], u8) -> u32,
+) {
     let w = width as isize;
     let offsets: [isize; 16] = CIRCLE.map(|(dx, dy)| dy * w + dx);
     let span = rect.x1 - rect.x0;
     if span < LANES {
-        for y in rect.y0..rect.y1 {
-            for x in rect.x0..rect.x1 {
-                let p = y * width + x;
-                if let Some(score) = full_test(img, p, &offsets, t) {
-                    scores[p] = score;
-                    out.push(Corner { x: x as u32, y: y as u32, score });
-                }
+        for x in rect.x0..rect.x1 {
+            let p = y * width + x;
+            if let Some(score) = full_test(img, p, &offsets, t) {
+                scores[p] = score;
+                out.push(Corner { x: x as u32, y: y as u32, score });
             }
         }
         return;
@@ -232,60 +287,59 @@ fn scan(img: &[u8], width: usize, rect: PixelRect, t: u8, scores: &mut [u8], out
     // lanes already covered are masked off.
     let full = span - span % LANES;
     let last = span - LANES;
-    for y in rect.y0..rect.y1 {
-        let row = y * width;
-        let base = row + rect.x0;
-        let mut rows: [&[u8]; 16] = [&[]; 16];
-        for (r, off) in rows.iter_mut().zip(&offsets) {
-            *r = &img[base.wrapping_add_signed(*off)..][..span];
+    let row = y * width;
+    let base = row + rect.x0;
+    let mut rows: [&[u8]; 16] = [&[]; 16];
+    for (r, off) in rows.iter_mut().zip(&offsets) {
+        *r = &img[base.wrapping_add_signed(*off)..][..span];
+    }
+    let center = &img[base..base + span];
+    let starts = (0..full).step_by(LANES).chain((full < span).then_some(last));
+    for lo in starts {
+        let Ok(c) = <&[u8; LANES]>::try_from(&center[lo..lo + LANES]) else { continue };
+        let mut ring: [&[u8; LANES]; 16] = [c; 16];
+        for (r, src) in ring.iter_mut().zip(&rows) {
+            if let Ok(a) = src[lo..lo + LANES].try_into() {
+                *r = a;
+            }
         }
-        let center = &img[base..base + span];
-        let starts = (0..full).step_by(LANES).chain((full < span).then_some(last));
-        for lo in starts {
-            let Ok(c) = <&[u8; LANES]>::try_from(&center[lo..lo + LANES]) else { continue };
-            let mut ring: [&[u8; LANES]; 16] = [c; 16];
-            for (r, src) in ring.iter_mut().zip(&rows) {
-                if let Ok(a) = src[lo..lo + LANES].try_into() {
-                    *r = a;
+        let (maybe_bright, maybe_dark) = pretest(c, &ring, t);
+        let s = match (maybe_bright, maybe_dark) {
+            (false, false) => continue,
+            (true, false) => arc_scores(c, &ring, true),
+            (false, true) => arc_scores(c, &ring, false),
+            (true, true) => {
+                let b = arc_scores(c, &ring, true);
+                let d = arc_scores(c, &ring, false);
+                let mut s = [0u8; LANES];
+                for i in 0..LANES {
+                    s[i] = b[i].max(d[i]);
                 }
+                s
             }
-            let (maybe_bright, maybe_dark) = pretest(c, &ring, t);
-            let s = match (maybe_bright, maybe_dark) {
-                (false, false) => continue,
-                (true, false) => arc_scores(c, &ring, true),
-                (false, true) => arc_scores(c, &ring, false),
-                (true, true) => {
-                    let b = arc_scores(c, &ring, true);
-                    let d = arc_scores(c, &ring, false);
-                    let mut s = [0u8; LANES];
-                    for i in 0..LANES {
-                        s[i] = b[i].max(d[i]);
-                    }
-                    s
-                }
-            };
-            // Lanes that are corners, as a bit mask (one movemask), then visit only those.
-            let mut mask = s.iter().enumerate().fold(0u32, |m, (lane, &v)| m | (u32::from(v > t) << lane));
-            if lo == last && full < span {
-                mask &= u32::MAX << (full - last);
-            }
-            while mask != 0 {
-                let lane = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                let p = base + lo + lane;
-                let score = s[lane] - 1;
-                scores[p] = score;
-                out.push(Corner { x: (p - row) as u32, y: y as u32, score });
-            }
+        };
+        // Lanes that are corners, as a bit mask (one movemask), then visit only those.
+        let mut mask = mask_of(&s, t);
+        if lo == last && full < span {
+            mask &= u32::MAX << (full - last);
+        }
+        while mask != 0 {
+            let lane = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            let p = base + lo + lane;
+            let score = s[lane] - 1;
+            scores[p] = score;
+            out.push(Corner { x: (p - row) as u32, y: y as u32, score });
         }
     }
 }
 
-/// 3x3 non-maximum suppression of `out[first..]` against the score map; ties go to the corner
-/// earlier in raster order.
-fn suppress(width: usize, scores: &[u8], out: &mut Vec<Corner>, first: usize) {
-    let mut keep = first;
-    for i in first..out.len() {
+/// 3x3 non-maximum suppression of `out[range]` against the score map, survivors moved to
+/// `out[keep..]` (`keep ≤ range.start`); returns the new `keep`. Ties go to the corner earlier
+/// in raster order.
+#[inline(always)]
+fn suppress(width: usize, scores: &[u8], out: &mut [Corner], range: std::ops::Range<usize>, mut keep: usize) -> usize {
+    for i in range {
         let c = out[i];
         let p = c.y as usize * width + c.x as usize;
         let s = c.score;
@@ -297,7 +351,7 @@ fn suppress(width: usize, scores: &[u8], out: &mut Vec<Corner>, first: usize) {
         out[keep] = c;
         keep += usize::from(wins);
     }
-    out.truncate(keep);
+    keep
 }
 
 #[cfg(test)]

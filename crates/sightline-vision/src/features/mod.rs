@@ -21,6 +21,26 @@
 //! to full resolution with pixel centres at integers, `x₀ = (x_k + 0.5)·W/W_k − 0.5` (OpenCV
 //! multiplies by the nominal scale, a ≤ 0.5·(s^k − 1) px shift at coarse levels).
 
+/// Runs `$generic(args)` compiled with AVX2 when the CPU has it.
+macro_rules! with_avx2 {
+    ($avx2:ident, $generic:ident, fn($($arg:ident: $ty:ty),*) -> $ret:ty) => {{
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn $avx2($($arg: $ty),*) -> $ret {
+            $generic($($arg),*)
+        }
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2, checked on the line above, which is the only
+                // requirement `#[target_feature(enable = "avx2")]` puts on the caller.
+                return unsafe { $avx2($($arg),*) };
+            }
+        }
+        $generic($($arg),*)
+    }};
+}
+
 mod describe;
 mod fast;
 mod pyramid;
@@ -30,7 +50,7 @@ use crate::preprocess::ensure_not_empty;
 use describe::{HALF_PATCH, disc_half_widths, harris_response, ic_angle, steered_brief};
 use fast::{Corner, PixelRect};
 use image::GrayImage;
-use pyramid::Plane;
+use pyramid::{PATCH, PATCH_RADIUS, ResizeScratch, blur_patch};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -251,24 +271,37 @@ fn distribute(cands: Vec<Candidate>, cells: usize, n: usize) -> Vec<Candidate> {
     out
 }
 
-/// Detects and describes keypoints on one level.
-fn process_level(level: &Level<'_>, quota: usize, config: &OrbConfig) -> Vec<(KeyPoint, Descriptor)> {
+/// Buffers of one pyramid level, kept by [`OrbDetector`] between calls.
+#[derive(Debug, Default)]
+struct LevelScratch {
+    /// FAST score map of the level (all zero between uses).
+    scores: Vec<u8>,
+    corners: Vec<Corner>,
+    /// The level's keypoints and descriptors.
+    out: Vec<(KeyPoint, Descriptor)>,
+}
+
+/// Detects and describes keypoints on one level into `scratch.out`.
+fn process_level(level: &Level<'_>, quota: usize, config: &OrbConfig, scratch: &mut LevelScratch) {
     let (w, h) = (level.width, level.height);
+    scratch.out.clear();
     let interior = PixelRect { x0: EDGE, y0: EDGE, x1: w - EDGE, y1: h - EDGE };
-    let mut scores = vec![0u8; w * h];
-    let mut corners: Vec<Corner> = Vec::new();
-    fast::detect(level.data, w, interior, config.fast_threshold, &mut scores, &mut corners);
+    let scores = &mut scratch.scores;
+    scores.clear();
+    scores.resize(w * h, 0);
+    let corners = &mut scratch.corners;
+    corners.clear();
+    fast::detect(level.data, w, interior, config.fast_threshold, scores, corners);
     let grid = Grid::new(interior, quota, config.features_per_cell);
     if config.min_fast_threshold > 0 && config.min_fast_threshold < config.fast_threshold {
         let mut filled = vec![false; grid.cells()];
-        for c in &corners {
+        for c in corners.iter() {
             filled[grid.cell_of(c.x, c.y) as usize] = true;
         }
         for (cell, _) in filled.iter().enumerate().filter(|(_, f)| !**f) {
-            fast::detect(level.data, w, grid.cell_rect(cell), config.min_fast_threshold, &mut scores, &mut corners);
+            fast::detect(level.data, w, grid.cell_rect(cell), config.min_fast_threshold, scores, corners);
         }
     }
-    drop(scores);
     let candidates: Vec<Candidate> = corners
         .iter()
         .map(|c| Candidate { x: c.x, y: c.y, cell: grid.cell_of(c.x, c.y), score: f32::from(c.score) })
@@ -280,29 +313,157 @@ fn process_level(level: &Level<'_>, quota: usize, config: &OrbConfig) -> Vec<(Ke
     let mut chosen = distribute(candidates, grid.cells(), quota);
     // Raster order, so that neighbouring keypoints' patches share cache lines.
     chosen.sort_unstable_by_key(|c| (c.y, c.x));
-    if chosen.is_empty() {
-        return Vec::new();
-    }
-    let blurred = pyramid::gaussian_blur(level.data, w, h);
+    describe_level(level, &chosen, &mut scratch.out);
+}
+
+/// Orientation and steered BRIEF of the chosen keypoints, each from its own blurred patch.
+fn describe_level(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) {
+    with_avx2!(
+        describe_level_avx2,
+        describe_level_generic,
+        fn(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) -> ()
+    )
+}
+
+#[inline(always)]
+fn describe_level_generic(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) {
+    let (w, h) = (level.width, level.height);
     let umax = disc_half_widths();
     let size = 2.0 * HALF_PATCH as f32 + 1.0;
-    chosen
-        .iter()
-        .map(|c| {
-            let (x, y) = (c.x as usize, c.y as usize);
-            let angle = ic_angle(level.data, w, x, y, &umax);
-            let desc = steered_brief(&blurred, w, x, y, angle);
-            let kp = KeyPoint {
-                x: (c.x as f32 + 0.5) * level.scale_x - 0.5,
-                y: (c.y as f32 + 0.5) * level.scale_y - 0.5,
-                angle,
-                response: c.score,
-                level: level.index,
-                size: size * level.scale_x,
-            };
-            (kp, desc)
-        })
-        .collect()
+    let mut patch = [0u8; PATCH * PATCH];
+    // Blurring each keypoint's patch costs about as much per pixel as blurring the level, so
+    // dense levels (small images, many keypoints) blur the level once instead: same values.
+    let whole = (chosen.len() * PATCH * PATCH > w * h).then(|| pyramid::gaussian_blur(level.data, w, h));
+    out.reserve(chosen.len());
+    for c in chosen {
+        let (x, y) = (c.x as usize, c.y as usize);
+        let angle = ic_angle(level.data, w, x, y, &umax);
+        let desc = match &whole {
+            Some(blurred) => steered_brief(blurred, w, x, y, angle),
+            None => {
+                blur_patch(level.data, w, h, x, y, &mut patch);
+                steered_brief(&patch, PATCH, PATCH_RADIUS, PATCH_RADIUS, angle)
+            }
+        };
+        let kp = KeyPoint {
+            x: (c.x as f32 + 0.5) * level.scale_x - 0.5,
+            y: (c.y as f32 + 0.5) * level.scale_y - 0.5,
+            angle,
+            response: c.score,
+            level: level.index,
+            size: size * level.scale_x,
+        };
+        out.push((kp, desc));
+    }
+}
+
+/// A reusable ORB detector: the same results as [`detect_and_compute`], but the pyramid,
+/// score maps and per-level buffers are kept between calls, which saves their allocation,
+/// page faults and zeroing when frames of one size come in a stream.
+#[derive(Debug)]
+pub struct OrbDetector {
+    config: OrbConfig,
+    planes: Vec<Vec<u8>>,
+    resize: ResizeScratch,
+    levels: Vec<LevelScratch>,
+}
+
+impl OrbDetector {
+    /// A detector with `config`.
+    ///
+    /// Errors: [`VisionError::InvalidParameter`] for a bad config.
+    pub fn new(config: OrbConfig) -> Result<Self, VisionError> {
+        config.validate()?;
+        Ok(Self::unchecked(config))
+    }
+
+    fn unchecked(config: OrbConfig) -> Self {
+        Self { config, planes: Vec::new(), resize: ResizeScratch::default(), levels: Vec::new() }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &OrbConfig {
+        &self.config
+    }
+
+    /// [`detect_and_compute`] with this detector's config and buffers.
+    ///
+    /// Errors: as [`detect_and_compute`].
+    pub fn detect_and_compute(&mut self, image: &GrayImage) -> Result<Features, VisionError> {
+        let (width, height) = image.dimensions();
+        ensure_not_empty(width, height)?;
+        self.run(image)
+    }
+
+    fn run(&mut self, image: &GrayImage) -> Result<Features, VisionError> {
+        let config = &self.config;
+        let (width, height) = image.dimensions();
+        if width < MIN_IMAGE_SIDE || height < MIN_IMAGE_SIDE {
+            return Err(VisionError::ImageTooSmall {
+                width,
+                height,
+                min_width: MIN_IMAGE_SIDE,
+                min_height: MIN_IMAGE_SIDE,
+            });
+        }
+        // Level sizes; stop at the first level too small to hold a keypoint.
+        let mut sizes = vec![(width as usize, height as usize)];
+        for k in 1..config.n_levels {
+            let s = f64::from(config.scale_factor).powi(k as i32);
+            let lw = (f64::from(width) / s).round() as usize;
+            let lh = (f64::from(height) / s).round() as usize;
+            if lw < MIN_IMAGE_SIDE as usize || lh < MIN_IMAGE_SIDE as usize {
+                break;
+            }
+            sizes.push((lw, lh));
+        }
+        // Quotas in geometric progression, the remainder to the coarsest level (OpenCV).
+        let levels = sizes.len();
+        let f = 1.0 / f64::from(config.scale_factor);
+        let first = config.n_features as f64 * (1.0 - f) / (1.0 - f.powi(levels as i32));
+        let mut quotas: Vec<usize> = (0..levels).map(|k| (first * f.powi(k as i32)).round() as usize).collect();
+        let assigned: usize = quotas[..levels - 1].iter().sum();
+        quotas[levels - 1] = config.n_features.saturating_sub(assigned);
+
+        self.planes.resize_with(levels - 1, Vec::new);
+        for k in 1..levels {
+            let (pw, ph) = sizes[k - 1];
+            let (lw, lh) = sizes[k];
+            let (done, rest) = self.planes.split_at_mut(k - 1);
+            let prev: &[u8] = if k == 1 { image.as_raw() } else { &done[k - 2] };
+            pyramid::downscale_into(prev, pw, ph, lw, lh, &mut rest[0], &mut self.resize);
+        }
+        let views: Vec<Level<'_>> = sizes
+            .iter()
+            .enumerate()
+            .map(|(k, &(lw, lh))| Level {
+                data: if k == 0 { image.as_raw() } else { &self.planes[k - 1] },
+                width: lw,
+                height: lh,
+                scale_x: width as f32 / lw as f32,
+                scale_y: height as f32 / lh as f32,
+                index: k as u8,
+            })
+            .collect();
+        self.levels.resize_with(levels, LevelScratch::default);
+        views
+            .par_iter()
+            .zip(quotas.par_iter())
+            .zip(self.levels[..levels].par_iter_mut())
+            .for_each(|((level, &quota), scratch)| process_level(level, quota, config, scratch));
+        let per_level = &self.levels[..levels];
+        let total: usize = per_level.iter().map(|l| l.out.len()).sum();
+        if total == 0 {
+            return Err(VisionError::NoFeatures { width, height, fast_threshold: config.fast_threshold });
+        }
+        let mut features =
+            Features { keypoints: Vec::with_capacity(total), descriptors: Vec::with_capacity(total), width, height };
+        for &(kp, desc) in per_level.iter().flat_map(|l| &l.out) {
+            features.keypoints.push(kp);
+            features.descriptors.push(desc);
+        }
+        Ok(features)
+    }
 }
 
 /// ORB: detects up to [`OrbConfig::n_features`] keypoints on an 8-bit gray image and computes
@@ -315,66 +476,7 @@ pub fn detect_and_compute(image: &GrayImage, config: &OrbConfig) -> Result<Featu
     let (width, height) = image.dimensions();
     ensure_not_empty(width, height)?;
     config.validate()?;
-    if width < MIN_IMAGE_SIDE || height < MIN_IMAGE_SIDE {
-        return Err(VisionError::ImageTooSmall {
-            width,
-            height,
-            min_width: MIN_IMAGE_SIDE,
-            min_height: MIN_IMAGE_SIDE,
-        });
-    }
-    // Level sizes; stop at the first level too small to hold a keypoint.
-    let mut sizes = vec![(width as usize, height as usize)];
-    for k in 1..config.n_levels {
-        let s = f64::from(config.scale_factor).powi(k as i32);
-        let lw = (f64::from(width) / s).round() as usize;
-        let lh = (f64::from(height) / s).round() as usize;
-        if lw < MIN_IMAGE_SIDE as usize || lh < MIN_IMAGE_SIDE as usize {
-            break;
-        }
-        sizes.push((lw, lh));
-    }
-    // Quotas in geometric progression, the remainder to the coarsest level (OpenCV).
-    let levels = sizes.len();
-    let f = 1.0 / f64::from(config.scale_factor);
-    let first = config.n_features as f64 * (1.0 - f) / (1.0 - f.powi(levels as i32));
-    let mut quotas: Vec<usize> = (0..levels).map(|k| (first * f.powi(k as i32)).round() as usize).collect();
-    let assigned: usize = quotas[..levels - 1].iter().sum();
-    quotas[levels - 1] = config.n_features.saturating_sub(assigned);
-
-    let mut planes: Vec<Plane> = Vec::with_capacity(levels - 1);
-    for &(lw, lh) in sizes.iter().skip(1) {
-        let next = match planes.last() {
-            Some(prev) => pyramid::downscale(&prev.data, prev.width, prev.height, lw, lh),
-            None => pyramid::downscale(image.as_raw(), width as usize, height as usize, lw, lh),
-        };
-        planes.push(next);
-    }
-    let views: Vec<Level<'_>> = sizes
-        .iter()
-        .enumerate()
-        .map(|(k, &(lw, lh))| Level {
-            data: if k == 0 { image.as_raw() } else { &planes[k - 1].data },
-            width: lw,
-            height: lh,
-            scale_x: width as f32 / lw as f32,
-            scale_y: height as f32 / lh as f32,
-            index: k as u8,
-        })
-        .collect();
-    let per_level: Vec<Vec<(KeyPoint, Descriptor)>> =
-        views.par_iter().zip(quotas.par_iter()).map(|(level, &quota)| process_level(level, quota, config)).collect();
-    let total: usize = per_level.iter().map(Vec::len).sum();
-    if total == 0 {
-        return Err(VisionError::NoFeatures { width, height, fast_threshold: config.fast_threshold });
-    }
-    let mut features =
-        Features { keypoints: Vec::with_capacity(total), descriptors: Vec::with_capacity(total), width, height };
-    for (kp, desc) in per_level.into_iter().flatten() {
-        features.keypoints.push(kp);
-        features.descriptors.push(desc);
-    }
-    Ok(features)
+    OrbDetector::unchecked(*config).run(image)
 }
 
 #[cfg(test)]

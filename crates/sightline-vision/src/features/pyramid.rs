@@ -2,14 +2,6 @@
 //! σ = 2 Gaussian that ORB applies before sampling BRIEF pairs (OpenCV `ORB::detectAndCompute`).
 //! Both in 8-bit fixed point, written as slice loops the compiler vectorises.
 
-/// A grayscale image as a plain row-major buffer.
-#[derive(Debug, Clone)]
-pub(crate) struct Plane {
-    pub data: Vec<u8>,
-    pub width: usize,
-    pub height: usize,
-}
-
 /// Source index and weight (of the right/lower neighbour, 0..=256) for each destination pixel
 /// along one axis, with pixel centres at integers: `src = (dst + 0.5) · ratio − 0.5`.
 fn axis_map(src_len: usize, dst_len: usize) -> Vec<(usize, u32)> {
@@ -25,42 +17,176 @@ fn axis_map(src_len: usize, dst_len: usize) -> Vec<(usize, u32)> {
         .collect()
 }
 
-/// Runs `$generic(args)` compiled with AVX2 when the CPU has it.
-macro_rules! with_avx2 {
-    ($avx2:ident, $generic:ident, fn($($arg:ident: $ty:ty),*) -> $ret:ty) => {{
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2")]
-        fn $avx2($($arg: $ty),*) -> $ret {
-            $generic($($arg),*)
-        }
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2, checked on the line above, which is the only
-                // requirement `#[target_feature(enable = "avx2")]` puts on the caller.
-                return unsafe { $avx2($($arg),*) };
-            }
-        }
-        $generic($($arg),*)
-    }};
-}
-
 /// Bilinear resize of `src` (`src_w × src_h`) to `dst_w × dst_h` (all ≥ 2, no upscaling).
-pub(crate) fn downscale(src: &[u8], src_w: usize, src_h: usize, dst_w: usize, dst_h: usize) -> Plane {
-    with_avx2!(
-        downscale_avx2,
-        downscale_generic,
-        fn(src: &[u8], src_w: usize, src_h: usize, dst_w: usize, dst_h: usize) -> Plane
-    )
+#[cfg(test)]
+fn downscale(src: &[u8], src_w: usize, src_h: usize, dst_w: usize, dst_h: usize) -> Vec<u8> {
+    let mut data = Vec::new();
+    let mut scratch = ResizeScratch::default();
+    downscale_into(src, src_w, src_h, dst_w, dst_h, &mut data, &mut scratch);
+    data
 }
 
+/// Buffers of [`downscale_into`], kept between calls.
+#[derive(Debug, Default)]
+pub(crate) struct ResizeScratch {
+    /// Horizontally resampled source rows (×256, exact in u16), two of them.
+    rows: [Vec<u16>; 2],
+}
+
+/// The horizontal resampling of one level pair, 8 destination pixels at a time: for group `g`
+/// (destination pixels `8g..8g + 8`) the 16 source bytes from `base[g]` hold every pixel the
+/// group reads, and `left[g]` / `right[g]` are `pshufb` controls that spread the left and right
+/// neighbours of each destination pixel into u16 lanes.
+struct HorizontalPlan {
+    base: Vec<usize>,
+    left: Vec<[u8; 16]>,
+    right: Vec<[u8; 16]>,
+    w_left: Vec<[u16; 8]>,
+    w_right: Vec<[u16; 8]>,
+}
+
+impl HorizontalPlan {
+    /// Groups from the start of the row while they fit in a 16-byte load; the rest of the row
+    /// is left to the scalar loop.
+    fn new(xs: &[(usize, u32)], src_w: usize) -> Self {
+        let mut plan =
+            Self { base: Vec::new(), left: Vec::new(), right: Vec::new(), w_left: Vec::new(), w_right: Vec::new() };
+        for group in xs.chunks_exact(8) {
+            let base = group[0].0;
+            let fits = group.iter().all(|&(j, _)| j >= base && j + 1 - base < 16) && base + 16 <= src_w;
+            if !fits {
+                break;
+            }
+            let mut left = [0x80u8; 16];
+            let mut right = [0x80u8; 16];
+            for (k, &(j, _)) in group.iter().enumerate() {
+                left[2 * k] = (j - base) as u8;
+                right[2 * k] = (j + 1 - base) as u8;
+            }
+            plan.base.push(base);
+            plan.left.push(left);
+            plan.right.push(right);
+            plan.w_left.push(std::array::from_fn(|k| (256 - group[k].1) as u16));
+            plan.w_right.push(std::array::from_fn(|k| group[k].1 as u16));
+        }
+        plan
+    }
+}
+
+/// `out[d] = row[j]·(256 − w) + row[j + 1]·w` for each destination pixel `d` with
+/// `xs[d] = (j, w)`: exact in u16 (at most 255·256).
+fn horizontal_scalar(row: &[u8], xs: &[(usize, u32)], out: &mut [u16]) {
+    for (o, &(j, wx)) in out.iter_mut().zip(xs) {
+        let (Some(&a), Some(&b)) = (row.get(j), row.get(j + 1)) else { continue };
+        *o = u16::from(a) * (256 - wx) as u16 + u16::from(b) * wx as u16;
+    }
+}
+
+/// [`horizontal_scalar`] with the plan's groups done by SSSE3 byte shuffles.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn horizontal_simd(row: &[u8], xs: &[(usize, u32)], plan: &HorizontalPlan, out: &mut [u16]) {
+    use std::arch::x86_64::{
+        __m128i, _mm_add_epi16, _mm_loadu_si128, _mm_mullo_epi16, _mm_shuffle_epi8, _mm_storeu_si128,
+    };
+    let groups = plan.base.len().min(out.len() / 8);
+    for g in 0..groups {
+        let base = plan.base[g];
+        let (Some(src), Some(dst)) = (row.get(base..base + 16), out.get_mut(8 * g..8 * g + 8)) else { break };
+        // SAFETY: `src` is 16 readable bytes and `dst` 8 writable u16 (16 bytes), both checked
+        // by the slicing above; the control and weight arrays are 16 bytes each; unaligned
+        // loads and stores have no alignment requirement; AVX2 (hence SSSE3) is enabled.
+        unsafe {
+            let v = _mm_loadu_si128(src.as_ptr().cast::<__m128i>());
+            let a = _mm_shuffle_epi8(v, _mm_loadu_si128(plan.left[g].as_ptr().cast::<__m128i>()));
+            let b = _mm_shuffle_epi8(v, _mm_loadu_si128(plan.right[g].as_ptr().cast::<__m128i>()));
+            let wa = _mm_loadu_si128(plan.w_left[g].as_ptr().cast::<__m128i>());
+            let wb = _mm_loadu_si128(plan.w_right[g].as_ptr().cast::<__m128i>());
+            let r = _mm_add_epi16(_mm_mullo_epi16(a, wa), _mm_mullo_epi16(b, wb));
+            _mm_storeu_si128(dst.as_mut_ptr().cast::<__m128i>(), r);
+        }
+    }
+    let done = 8 * groups;
+    horizontal_scalar(row, &xs[done..], &mut out[done..]);
+}
+
+/// `out = round((a·(256 − w) + b·w) / 65536)` per pixel.
 #[inline(always)]
-fn downscale_generic(src: &[u8], src_w: usize, src_h: usize, dst_w: usize, dst_h: usize) -> Plane {
+fn vertical_blend(a: &[u16], b: &[u16], wy: u32, out: &mut [u8]) {
+    for ((o, &va), &vb) in out.iter_mut().zip(a).zip(b) {
+        *o = ((u32::from(va) * (256 - wy) + u32::from(vb) * wy + (1 << 15)) >> 16) as u8;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn vertical_blend_avx2(a: &[u16], b: &[u16], wy: u32, out: &mut [u8]) {
+    vertical_blend(a, b, wy, out);
+}
+
+/// Bilinear resize of `src` (`src_w × src_h`) into `dst` (resized to `dst_w × dst_h`; all
+/// sides ≥ 2, no upscaling), in 8-bit fixed point with weights in 1/256: horizontal pass per
+/// source row (exact in u16, each source row once), then the vertical blend rounded once —
+/// the same integers as blending vertically first.
+pub(crate) fn downscale_into(
+    src: &[u8],
+    src_w: usize,
+    src_h: usize,
+    dst_w: usize,
+    dst_h: usize,
+    dst: &mut Vec<u8>,
+    scratch: &mut ResizeScratch,
+) {
+    let xs = axis_map(src_w, dst_w);
+    let ys = axis_map(src_h, dst_h);
+    dst.clear();
+    dst.resize(dst_w * dst_h, 0);
+    #[cfg(target_arch = "x86_64")]
+    let simd = std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(target_arch = "x86_64")]
+    let plan = if simd { HorizontalPlan::new(&xs, src_w) } else { HorizontalPlan::new(&[], src_w) };
+    let horizontal = |i: usize, out: &mut Vec<u16>| {
+        out.resize(dst_w, 0);
+        let row = &src[i * src_w..(i + 1) * src_w];
+        #[cfg(target_arch = "x86_64")]
+        if simd {
+            // SAFETY: the CPU supports AVX2, checked when `simd` was set, which is the only
+            // requirement `#[target_feature(enable = "avx2")]` puts on the caller.
+            unsafe { horizontal_simd(row, &xs, &plan, out) };
+            return;
+        }
+        horizontal_scalar(row, &xs, out);
+    };
+    // Source rows held in `scratch.rows[0]` and `[1]`.
+    let mut held = [usize::MAX; 2];
+    for (row_out, &(i, wy)) in dst.chunks_exact_mut(dst_w).zip(&ys) {
+        if held != [i, i + 1] {
+            if held[1] == i {
+                scratch.rows.swap(0, 1);
+            } else {
+                horizontal(i, &mut scratch.rows[0]);
+            }
+            horizontal(i + 1, &mut scratch.rows[1]);
+            held = [i, i + 1];
+        }
+        let [a, b] = &scratch.rows;
+        #[cfg(target_arch = "x86_64")]
+        if simd {
+            // SAFETY: as above, AVX2 is available.
+            unsafe { vertical_blend_avx2(a, b, wy, row_out) };
+            continue;
+        }
+        vertical_blend(a, b, wy, row_out);
+    }
+}
+
+/// The previous implementation (vertical blend first), kept as the reference the fast path
+/// must reproduce bit for bit.
+#[cfg(test)]
+fn downscale_reference(src: &[u8], src_w: usize, src_h: usize, dst_w: usize, dst_h: usize) -> Vec<u8> {
     let xs = axis_map(src_w, dst_w);
     let ys = axis_map(src_h, dst_h);
     let mut data = vec![0u8; dst_w * dst_h];
-    // Vertical blend of the two source rows (vectorised, ×256 in u16), then the horizontal
-    // blend gathers from that one row.
     let mut vrow = vec![0u16; src_w];
     for (row_out, &(i, wy)) in data.chunks_exact_mut(dst_w).zip(&ys) {
         let a = &src[i * src_w..(i + 1) * src_w];
@@ -70,23 +196,70 @@ fn downscale_generic(src: &[u8], src_w: usize, src_h: usize, dst_w: usize, dst_h
             *v = u16::from(pa) * wa + u16::from(pb) * wb;
         }
         for (o, &(j, wx)) in row_out.iter_mut().zip(&xs) {
-            let Some(&[va, vb]) = vrow.get(j..j + 2).and_then(|p| <&[u16; 2]>::try_from(p).ok()) else { continue };
-            *o = ((u32::from(va) * (256 - wx) + u32::from(vb) * wx + (1 << 15)) >> 16) as u8;
+            *o = ((u32::from(vrow[j]) * (256 - wx) + u32::from(vrow[j + 1]) * wx + (1 << 15)) >> 16) as u8;
         }
     }
-    Plane { data, width: dst_w, height: dst_h }
+    data
 }
 
 /// 7-tap Gaussian, σ = 2, ×256 (sums to 256).
 const GAUSS7: [u16; 7] = [18, 34, 49, 54, 49, 34, 18];
 
-/// 7x7 Gaussian blur (σ = 2), borders replicated. Needs width and height ≥ 7.
-pub(crate) fn gaussian_blur(src: &[u8], w: usize, h: usize) -> Vec<u8> {
-    with_avx2!(gaussian_blur_avx2, gaussian_blur_generic, fn(src: &[u8], w: usize, h: usize) -> Vec<u8>)
+/// Half side of the blurred patch BRIEF samples: pattern points are at most 13 px from the
+/// keypoint along each axis, so rotated they stay within `round(13·√2) = 18` px.
+pub(crate) const PATCH_RADIUS: usize = 18;
+/// Side of the blurred patch.
+pub(crate) const PATCH: usize = 2 * PATCH_RADIUS + 1;
+/// Source window of the patch: the patch plus the kernel's half width on each side.
+const WINDOW: usize = PATCH + 6;
+
+/// The `PATCH × PATCH` block centred on `(x, y)` of the 7x7, σ = 2 Gaussian blur of `src`
+/// (`w × h`, borders replicated), row-major into `out`: the same 8-bit values, rounding and
+/// border handling as blurring the whole level (OpenCV's `GaussianBlur(7x7, 2)` before
+/// sampling BRIEF pairs), computed only where a keypoint samples it. Needs
+/// `PATCH_RADIUS ≤ x < w − PATCH_RADIUS`, likewise `y`.
+#[inline(always)]
+pub(crate) fn blur_patch(src: &[u8], w: usize, h: usize, x: usize, y: usize, out: &mut [u8; PATCH * PATCH]) {
+    let x0 = x as isize - (PATCH_RADIUS + 3) as isize;
+    let y0 = y as isize - (PATCH_RADIUS + 3) as isize;
+    let clamp = |v: isize, len: usize| v.clamp(0, len as isize - 1) as usize;
+    let inside_x = x0 >= 0 && x0 as usize + WINDOW <= w;
+    // Horizontal pass over the WINDOW source rows (rows replicated at the border).
+    let mut rows = [[0u8; PATCH]; WINDOW];
+    for (r, tmp) in rows.iter_mut().enumerate() {
+        let sy = clamp(y0 + r as isize, h);
+        let line = &src[sy * w..(sy + 1) * w];
+        let window: [u8; WINDOW] = match line.get(x0.max(0) as usize..).and_then(|l| l.get(..WINDOW)) {
+            Some(s) if inside_x => std::array::from_fn(|i| s[i]),
+            _ => std::array::from_fn(|i| line[clamp(x0 + i as isize, w)]),
+        };
+        let mut acc = [128u16; PATCH];
+        for (k, &g) in GAUSS7.iter().enumerate() {
+            for (a, &v) in acc.iter_mut().zip(&window[k..k + PATCH]) {
+                *a += g * u16::from(v);
+            }
+        }
+        for (t, a) in tmp.iter_mut().zip(acc) {
+            *t = (a >> 8) as u8;
+        }
+    }
+    for (r, out_row) in out.chunks_exact_mut(PATCH).enumerate() {
+        let mut acc = [128u16; PATCH];
+        for (k, &g) in GAUSS7.iter().enumerate() {
+            for (a, &v) in acc.iter_mut().zip(&rows[r + k]) {
+                *a += g * u16::from(v);
+            }
+        }
+        for (o, a) in out_row.iter_mut().zip(acc) {
+            *o = (a >> 8) as u8;
+        }
+    }
 }
 
+/// 7x7 Gaussian blur (σ = 2), borders replicated. Needs width and height ≥ 7.
+/// The whole level blurred (the values [`blur_patch`] reproduces block by block).
 #[inline(always)]
-fn gaussian_blur_generic(src: &[u8], w: usize, h: usize) -> Vec<u8> {
+pub(crate) fn gaussian_blur(src: &[u8], w: usize, h: usize) -> Vec<u8> {
     let mut tmp = vec![0u8; w * h];
     let mut acc = vec![0u16; w];
     for (row, out) in src.chunks_exact(w).zip(tmp.chunks_exact_mut(w)) {
@@ -139,13 +312,60 @@ mod tests {
     fn blur_keeps_constant_and_downscale_keeps_ramp() {
         let flat = vec![77u8; 40 * 30];
         assert!(gaussian_blur(&flat, 40, 30).iter().all(|&v| v == 77));
+        let mut patch = [0u8; PATCH * PATCH];
+        blur_patch(&flat, 40, 30, 20, 18, &mut patch);
+        assert!(patch.iter().all(|&v| v == 77));
         // A horizontal ramp I = 2x stays a ramp with slope 2·ratio at the half-pixel positions.
         let ramp: Vec<u8> = (0..30).flat_map(|_| (0..120).map(|x| (2 * x) as u8)).collect();
         let small = downscale(&ramp, 120, 30, 100, 25);
         for x in 2..98 {
             let expect = 2.0 * ((x as f64 + 0.5) * 1.2 - 0.5);
-            let got = f64::from(small.data[10 * 100 + x]);
+            let got = f64::from(small[10 * 100 + x]);
             assert!((got - expect).abs() <= 1.0, "x={x}: {got} vs {expect}");
+        }
+    }
+
+    /// Noise image for the bit-exactness checks.
+    fn noise(w: usize, h: usize, seed: u32) -> Vec<u8> {
+        let mut state = seed;
+        (0..w * h)
+            .map(|_| {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (state >> 24) as u8
+            })
+            .collect()
+    }
+
+    #[test]
+    fn patch_blur_equals_whole_blur_everywhere_including_borders() {
+        let (w, h) = (83usize, 61usize);
+        let img = noise(w, h, 7);
+        let full = gaussian_blur(&img, w, h);
+        let mut patch = [0u8; PATCH * PATCH];
+        for y in PATCH_RADIUS..h - PATCH_RADIUS {
+            for x in PATCH_RADIUS..w - PATCH_RADIUS {
+                blur_patch(&img, w, h, x, y, &mut patch);
+                for dy in 0..PATCH {
+                    for dx in 0..PATCH {
+                        let expect = full[(y + dy - PATCH_RADIUS) * w + x + dx - PATCH_RADIUS];
+                        assert_eq!(patch[dy * PATCH + dx], expect, "({x},{y}) + ({dx},{dy})");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn downscale_is_bit_exact_with_the_reference() {
+        for &(sw, sh, dw, dh) in &[
+            (1920usize, 1080usize, 1600usize, 900usize),
+            (1600, 900, 1333, 750),
+            (301, 203, 251, 169),
+            (64, 40, 33, 20),
+        ] {
+            let img = noise(sw, sh, (sw * 31 + dw) as u32);
+            let fast = downscale(&img, sw, sh, dw, dh);
+            assert_eq!(fast, downscale_reference(&img, sw, sh, dw, dh), "{sw}x{sh} -> {dw}x{dh}");
         }
     }
 }

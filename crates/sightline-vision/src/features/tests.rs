@@ -121,3 +121,15 @@ fn rotated_and_scaled_copy_gives_the_true_homography() {
     assert!(err < 2.0, "corner error {err} px");
     assert!(planar.inlier_count >= 50, "{} inliers", planar.inlier_count);
 }
+
+#[test]
+fn reused_detector_gives_the_same_features_as_fresh_calls() {
+    let cfg = OrbConfig { n_features: 800, ..OrbConfig::default() };
+    let mut detector = OrbDetector::new(cfg).expect("valid config");
+    // Different sizes in turn, so that every buffer is reused at another size.
+    for (w, h, seed) in [(640u32, 480u32, 11u64), (300, 200, 12), (640, 480, 13), (1024, 600, 14)] {
+        let img = textured(w, h, seed);
+        assert_eq!(detector.detect_and_compute(&img), detect_and_compute(&img, &cfg), "{w}x{h}");
+    }
+    assert!(OrbDetector::new(OrbConfig { n_levels: 0, ..cfg }).is_err());
+}

@@ -146,3 +146,52 @@ fn rectangle_checks_report_geometry() {
     let wild = Homography::from_matrix(Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, -0.01, 0.0, 1.0)).expect("regular");
     assert!(!wild.check_rectangle(200.0, 100.0).convex);
 }
+
+/// Root-mean-square forward reprojection error, px.
+fn rms(h: &Homography, corr: &[Correspondence]) -> f64 {
+    let sum: f64 = corr.iter().map(|c| HomographyEstimator.residual(h, c).powi(2)).sum();
+    (sum / corr.len() as f64).sqrt()
+}
+
+#[test]
+fn refinement_lowers_the_reprojection_and_corner_errors_on_noisy_points() {
+    // Strong perspective, points in one part of the image only: where the algebraic fit is
+    // furthest from the maximum-likelihood one.
+    let h = make_h(0.4, 1.1, 60.0, 30.0, 8e-4, -5e-4);
+    let (mut dlt_err, mut lm_err) = (0.0, 0.0);
+    for seed in 0..20u64 {
+        let mut rng = Lcg(seed + 100);
+        let corr: Vec<Correspondence> = (0..60)
+            .map(|_| {
+                let src = Point2::new(rng.next() * 400.0, rng.next() * 300.0);
+                let p = h.project(src).expect("finite");
+                // ±1.5 px uniform noise.
+                Correspondence { src, dst: Point2::new(p.x + 3.0 * rng.next() - 1.5, p.y + 3.0 * rng.next() - 1.5) }
+            })
+            .collect();
+        let algebraic = dlt(&corr).expect("dlt");
+        let refined = refine_homography(&algebraic, &corr).expect("refine");
+        assert!(rms(&refined, &corr) <= rms(&algebraic, &corr), "seed {seed}: cost went up");
+        dlt_err += algebraic.mean_transfer_difference(&h, &corners_640());
+        lm_err += refined.mean_transfer_difference(&h, &corners_640());
+    }
+    println!("mean corner error over 20 noisy sets: DLT {:.3} px, refined {:.3} px", dlt_err / 20.0, lm_err / 20.0);
+    assert!(lm_err < 0.95 * dlt_err, "refined {lm_err} vs DLT {dlt_err}");
+
+    // From a start off by several pixels it converges to the noise-free answer.
+    let mut rng = Lcg(5);
+    let exact: Vec<Correspondence> = (0..30)
+        .map(|_| {
+            let src = Point2::new(rng.next() * 640.0, rng.next() * 480.0);
+            Correspondence { src, dst: h.project(src).expect("finite") }
+        })
+        .collect();
+    let off = Homography::from_matrix(Matrix3::new(1.0, 0.01, 6.0, -0.01, 1.0, -4.0, 0.0, 0.0, 1.0) * h.matrix)
+        .expect("regular");
+    let refined = refine_homography(&off, &exact).expect("refine");
+    assert!(refined.mean_transfer_difference(&h, &corners_640()) < 1e-6);
+    assert!(matches!(
+        refine_homography(&h, &exact[..3]),
+        Err(VisionError::TooFewCorrespondences { found: 3, needed: 4 })
+    ));
+}
