@@ -29,8 +29,16 @@ enum Command {
     Plane(commands::plane::Args),
     /// Render a simulated robot cell (labware, door, belt, sheet) with exact ground truth.
     Sim(commands::sim::Args),
+    /// Render a labware workstation, locate every mark and write the annotated picture.
+    Demo(commands::labware::DemoArgs),
+    /// Teach marks into a catalog (the paper's offline step).
+    Teach(commands::labware::TeachArgs),
+    /// Locate labware and holder marks in a scene: JSON report and annotated picture.
+    Locate(commands::labware::LocateArgs),
     /// Check laser-cut parts on a sheet (seed 003): aligned, tilted, fallen or absent, with poses.
     Sheet(commands::sheet::Args),
+    /// Run a paper's experiment on simulated cells and print it beside the paper's figures.
+    Eval(commands::eval::Args),
     /// Time the hot paths on this machine.
     Bench(commands::bench::Args),
 }
@@ -52,6 +60,10 @@ fn main() {
         Command::Bench(args) => commands::bench::run(args),
         Command::Sim(args) => commands::sim::run(args),
         Command::Sheet(args) => commands::sheet::run(args),
+        Command::Demo(args) => commands::labware::demo(args),
+        Command::Eval(args) => commands::eval::run(args),
+        Command::Teach(args) => commands::labware::teach(args),
+        Command::Locate(args) => commands::labware::locate(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");

@@ -493,7 +493,14 @@ impl MarkFile {
             }
             let d = descriptor_from_hex(&f.descriptor)
                 .ok_or_else(|| corrupt(format!("feature {i}: descriptor {:?} is not 64 hex digits", f.descriptor)))?;
-            keypoints.push(KeyPoint { x: f.x, y: f.y, angle: f.angle, response: f.response, level: f.level, size: f.size });
+            keypoints.push(KeyPoint {
+                x: f.x,
+                y: f.y,
+                angle: f.angle,
+                response: f.response,
+                level: f.level,
+                size: f.size,
+            });
             descriptors.push(d);
         }
         Ok(TaughtMark {

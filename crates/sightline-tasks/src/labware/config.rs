@@ -31,7 +31,7 @@ impl Default for TeachConfig {
             blur_sigma_px: 0.7,
             pad_px: 20,
             orb: OrbConfig {
-                n_features: 400,
+                n_features: 200,
                 scale_factor: 1.25,
                 n_levels: 3,
                 fast_threshold: 12,
@@ -44,31 +44,49 @@ impl Default for TeachConfig {
     }
 }
 
-/// Top view of the workstation: the colour image resampled onto a horizontal plane of the
-/// robot base frame. Marks lying on the bench or on lids (planes parallel to it) then appear
-/// undistorted, upright and at a known scale, whatever the position P1–P8. This is this
-/// project's generalisation of the paper's Y-band crop (Fig. 8): the band is the strip of bench
-/// where labware can be, given the ±3 cm robot–bench distance error.
-///
-/// Rectified image axes: columns run along base −y (left to right as seen by a camera looking
-/// along +x), rows along base −x (far at the top). Pixel centres at integers.
+/// One strip of a top view: a horizontal plane of the base frame at `plane_z_m`, between
+/// `x_range_m[0]` (near) and `x_range_m[1]` (far).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RectifyConfig {
-    /// Height of the plane, base frame z, metres (between the holder marks on the bench and
-    /// the lid marks: both are then within ~15 % of nominal scale).
+#[serde(deny_unknown_fields)]
+pub struct TopViewStrip {
+    /// Height of the plane, base frame z, metres.
     pub plane_z_m: f64,
     /// Base x range covered, metres `[near, far]`.
     pub x_range_m: [f64; 2],
+}
+
+/// Top view of the workstation: the colour image resampled onto horizontal planes of the robot
+/// base frame. A mark lying on such a plane appears undistorted, upright and at a known scale,
+/// whatever its position P1–P8. This is this project's generalisation of the paper's Y-band crop
+/// (Fig. 8): each strip is the band of bench where marks can be, given the ±3 cm robot–bench
+/// distance error — one at the height of the lids, one at the bench for the holder marks.
+/// The strips are stacked (first strip at the top) into one detection image.
+///
+/// Axes of a strip: columns run along base −y (left to right as seen by a camera looking along
+/// +x), rows along base −x (far at the top). Pixel centres at integers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RectifyConfig {
+    /// The strips, top to bottom.
+    pub strips: Vec<TopViewStrip>,
     /// Base y range covered, metres `[right, left]`.
     pub y_range_m: [f64; 2],
-    /// Resolution of the top view, pixels per millimetre on the plane.
+    /// Resolution of the top view, pixels per millimetre on each plane.
     pub px_per_mm: f64,
 }
 
 impl Default for RectifyConfig {
     fn default() -> Self {
-        Self { plane_z_m: 0.80, x_range_m: [0.55, 0.85], y_range_m: [-0.62, 0.62], px_per_mm: 1.2 }
+        Self {
+            strips: vec![
+                // Lid marks: 6-tube rack + lid top at 0.854 m, row at 0.73 ± 0.03 m.
+                TopViewStrip { plane_z_m: 0.854, x_range_m: [0.665, 0.795] },
+                // Holder marks on the bench (0.75 m), 85 mm in front of the row.
+                TopViewStrip { plane_z_m: 0.7503, x_range_m: [0.585, 0.70] },
+            ],
+            y_range_m: [-0.62, 0.62],
+            px_per_mm: 1.2,
+        }
     }
 }
 
@@ -131,7 +149,13 @@ pub struct DepthConfig {
 
 impl Default for DepthConfig {
     fn default() -> Self {
-        Self { window_radius_px: 3, plane_grid: [12, 8], plane_extent: 0.8, plane_inlier_m: 0.004, min_plane_points: 12 }
+        Self {
+            window_radius_px: 3,
+            plane_grid: [12, 8],
+            plane_extent: 0.8,
+            plane_inlier_m: 0.004,
+            min_plane_points: 12,
+        }
     }
 }
 
@@ -174,13 +198,15 @@ impl Default for LabwareConfig {
             preprocess: PreprocessChain::default(),
             rectify: Some(RectifyConfig::default()),
             roi_band_px: None,
+            // Many features, little spreading: the marks are the high-contrast texture of the
+            // view and must keep their corners (spreading feeds the plain bench instead).
             orb: OrbConfig {
-                n_features: 1500,
+                n_features: 5000,
                 scale_factor: 1.25,
                 n_levels: 3,
                 fast_threshold: 12,
-                min_fast_threshold: 6,
-                features_per_cell: 3.0,
+                min_fast_threshold: 0,
+                features_per_cell: 50.0,
                 harris_k: 0.04,
             },
             teach: TeachConfig::default(),
@@ -200,13 +226,23 @@ impl LabwareConfig {
         check_photometric(&self.preprocess)?;
         if let Some(r) = &self.rectify {
             let ok_range = |a: [f64; 2]| a.iter().all(|v| v.is_finite()) && a[1] > a[0];
-            if !r.plane_z_m.is_finite() || !ok_range(r.x_range_m) || !ok_range(r.y_range_m) {
-                return Err(format!("rectify: plane_z_m {} and ranges {:?} {:?} must be finite, low < high", r.plane_z_m, r.x_range_m, r.y_range_m));
+            if r.strips.is_empty() {
+                return Err("rectify.strips is empty".to_string());
+            }
+            if let Some(st) = r.strips.iter().find(|st| !st.plane_z_m.is_finite() || !ok_range(st.x_range_m)) {
+                return Err(format!(
+                    "rectify strip at z {} with x range {:?}: must be finite, near < far",
+                    st.plane_z_m, st.x_range_m
+                ));
+            }
+            if !ok_range(r.y_range_m) {
+                return Err(format!("rectify.y_range_m {:?} must be finite, right < left", r.y_range_m));
             }
             if !(r.px_per_mm.is_finite() && r.px_per_mm > 0.0) {
                 return Err(format!("rectify.px_per_mm {} must be positive", r.px_per_mm));
             }
-            let pixels = (r.x_range_m[1] - r.x_range_m[0]) * (r.y_range_m[1] - r.y_range_m[0]) * (r.px_per_mm * 1000.0).powi(2);
+            let depth: f64 = r.strips.iter().map(|st| st.x_range_m[1] - st.x_range_m[0]).sum();
+            let pixels = depth * (r.y_range_m[1] - r.y_range_m[0]) * (r.px_per_mm * 1000.0).powi(2);
             if pixels > 16.0e6 {
                 return Err(format!("rectify: the top view would have {pixels:.0} pixels (at most 16 M)"));
             }

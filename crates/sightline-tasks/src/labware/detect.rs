@@ -7,7 +7,7 @@ use super::catalog::TaughtMark;
 use super::config::{GateConfig, LabwareConfig};
 use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
-use sightline_geometry::RansacError;
+use sightline_geometry::{Estimator, RansacError, ransac};
 use sightline_vision::VisionError;
 use sightline_vision::features::Features;
 use sightline_vision::homography::{Correspondence, Homography, QuadCheck, estimate_homography};
@@ -104,7 +104,9 @@ impl fmt::Display for Rejection {
             Rejection::TooFewMatches { found, needed } => {
                 write!(f, "{found} descriptor matches, at least {needed} needed")
             }
-            Rejection::TooFewInliers { found, needed } => write!(f, "{found} homography inliers, at least {needed} needed"),
+            Rejection::TooFewInliers { found, needed } => {
+                write!(f, "{found} homography inliers, at least {needed} needed")
+            }
             Rejection::NotConvex => write!(f, "projected mark is not a convex quadrilateral"),
             Rejection::Mirrored => write!(f, "projected mark is mirrored"),
             Rejection::Area { ratio, min, max } => {
@@ -124,11 +126,13 @@ impl fmt::Display for Rejection {
                 100.0 * height,
                 100.0 * min
             ),
-            Rejection::PhysicalSize { width_mm, height_mm, expected_width_mm, expected_height_mm, tolerance } => write!(
-                f,
-                "measured size {width_mm:.1} x {height_mm:.1} mm vs {expected_width_mm:.1} x {expected_height_mm:.1} mm (tolerance {:.0} %)",
-                100.0 * tolerance
-            ),
+            Rejection::PhysicalSize { width_mm, height_mm, expected_width_mm, expected_height_mm, tolerance } => {
+                write!(
+                    f,
+                    "measured size {width_mm:.1} x {height_mm:.1} mm vs {expected_width_mm:.1} x {expected_height_mm:.1} mm (tolerance {:.0} %)",
+                    100.0 * tolerance
+                )
+            }
             Rejection::Overlap { stronger, stronger_inliers } => {
                 write!(f, "overlaps {stronger} with {stronger_inliers} inliers")
             }
@@ -150,6 +154,8 @@ pub(crate) struct Hit {
     pub iterations: usize,
     pub quad: QuadCheck,
     pub extent: [f64; 2],
+    /// The model is the similarity fallback, not the full homography.
+    pub similarity: bool,
 }
 
 /// The outcome of the search for one mark: its hits and, when none, the best rejection.
@@ -160,7 +166,12 @@ pub(crate) struct MarkSearch {
 }
 
 /// Matches scene features against every searched mark and runs RANSAC + gates per mark.
-pub(crate) fn search(marks: &[&TaughtMark], scene: &Features, config: &LabwareConfig) -> Vec<MarkSearch> {
+pub(crate) fn search(
+    marks: &[&TaughtMark],
+    scene: &Features,
+    config: &LabwareConfig,
+    similarity_fallback: bool,
+) -> Vec<MarkSearch> {
     let needed = config.gates.min_inliers;
     let empty = || MarkSearch { hits: Vec::new(), rejection: None };
     let mut out: Vec<MarkSearch> = marks.iter().map(|_| empty()).collect();
@@ -209,9 +220,10 @@ pub(crate) fn search(marks: &[&TaughtMark], scene: &Features, config: &LabwareCo
                 }
                 break;
             }
-            let mut ransac = config.ransac;
-            ransac.seed = ransac.seed ^ (u64::from(mark.id) << 8) ^ ((mark.kind as u64) << 40) ^ instance as u64;
-            let fit = match estimate_homography(&corr, &ransac, needed) {
+            let mut ransac_config = config.ransac;
+            ransac_config.seed =
+                ransac_config.seed ^ (u64::from(mark.id) << 8) ^ ((mark.kind as u64) << 40) ^ instance as u64;
+            let fit = match estimate_homography(&corr, &ransac_config, needed) {
                 Ok(fit) => fit,
                 Err(e) => {
                     if instance == 0 {
@@ -225,24 +237,41 @@ pub(crate) fn search(marks: &[&TaughtMark], scene: &Features, config: &LabwareCo
                 }
             };
             let (w, h) = mark.size_px_f64();
-            let quad = fit.model.check_rectangle(w, h);
-            let extent = inlier_extent(&corr, &fit.inliers, w, h);
-            let hit = Hit {
+            let make_hit = |model: Homography, inliers: &[usize], iterations: usize, similarity: bool| Hit {
                 mark: mi,
                 instance,
-                homography: fit.model,
+                homography: model,
                 tentative: corr.len(),
-                inliers: fit.inliers.len(),
-                iterations: fit.iterations,
-                quad,
-                extent,
+                inliers: inliers.len(),
+                iterations,
+                quad: model.check_rectangle(w, h),
+                extent: inlier_extent(&corr, inliers, w, h),
+                similarity,
             };
+            let mut hit = make_hit(fit.model, &fit.inliers, fit.iterations, false);
+            let mut inliers = fit.inliers;
+            let geometric = matches!(
+                gate_2d(&hit, &config.gates),
+                Err(Rejection::NotConvex | Rejection::Mirrored | Rejection::Aspect { .. } | Rejection::Skew { .. })
+            );
+            if geometric && similarity_fallback {
+                // Top view: the mark is a similarity of its reference; a partly hidden mark's
+                // homography can be ill-conditioned where the similarity is not.
+                if let Ok(sim) = ransac(&SimilarityEstimator, &corr, &ransac_config, needed) {
+                    let candidate = make_hit(sim.model, &sim.inliers, sim.iterations, true);
+                    if gate_2d(&candidate, &config.gates).is_ok() {
+                        hit = candidate;
+                        inliers = sim.inliers;
+                    }
+                }
+            }
+            let quad = hit.quad;
             match gate_2d(&hit, &config.gates) {
                 Ok(()) => {
                     // Remove this instance's matches: its inliers and anything inside it.
                     let polygon = quad.corners.map(|p| [p.x, p.y]);
                     let mut keep = vec![true; corr.len()];
-                    for &i in &fit.inliers {
+                    for &i in &inliers {
                         keep[i] = false;
                     }
                     let mut k = 0;
@@ -264,6 +293,65 @@ pub(crate) fn search(marks: &[&TaughtMark], scene: &Features, config: &LabwareCo
         }
     }
     out
+}
+
+/// A similarity (rotation, uniform scale, translation) as a homography, estimated from point
+/// correspondences: the model of a mark in the top view, where it lies parallel to the view's
+/// plane. Used when the full homography of a partly hidden mark is ill-conditioned.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct SimilarityEstimator;
+
+impl SimilarityEstimator {
+    /// Least squares (Umeyama in the complex plane): `q = s·p + t`, s complex.
+    fn fit(points: &[&Correspondence]) -> Option<Homography> {
+        let n = points.len() as f64;
+        if points.len() < 2 {
+            return None;
+        }
+        let (mut ps, mut qs) = ((0.0, 0.0), (0.0, 0.0));
+        for c in points {
+            ps = (ps.0 + c.src.x, ps.1 + c.src.y);
+            qs = (qs.0 + c.dst.x, qs.1 + c.dst.y);
+        }
+        let (pm, qm) = ((ps.0 / n, ps.1 / n), (qs.0 / n, qs.1 / n));
+        let (mut re, mut im, mut norm) = (0.0, 0.0, 0.0);
+        for c in points {
+            let (px, py) = (c.src.x - pm.0, c.src.y - pm.1);
+            let (qx, qy) = (c.dst.x - qm.0, c.dst.y - qm.1);
+            // conj(p) · q
+            re += px * qx + py * qy;
+            im += px * qy - py * qx;
+            norm += px * px + py * py;
+        }
+        if norm <= 1e-12 {
+            return None;
+        }
+        let (a, b) = (re / norm, im / norm);
+        let tx = qm.0 - (a * pm.0 - b * pm.1);
+        let ty = qm.1 - (b * pm.0 + a * pm.1);
+        Homography::from_matrix(nalgebra::Matrix3::new(a, -b, tx, b, a, ty, 0.0, 0.0, 1.0))
+    }
+}
+
+impl Estimator for SimilarityEstimator {
+    type Datum = Correspondence;
+    type Model = Homography;
+    const MIN_SAMPLES: usize = 2;
+
+    fn fit_minimal(&self, sample: &[&Correspondence]) -> Option<Homography> {
+        if (sample[0].src - sample[1].src).norm() < 1.0 {
+            return None;
+        }
+        Self::fit(sample)
+    }
+
+    fn fit_least_squares(&self, inliers: &[&Correspondence]) -> Option<Homography> {
+        Self::fit(inliers)
+    }
+
+    fn residual(&self, model: &Homography, datum: &Correspondence) -> f64 {
+        model.project(datum.src).map_or(f64::INFINITY, |p| (p - datum.dst).norm())
+    }
 }
 
 /// Fraction of the mark's width and height spanned by the inliers' reference points.

@@ -31,7 +31,6 @@ pub fn annotate(frame: &Frame, report: &Report) -> RgbImage {
         let (_, h) = draw::text_size(&text, scale);
         let y = (top - f64::from(h) - f64::from(3 * scale)).max(0.0);
         draw::draw_label(&mut image, left as i64, y as i64, &text, scale, WHITE, Rgb([20, 20, 20]));
-        let _ = colour;
     }
     image
 }

@@ -20,7 +20,7 @@
 //! thread.
 
 use super::catalog::{Catalog, MarkClass};
-use super::config::{LabwareConfig, paper_chain};
+use super::config::{LabwareConfig, RectifyConfig, TopViewStrip, paper_chain};
 use super::{LabwareLocator, default_catalog};
 use crate::annotate::{self as draw, BLACK, BLUE, WHITE};
 use crate::{Locator, Report, TargetQuery, TaskError};
@@ -154,16 +154,96 @@ struct Condition {
 
 const CONDITIONS: [Condition; 11] = [
     Condition { name: "N", lighting: "N", chain: "N", mark_style: "dark", exposure_factor: 1.0, decoys: 0, lids: true },
-    Condition { name: "N_L", lighting: "N_L", chain: "N", mark_style: "dark", exposure_factor: 1.0, decoys: 0, lids: true },
-    Condition { name: "Br_Co", lighting: "N", chain: "Br_Co", mark_style: "dark", exposure_factor: 1.0, decoys: 0, lids: true },
-    Condition { name: "Br_Co_L", lighting: "N_L", chain: "Br_Co", mark_style: "dark", exposure_factor: 1.0, decoys: 0, lids: true },
-    Condition { name: "GS_HE", lighting: "N", chain: "GS_HE", mark_style: "dark", exposure_factor: 1.0, decoys: 0, lids: true },
-    Condition { name: "GS_HE_L", lighting: "N_L", chain: "GS_HE", mark_style: "dark", exposure_factor: 1.0, decoys: 0, lids: true },
-    Condition { name: "N_F", lighting: "N", chain: "N", mark_style: "dark", exposure_factor: 0.6, decoys: 0, lids: true },
-    Condition { name: "N_L_F", lighting: "N_L", chain: "N", mark_style: "dark", exposure_factor: 0.6, decoys: 0, lids: true },
-    Condition { name: "red_F", lighting: "N_L", chain: "red", mark_style: "red_white", exposure_factor: 0.6, decoys: 0, lids: true },
-    Condition { name: "decoys", lighting: "N", chain: "N", mark_style: "dark", exposure_factor: 1.0, decoys: 3, lids: true },
-    Condition { name: "no_lid", lighting: "N", chain: "N", mark_style: "dark", exposure_factor: 1.0, decoys: 0, lids: false },
+    Condition {
+        name: "N_L",
+        lighting: "N_L",
+        chain: "N",
+        mark_style: "dark",
+        exposure_factor: 1.0,
+        decoys: 0,
+        lids: true,
+    },
+    Condition {
+        name: "Br_Co",
+        lighting: "N",
+        chain: "Br_Co",
+        mark_style: "dark",
+        exposure_factor: 1.0,
+        decoys: 0,
+        lids: true,
+    },
+    Condition {
+        name: "Br_Co_L",
+        lighting: "N_L",
+        chain: "Br_Co",
+        mark_style: "dark",
+        exposure_factor: 1.0,
+        decoys: 0,
+        lids: true,
+    },
+    Condition {
+        name: "GS_HE",
+        lighting: "N",
+        chain: "GS_HE",
+        mark_style: "dark",
+        exposure_factor: 1.0,
+        decoys: 0,
+        lids: true,
+    },
+    Condition {
+        name: "GS_HE_L",
+        lighting: "N_L",
+        chain: "GS_HE",
+        mark_style: "dark",
+        exposure_factor: 1.0,
+        decoys: 0,
+        lids: true,
+    },
+    Condition {
+        name: "N_F",
+        lighting: "N",
+        chain: "N",
+        mark_style: "dark",
+        exposure_factor: 0.6,
+        decoys: 0,
+        lids: true,
+    },
+    Condition {
+        name: "N_L_F",
+        lighting: "N_L",
+        chain: "N",
+        mark_style: "dark",
+        exposure_factor: 0.6,
+        decoys: 0,
+        lids: true,
+    },
+    Condition {
+        name: "red_F",
+        lighting: "N_L",
+        chain: "red",
+        mark_style: "red_white",
+        exposure_factor: 0.6,
+        decoys: 0,
+        lids: true,
+    },
+    Condition {
+        name: "decoys",
+        lighting: "N",
+        chain: "N",
+        mark_style: "dark",
+        exposure_factor: 1.0,
+        decoys: 3,
+        lids: true,
+    },
+    Condition {
+        name: "no_lid",
+        lighting: "N",
+        chain: "N",
+        mark_style: "dark",
+        exposure_factor: 1.0,
+        decoys: 0,
+        lids: false,
+    },
 ];
 
 /// Names of the conditions, in the order they run.
@@ -263,7 +343,15 @@ fn detail_point(details: &std::collections::BTreeMap<String, f64>, prefix: &str)
 }
 
 /// Scores one report against the ground truth for one target kind.
-fn score(report: &Report, gt: &[GtObject], kind: &str, gt_class: &str, point: &str, tolerance_m: f64, tally: &mut Tally) {
+fn score(
+    report: &Report,
+    gt: &[GtObject],
+    kind: &str,
+    gt_class: &str,
+    point: &str,
+    tolerance_m: f64,
+    tally: &mut Tally,
+) {
     let mut used = vec![false; report.targets.len()];
     for g in gt.iter().filter(|g| g.class == gt_class) {
         let Some(pos) = position_index(g) else { continue };
@@ -354,13 +442,9 @@ fn sim_err(e: sightline_sim::SimError) -> TaskError {
     TaskError::BadInput { source_name: "simulator".into(), message: e.to_string() }
 }
 
-/// Teaches the bare tube rack from a frame with one rack at P4: the top view around the rack's
-/// top, at the rack's footprint (127.8 × 85.5 mm).
+/// Teaches the bare tube rack from a frame with one rack at P4: the top view of the rack's
+/// footprint (127.8 × 85.5 mm) at the height of its top.
 fn rack_catalog(config: &LabwareConfig, seed: u64) -> Result<Catalog, TaskError> {
-    let rectify = config.rectify.ok_or_else(|| TaskError::BadInput {
-        source_name: "labware eval".into(),
-        message: "the no_lid condition needs the top view (rectify)".into(),
-    })?;
     let overrides = vec![
         ("lids".to_string(), "false".to_string()),
         ("positions".to_string(), "4".to_string()),
@@ -374,18 +458,14 @@ fn rack_catalog(config: &LabwareConfig, seed: u64) -> Result<Catalog, TaskError>
         message: "no rack in the teach frame".into(),
     })?;
     let top = gt_point(rack, "rack_centre").unwrap_or(Point3::new(0.75, 0.075, 0.85));
-    let view = super::rectify::TopView::new(rectify, &frame.rig.color, &frame.base_from_camera);
-    let image = view.warp(&frame.color);
-    // Where the camera ray through the rack top meets the top-view plane.
-    let eye = frame.base_from_camera.transform_point(&Point3::origin());
-    let s = (rectify.plane_z_m - eye.z) / (top.z - eye.z);
-    let hit = eye + (top - eye) * s;
-    let px_per_m = rectify.px_per_mm * 1000.0;
-    let u = (rectify.y_range_m[1] - hit.y) * px_per_m - 0.5;
-    let v = (rectify.x_range_m[1] - hit.x) * px_per_m - 0.5;
-    let (lw, lh) = (0.1278 * s.recip() * px_per_m, 0.0855 * s.recip() * px_per_m);
-    let (x0, y0) = ((u - lw / 2.0).max(0.0) as u32, (v - lh / 2.0).max(0.0) as u32);
-    let crop = image::imageops::crop_imm(&image, x0, y0, lw.round() as u32, lh.round() as u32).to_image();
+    // A top view of exactly the rack's footprint at the height of its top is the reference.
+    let (half_x, half_y) = (0.0855 / 2.0, 0.1278 / 2.0);
+    let view_config = RectifyConfig {
+        strips: vec![TopViewStrip { plane_z_m: top.z, x_range_m: [top.x - half_x, top.x + half_x] }],
+        y_range_m: [top.y - half_y, top.y + half_y],
+        px_per_mm: config.teach.px_per_mm,
+    };
+    let crop = super::rectify::TopView::new(view_config, &frame.rig.color, &frame.base_from_camera).warp(&frame.color);
     let mut catalog = Catalog::new();
     catalog.teach(MarkClass::Labware, 1, &crop, [127.8, 85.5], &config.preprocess, &config.teach)?;
     Ok(catalog)
@@ -520,7 +600,8 @@ pub fn format_evaluation(e: &LabwareEvaluation) -> String {
         }
         let paper_overall = r.paper.as_ref().map(|x| pct(x.success_rate)).unwrap_or_else(|| "  -".into());
         let paper_fp = r.paper.as_ref().and_then(|x| x.false_positive_rate).map(pct).unwrap_or_else(|| "  -".into());
-        let paper_ms = r.paper.as_ref().and_then(|x| x.time_ms).map(|v| format!("{v:.0}")).unwrap_or_else(|| "-".into());
+        let paper_ms =
+            r.paper.as_ref().and_then(|x| x.time_ms).map(|v| format!("{v:.0}")).unwrap_or_else(|| "-".into());
         let _ = writeln!(
             s,
             " {:>9} {:>9} {:>14} {:>9.2} {:>9.2} {:>9.2}",
@@ -567,7 +648,10 @@ pub fn format_evaluation(e: &LabwareEvaluation) -> String {
         m.median_ms,
         m.position_rmse_mm
     );
-    let _ = writeln!(s, "paper (Table 6): lid mark ~97 % / 0 % FP / 1300 ms; with filters 100 % / 0 % / 1100 ms; red mark ~96 % / 0 % / 500 ms; no lid ~22 % / 14 % / 1400 ms");
+    let _ = writeln!(
+        s,
+        "paper (Table 6): lid mark ~97 % / 0 % FP / 1300 ms; with filters 100 % / 0 % / 1100 ms; red mark ~96 % / 0 % / 500 ms; no lid ~22 % / 14 % / 1400 ms"
+    );
     s
 }
 

@@ -44,10 +44,8 @@ pub(crate) fn image_mark(h: &Homography, space: &DetectionSpace, w: f64, hgt: f6
         *slot = mark_to_color(h, space, x, y)?;
     }
     let centre = mark_to_color(h, space, w / 2.0, hgt / 2.0)?;
-    let centroid = Pixel::new(
-        corners.iter().map(|p| p.x).sum::<f64>() / 4.0,
-        corners.iter().map(|p| p.y).sum::<f64>() / 4.0,
-    );
+    let centroid =
+        Pixel::new(corners.iter().map(|p| p.x).sum::<f64>() / 4.0, corners.iter().map(|p| p.y).sum::<f64>() / 4.0);
     Some(ImageMark { corners, centre, centroid })
 }
 
@@ -85,6 +83,7 @@ impl SpaceMark {
 }
 
 /// Measures the mark in 3D from the registered depth.
+#[allow(clippy::too_many_arguments)] // one call site; the inputs are distinct stages' outputs
 pub(crate) fn space_mark(
     h: &Homography,
     space: &DetectionSpace,

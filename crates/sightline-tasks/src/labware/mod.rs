@@ -44,7 +44,7 @@ mod localize;
 mod rectify;
 
 pub use catalog::{Catalog, CatalogError, MarkClass, TaughtMark, teach_mark};
-pub use config::{DepthConfig, GateConfig, LabwareConfig, RectifyConfig, TeachConfig, paper_chain};
+pub use config::{DepthConfig, GateConfig, LabwareConfig, RectifyConfig, TeachConfig, TopViewStrip, paper_chain};
 pub use detect::Rejection;
 pub use draw::annotate;
 pub use eval::{LabwareEvalConfig, LabwareEvaluation, evaluate, format_evaluation, render_bar_chart};
@@ -146,10 +146,17 @@ impl LabwareLocator {
         &self.config
     }
 
+    /// The detection image of a frame (the top view, or the band), before preprocessing — for
+    /// debugging and for teaching a reference from a scene.
+    pub fn detection_view(&self, frame: &Frame) -> Result<image::RgbImage, TaskError> {
+        Ok(self.detection_image(frame)?.0)
+    }
+
     /// The marks a query asks for.
     fn select(&self, query: &TargetQuery) -> Result<Vec<&TaughtMark>, TaskError> {
         let known = || MarkClass::ALL.map(MarkClass::as_str).join(", ");
-        let kind_of = |k: &str| MarkClass::parse(k).ok_or_else(|| TaskError::UnknownKind { kind: k.into(), known: known() });
+        let kind_of =
+            |k: &str| MarkClass::parse(k).ok_or_else(|| TaskError::UnknownKind { kind: k.into(), known: known() });
         let marks: Vec<&TaughtMark> = match query {
             TargetQuery::All => self.catalog.marks().iter().collect(),
             TargetQuery::Kind(k) => {
@@ -192,7 +199,7 @@ impl LabwareLocator {
                 match cache.as_ref() {
                     Some(v) if v.fits(r, &frame.rig.color, &frame.base_from_camera) => v.clone(),
                     _ => {
-                        let v = Arc::new(TopView::new(*r, &frame.rig.color, &frame.base_from_camera));
+                        let v = Arc::new(TopView::new(r.clone(), &frame.rig.color, &frame.base_from_camera));
                         *cache = Some(v.clone());
                         v
                     }
@@ -248,7 +255,7 @@ impl Locator for LabwareLocator {
         timings.push(("features".to_string(), ms(t)));
         let t = Instant::now();
         let mut searches: Vec<MarkSearch> = match &feature_error {
-            None => detect::search(&marks, &features, &self.config),
+            None => detect::search(&marks, &features, &self.config, self.config.rectify.is_some()),
             Some(message) => marks
                 .iter()
                 .map(|_| MarkSearch {
@@ -368,7 +375,8 @@ impl LabwareLocator {
         registration: Option<&DepthRegistration>,
     ) -> Result<TargetReport, detect::Rejection> {
         let size_px = mark.size_px_f64();
-        let image = localize::image_mark(&hit.homography, space, size_px.0, size_px.1).ok_or(detect::Rejection::NotConvex)?;
+        let image =
+            localize::image_mark(&hit.homography, space, size_px.0, size_px.1).ok_or(detect::Rejection::NotConvex)?;
         let min_inliers = self.config.gates.min_inliers;
         let score = hit.inliers as f64 / (hit.inliers + min_inliers) as f64;
         let mut details = BTreeMap::new();
@@ -380,6 +388,7 @@ impl LabwareLocator {
         details.insert("skew_deg".to_string(), hit.quad.max_skew_deg);
         details.insert("inlier_extent".to_string(), hit.extent[0].min(hit.extent[1]));
         details.insert("instance".to_string(), hit.instance as f64);
+        details.insert("similarity_model".to_string(), if hit.similarity { 1.0 } else { 0.0 });
         details.insert("centroid_x_px".to_string(), image.centroid.x);
         details.insert("centroid_y_px".to_string(), image.centroid.y);
         let polygon_px: Vec<[f64; 2]> = image.corners.iter().map(|p| [p.x, p.y]).collect();
@@ -438,7 +447,8 @@ impl LabwareLocator {
             Ok(p) => p,
             Err(e) => return Ok(base("no_depth", false, format!("{gates_text}; no tool frame: {e}"), details)),
         };
-        let approach = RigidTransform::from_parts(pose.rotation(), pose.translation() - tool_z * self.config.approach_offset_m);
+        let approach =
+            RigidTransform::from_parts(pose.rotation(), pose.translation() - tool_z * self.config.approach_offset_m);
         let offset_mm = |p: &Point3| (base_from_camera.transform_point(p) - position).norm() * 1000.0;
         details.insert("width_mm".to_string(), w_mm);
         details.insert("height_mm".to_string(), h_mm);

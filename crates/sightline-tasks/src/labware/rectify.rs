@@ -12,6 +12,8 @@ pub(crate) struct TopView {
     pub config: RectifyConfig,
     pub width: u32,
     pub height: u32,
+    /// First row of each strip, and one past the last row of the last.
+    strip_rows: Vec<u32>,
     camera: PinholeCamera,
     base_from_camera: RigidTransform,
     camera_from_base: RigidTransform,
@@ -24,12 +26,19 @@ impl TopView {
     pub fn new(config: RectifyConfig, camera: &PinholeCamera, base_from_camera: &RigidTransform) -> Self {
         let s = config.px_per_mm * 1000.0;
         let width = ((config.y_range_m[1] - config.y_range_m[0]) * s).round().max(1.0) as u32;
-        let height = ((config.x_range_m[1] - config.x_range_m[0]) * s).round().max(1.0) as u32;
+        let mut strip_rows = vec![0u32];
+        for st in &config.strips {
+            let rows = ((st.x_range_m[1] - st.x_range_m[0]) * s).round().max(1.0) as u32;
+            let last = strip_rows.last().copied().unwrap_or(0);
+            strip_rows.push(last + rows);
+        }
+        let height = strip_rows.last().copied().unwrap_or(0);
         let camera_from_base = base_from_camera.inverse();
         let mut view = Self {
             config,
             width,
             height,
+            strip_rows,
             camera: *camera,
             base_from_camera: *base_from_camera,
             camera_from_base,
@@ -57,19 +66,30 @@ impl TopView {
         view
     }
 
-    /// Whether this view was built for this camera and pose.
+    /// Whether this view was built for this configuration, camera and pose.
     pub fn fits(&self, config: &RectifyConfig, camera: &PinholeCamera, base_from_camera: &RigidTransform) -> bool {
         self.config == *config && self.camera == *camera && self.base_from_camera == *base_from_camera
     }
 
-    /// The point of the plane at top-view pixel `(u, v)`, base frame.
+    /// The point at top-view pixel `(u, v)`, base frame, on the plane of the strip holding row
+    /// `v` (rows beyond the last strip extend it; above the first, the first).
     pub fn plane_point(&self, u: f64, v: f64) -> Point3 {
         let s = self.config.px_per_mm * 1000.0;
-        Point3::new(self.config.x_range_m[1] - (v + 0.5) / s, self.config.y_range_m[1] - (u + 0.5) / s, self.config.plane_z_m)
+        let n = self.config.strips.len();
+        let mut k = 0;
+        while k + 1 < n && v >= f64::from(self.strip_rows[k + 1]) - 0.5 {
+            k += 1;
+        }
+        let strip = &self.config.strips[k.min(n.saturating_sub(1))];
+        let local_v = v - f64::from(self.strip_rows[k]);
+        Point3::new(strip.x_range_m[1] - (local_v + 0.5) / s, self.config.y_range_m[1] - (u + 0.5) / s, strip.plane_z_m)
     }
 
     /// The colour pixel seeing top-view pixel `(u, v)` (with lens distortion).
     pub fn to_color(&self, u: f64, v: f64) -> Option<Pixel> {
+        if self.config.strips.is_empty() {
+            return None;
+        }
         let p = self.camera_from_base.transform_point(&self.plane_point(u, v));
         self.camera.project(&p)
     }

@@ -1,13 +1,15 @@
 //! Per-part analysis (seed 003 §3.3) and the tool frame (Eq. 4–5).
 //!
 //! For each part of the layout:
-//! 1. **Circle in the depth map.** The part's known centre `(x, y)` on the sheet plane
-//!    (`z = sheet_z_m` in the base frame) and a circle of radius `radius_factor ×` half the
-//!    part's smaller side are mapped into the depth image: a pixel belongs to the circle when its
-//!    ray (Eq. 2 inverted, then Eq. 3 `base_from_camera`) meets the sheet plane inside the circle.
-//!    This is the paper's "known positions mapped onto the depth map"; no image detection.
-//! 2. **Points.** The valid depths of those pixels, back-projected (Eq. 2), kept when inside the
-//!    world-frame ROI.
+//! 1. **Circle in the depth map.** The part's largest inner circle
+//!    ([`Part::measuring_circle`]: the centre and half the smaller side for rectangles and discs,
+//!    the arms' corner for an L) on the sheet plane (`z = sheet_z_m` in the base frame), shrunk by
+//!    `radius_factor`, is mapped into the depth image once per camera pose: a pixel belongs to the
+//!    circle when its ray (Eq. 2 inverted, then Eq. 3 `base_from_camera`) meets the sheet plane
+//!    inside the circle. This is the paper's "known positions mapped onto the depth map"; no image
+//!    detection.
+//! 2. **Points.** The frame is back-projected once (Eq. 2, sightline-geometry's `BackProjector`)
+//!    and cropped to the world-frame ROI; each part takes the valid points of its pixel list.
 //! 3. **Plane.** Seeded RANSAC with the SVD plane fit (sightline-geometry's `PlaneEstimator`)
 //!    sheds support-slat, edge and mixed points; its inlier threshold follows the Kinect v1 noise
 //!    at the points' depth unless set. *Departure from the paper:* the reported normal is then
@@ -29,12 +31,15 @@
 //!    out along `z_n`. The tool z axis is the part's outward normal (pointing up).
 
 use super::layout::{Layout, Part};
-use super::preprocess::{RayTable, Roi};
+use super::preprocess::{Roi, crop_to_roi_into};
 use crate::TaskError;
 use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use sightline_geometry::{DepthImage, PinholeCamera, PlaneEstimator, RansacConfig, RigidTransform, ransac, tool_frame};
+use sightline_geometry::cloud::{BackProjector, OrganizedCloud};
+use sightline_geometry::{
+    DepthImage, PinholeCamera, Pixel, PlaneEstimator, RansacConfig, RigidTransform, ransac, tool_frame,
+};
 
 /// Tunables of the sheet application; defaults follow seed 003.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -257,23 +262,47 @@ pub fn kinect_v1_threshold_m(z: f64) -> f64 {
     (3.0 * sigma + 0.5 * step).max(0.004)
 }
 
-/// The per-part stage for one camera pose and layout: rays and transforms computed once.
+/// The per-part stage for one camera pose and layout: the back-projection rays (sightline-geometry's
+/// [`BackProjector`]) and each part's circle of pixels computed once, so a frame costs one
+/// back-projection + ROI pass and, per part, a walk over its own pixel list.
 #[derive(Debug, Clone)]
 pub struct SheetAnalyzer {
-    rays: RayTable,
+    projector: BackProjector,
     base_from_camera: RigidTransform,
     rotation: Matrix3<f64>,
     translation: Vector3<f64>,
-    camera_from_base: RigidTransform,
     layout: Layout,
     config: SheetConfig,
     roi: Roi,
+    masks: Vec<PartMask>,
+}
+
+/// A part's measuring circle mapped into the depth image (step 1 of the module doc).
+#[derive(Debug, Clone)]
+struct PartMask {
+    /// Circle radius, metres.
+    radius_m: f64,
+    /// Circle centre in the depth image.
+    centre_px: Option<[f64; 2]>,
+    /// Circle radius in the depth image at the centre's depth.
+    radius_px: Option<f64>,
+    /// Row-major indices of the circle's pixels inside the image.
+    pixels: Vec<u32>,
+    /// Circle pixels outside the image.
+    outside: usize,
+    /// Why the part cannot be seen at all, when so.
+    not_visible: Option<String>,
 }
 
 /// Reusable per-thread buffers (no allocation per point or per part after warm-up).
 #[derive(Default)]
 struct Scratch {
     points: Vec<nalgebra::Point3<f32>>,
+}
+
+/// An empty organized cloud, to pass to [`SheetAnalyzer::crop`] and reuse.
+pub fn empty_cloud() -> OrganizedCloud {
+    OrganizedCloud { width: 0, height: 0, points: Vec::new(), valid: Vec::new() }
 }
 
 impl SheetAnalyzer {
@@ -287,21 +316,32 @@ impl SheetAnalyzer {
         camera.validate()?;
         config.validate()?;
         layout.validate()?;
+        let camera_from_base = base_from_camera.inverse();
+        let masks = layout
+            .parts
+            .iter()
+            .map(|part| part_mask(camera, &base_from_camera, &camera_from_base, part, config))
+            .collect();
         Ok(Self {
-            rays: RayTable::new(camera),
+            projector: BackProjector::new(camera),
             rotation: base_from_camera.rotation_matrix(),
             translation: base_from_camera.translation(),
-            camera_from_base: base_from_camera.inverse(),
             base_from_camera,
             layout: layout.clone(),
             config: config.clone(),
             roi: config.roi_for(layout),
+            masks,
         })
     }
 
     /// The depth camera.
     pub fn camera(&self) -> &PinholeCamera {
-        self.rays.camera()
+        self.projector.camera()
+    }
+
+    /// The back-projector (Eq. 2 rays) of the depth camera.
+    pub fn projector(&self) -> &BackProjector {
+        &self.projector
     }
 
     /// `base_from_camera` of the depth camera.
@@ -324,136 +364,100 @@ impl SheetAnalyzer {
         &self.config
     }
 
-    fn check_size(&self, depth: &DepthImage) -> Result<(), TaskError> {
+    /// Back-projects a (median-filtered) depth image into `cloud` (camera frame) and drops the
+    /// points outside the ROI ([`crop_to_roi_into`]); runs on the current rayon pool.
+    pub fn crop(&self, depth: &DepthImage, cloud: &mut OrganizedCloud) -> Result<(), TaskError> {
+        crop_to_roi_into(depth, &self.projector, &self.base_from_camera, &self.roi, cloud)
+    }
+
+    fn check_cloud(&self, cloud: &OrganizedCloud) -> Result<(), TaskError> {
         let c = self.camera();
-        if depth.width() != c.width || depth.height() != c.height {
+        if cloud.width != c.width
+            || cloud.height != c.height
+            || cloud.points.len() != c.pixel_count()
+            || cloud.valid.len() != c.pixel_count()
+        {
             return Err(TaskError::BadFrame {
                 index: 0,
                 what: format!(
                     "depth image is {}x{} but the depth camera is {}x{}",
-                    depth.width(),
-                    depth.height(),
-                    c.width,
-                    c.height
+                    cloud.width, cloud.height, c.width, c.height
                 ),
             });
         }
         Ok(())
     }
 
-    /// Analyses every part on a (median-filtered) depth image, parallel over parts.
-    pub fn analyze(&self, depth: &DepthImage) -> Result<Vec<PartResult>, TaskError> {
-        self.check_size(depth)?;
+    /// Analyses every part on a cropped cloud from [`SheetAnalyzer::crop`], parallel over parts.
+    pub fn analyze_cloud(&self, cloud: &OrganizedCloud) -> Result<Vec<PartResult>, TaskError> {
+        self.check_cloud(cloud)?;
         Ok(self
             .layout
             .parts
             .par_iter()
-            .map_init(Scratch::default, |scratch, part| self.analyze_part(depth, part, scratch))
+            .zip(self.masks.par_iter())
+            .map_init(Scratch::default, |scratch, (part, mask)| self.analyze_part(cloud, part, mask, scratch))
             .collect())
     }
 
-    /// Analyses every part on the calling thread (for timing on one core).
-    pub fn analyze_sequential(&self, depth: &DepthImage) -> Result<Vec<PartResult>, TaskError> {
-        self.check_size(depth)?;
+    /// As [`SheetAnalyzer::analyze_cloud`] on the calling thread (for timing on one core).
+    pub fn analyze_cloud_sequential(&self, cloud: &OrganizedCloud) -> Result<Vec<PartResult>, TaskError> {
+        self.check_cloud(cloud)?;
         let mut scratch = Scratch::default();
-        Ok(self.layout.parts.iter().map(|part| self.analyze_part(depth, part, &mut scratch)).collect())
+        Ok(self
+            .layout
+            .parts
+            .iter()
+            .zip(&self.masks)
+            .map(|(part, mask)| self.analyze_part(cloud, part, mask, &mut scratch))
+            .collect())
     }
 
-    /// Analyses one part by id.
+    /// Crops a (median-filtered) depth image and analyses every part, parallel over parts.
+    pub fn analyze(&self, depth: &DepthImage) -> Result<Vec<PartResult>, TaskError> {
+        let mut cloud = empty_cloud();
+        self.crop(depth, &mut cloud)?;
+        self.analyze_cloud(&cloud)
+    }
+
+    /// Crops a depth image and analyses one part by id.
     pub fn analyze_one(&self, depth: &DepthImage, id: u32) -> Result<Option<PartResult>, TaskError> {
-        self.check_size(depth)?;
-        Ok(self.layout.part(id).map(|part| self.analyze_part(depth, part, &mut Scratch::default())))
+        let mut cloud = empty_cloud();
+        self.crop(depth, &mut cloud)?;
+        Ok(self
+            .layout
+            .parts
+            .iter()
+            .zip(&self.masks)
+            .find(|(p, _)| p.id == id)
+            .map(|(part, mask)| self.analyze_part(&cloud, part, mask, &mut Scratch::default())))
     }
 
-    fn analyze_part(&self, depth: &DepthImage, part: &Part, scratch: &mut Scratch) -> PartResult {
+    fn analyze_part(&self, cloud: &OrganizedCloud, part: &Part, mask: &PartMask, scratch: &mut Scratch) -> PartResult {
         let cfg = &self.config;
-        let camera = *self.camera();
-        let radius_m = cfg.radius_factor * part.inscribed_radius_m();
+        let radius_m = mask.radius_m;
         let mut result = PartResult::empty(part, radius_m);
-        let sheet_z = cfg.sheet_z_m;
-        let centre_base = Point3::new(part.x_m, part.y_m, sheet_z);
-        let centre_cam = self.camera_from_base.transform_point(&centre_base);
-        let Some(centre_px) = camera.project(&centre_cam) else {
+        result.centre_px = mask.centre_px;
+        result.radius_px = mask.radius_px;
+        if let Some(reason) = &mask.not_visible {
             result.state = PartState::NotVisible;
-            result.reason = format!("part centre is behind the camera (z = {:.3} m in the camera frame)", centre_cam.z);
+            result.reason = reason.clone();
             return result;
-        };
-        result.centre_px = Some([centre_px.x, centre_px.y]);
-        result.radius_px = Some(radius_m * camera.fx / centre_cam.z);
-        // Bounding box of the circle in the image: project 16 rim points.
-        let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for k in 0..16 {
-            let a = k as f64 / 16.0 * std::f64::consts::TAU;
-            let rim = Point3::new(part.x_m + radius_m * a.cos(), part.y_m + radius_m * a.sin(), sheet_z);
-            match camera.project(&self.camera_from_base.transform_point(&rim)) {
-                Some(px) => {
-                    u0 = u0.min(px.x);
-                    v0 = v0.min(px.y);
-                    u1 = u1.max(px.x);
-                    v1 = v1.max(px.y);
-                }
-                None => {
-                    result.state = PartState::NotVisible;
-                    result.reason = "the part's circle reaches behind the camera".to_string();
-                    return result;
-                }
-            }
         }
-        let (u0, v0, u1, v1) =
-            ((u0 - 2.0).floor() as i64, (v0 - 2.0).floor() as i64, (u1 + 2.0).ceil() as i64, (v1 + 2.0).ceil() as i64);
-        let (w, h) = (camera.width as i64, camera.height as i64);
+        let sheet_z = cfg.sheet_z_m;
         let r = &self.rotation;
         let o = &self.translation;
-        let r_sq = radius_m * radius_m;
-        let zs = depth.as_slice();
         scratch.points.clear();
-        let (mut inside, mut outside) = (0usize, 0usize);
-        for v in v0..=v1 {
-            for u in u0..=u1 {
-                let in_image = u >= 0 && v >= 0 && u < w && v < h;
-                let (rx, ry) = if in_image {
-                    self.rays.get(v as usize * w as usize + u as usize)
-                } else {
-                    camera.normalized(&sightline_geometry::Pixel::new(u as f64, v as f64))
-                };
-                // Ray direction in the base frame, meeting the sheet plane.
-                let dz = r[(2, 0)] * rx + r[(2, 1)] * ry + r[(2, 2)];
-                if dz.abs() < 1e-12 {
-                    continue;
-                }
-                let s = (sheet_z - o.z) / dz;
-                if s <= 0.0 {
-                    continue;
-                }
-                let qx = o.x + s * (r[(0, 0)] * rx + r[(0, 1)] * ry + r[(0, 2)]) - part.x_m;
-                let qy = o.y + s * (r[(1, 0)] * rx + r[(1, 1)] * ry + r[(1, 2)]) - part.y_m;
-                if qx * qx + qy * qy > r_sq {
-                    continue;
-                }
-                if !in_image {
-                    outside += 1;
-                    continue;
-                }
-                inside += 1;
-                let z = zs[v as usize * w as usize + u as usize];
-                if z.is_nan() {
-                    continue;
-                }
-                let zc = z as f64;
-                let p = [rx * zc, ry * zc, zc];
-                let base = [
-                    r[(0, 0)] * p[0] + r[(0, 1)] * p[1] + r[(0, 2)] * p[2] + o.x,
-                    r[(1, 0)] * p[0] + r[(1, 1)] * p[1] + r[(1, 2)] * p[2] + o.y,
-                    r[(2, 0)] * p[0] + r[(2, 1)] * p[1] + r[(2, 2)] * p[2] + o.z,
-                ];
-                if self.roi.contains(base) {
-                    scratch.points.push(nalgebra::Point3::new(p[0] as f32, p[1] as f32, p[2] as f32));
-                }
+        for &i in &mask.pixels {
+            let i = i as usize;
+            if cloud.valid[i] {
+                scratch.points.push(cloud.points[i]);
             }
         }
+        let inside = mask.pixels.len();
         result.circle_pixels = inside;
         result.valid_points = scratch.points.len();
-        let total = inside + outside;
+        let total = inside + mask.outside;
         let visible = if total == 0 { 0.0 } else { inside as f64 / total as f64 };
         if total == 0 || visible < cfg.min_visible_fraction {
             result.state = PartState::NotVisible;
@@ -653,4 +657,84 @@ fn disparity_plane(points: &[nalgebra::Point3<f32>], inliers: &[usize]) -> Optio
         sums.add(&points[i]);
     }
     sums.solve()
+}
+
+/// Maps a part's measuring circle ([`Part::measuring_circle`] × `radius_factor`) into the depth
+/// image: a pixel belongs to it when its ray (Eq. 2 inverted, then Eq. 3) meets the sheet plane
+/// inside the circle.
+fn part_mask(
+    camera: &PinholeCamera,
+    base_from_camera: &RigidTransform,
+    camera_from_base: &RigidTransform,
+    part: &Part,
+    cfg: &SheetConfig,
+) -> PartMask {
+    let (centre, circle_radius) = part.measuring_circle();
+    let radius_m = cfg.radius_factor * circle_radius;
+    let sheet_z = cfg.sheet_z_m;
+    let mut mask = PartMask {
+        radius_m,
+        centre_px: None,
+        radius_px: None,
+        pixels: Vec::new(),
+        outside: 0,
+        not_visible: None,
+    };
+    let centre_cam = camera_from_base.transform_point(&Point3::new(centre[0], centre[1], sheet_z));
+    let Some(centre_px) = camera.project(&centre_cam) else {
+        mask.not_visible =
+            Some(format!("part centre is behind the camera (z = {:.3} m in the camera frame)", centre_cam.z));
+        return mask;
+    };
+    mask.centre_px = Some([centre_px.x, centre_px.y]);
+    mask.radius_px = Some(radius_m * camera.fx / centre_cam.z);
+    // Bounding box of the circle in the image: project 16 rim points.
+    let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for k in 0..16 {
+        let a = k as f64 / 16.0 * std::f64::consts::TAU;
+        let rim = Point3::new(centre[0] + radius_m * a.cos(), centre[1] + radius_m * a.sin(), sheet_z);
+        match camera.project(&camera_from_base.transform_point(&rim)) {
+            Some(px) => {
+                u0 = u0.min(px.x);
+                v0 = v0.min(px.y);
+                u1 = u1.max(px.x);
+                v1 = v1.max(px.y);
+            }
+            None => {
+                mask.not_visible = Some("the part's circle reaches behind the camera".to_string());
+                return mask;
+            }
+        }
+    }
+    let (u0, v0, u1, v1) =
+        ((u0 - 2.0).floor() as i64, (v0 - 2.0).floor() as i64, (u1 + 2.0).ceil() as i64, (v1 + 2.0).ceil() as i64);
+    let (w, h) = (camera.width as i64, camera.height as i64);
+    let r = base_from_camera.rotation_matrix();
+    let o = base_from_camera.translation();
+    let r_sq = radius_m * radius_m;
+    for v in v0..=v1 {
+        for u in u0..=u1 {
+            let (rx, ry) = camera.normalized(&Pixel::new(u as f64, v as f64));
+            // Ray direction in the base frame, meeting the sheet plane.
+            let dz = r[(2, 0)] * rx + r[(2, 1)] * ry + r[(2, 2)];
+            if dz.abs() < 1e-12 {
+                continue;
+            }
+            let s = (sheet_z - o.z) / dz;
+            if s <= 0.0 {
+                continue;
+            }
+            let qx = o.x + s * (r[(0, 0)] * rx + r[(0, 1)] * ry + r[(0, 2)]) - centre[0];
+            let qy = o.y + s * (r[(1, 0)] * rx + r[(1, 1)] * ry + r[(1, 2)]) - centre[1];
+            if qx * qx + qy * qy > r_sq {
+                continue;
+            }
+            if u >= 0 && v >= 0 && u < w && v < h {
+                mask.pixels.push((v * w + u) as u32);
+            } else {
+                mask.outside += 1;
+            }
+        }
+    }
+    mask
 }

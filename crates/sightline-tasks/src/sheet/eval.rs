@@ -1,14 +1,27 @@
-//! `sightline eval sheet`: seed 003 Table 1 on synthetic sheets ([`super::synth`]) — four tilted
-//! parts at 1.0 to 1.7 m, three consecutive runs each (each run a fresh median of
-//! `frames` frames), mean μ, error |μ − M| against the true tilt M and the sample standard
-//! deviation σ (n − 1, as the paper's σ = 0.6 for 19°, 19°, 20°) — printed beside the paper's
-//! figures, plus the classification confusion matrix over random sheets (≥ 200 parts).
+//! `sightline eval sheet`: seed 003 Table 1 and the classification confusion matrix, measured on
+//! frames the caller renders — in practice sightline-sim's `sheet` cell with its Kinect v1 model;
+//! this crate only describes what to render ([`SheetScenario`], with the sim's knob names in
+//! [`SheetScenario::overrides`]) and takes the frames through [`SheetScenes`], so it carries no
+//! second scene model.
+//!
+//! * **Table 1** ([`table1_scenario`]): four tilted parts (true tilts 20°, 25°, 22°, 21°, the
+//!   paper's measurements) in a row seen obliquely, so that they lie ≈ 1.0, 1.2, 1.45 and 1.7 m
+//!   from the depth camera; three consecutive runs (the paper's "three consecutive times"), each
+//!   on a fresh temporal median of `frames` (3) frames; mean μ, error |μ − M| against the
+//!   ground-truth tilt M and the sample standard deviation σ (n − 1, as the paper's σ = 0.6 for
+//!   19°, 19°, 20°), printed beside the paper's figures.
+//! * **Confusion matrix** ([`confusion_scenarios`]): random sheets of 6 × 4 parts (40 % aligned,
+//!   30 % tilted 8–30°, 15 % fallen, 15 % absent) under varied camera poses; truth from the
+//!   generator's ground truth (`state` of class `part`), one median of `frames` frames each.
 
 use super::analysis::{PartState, SheetAnalyzer, SheetConfig};
-use super::synth::{SynthSheet, TABLE1_DISTANCES_M};
+use super::layout::Layout;
 use super::{analyze_with, temporal_median};
 use crate::TaskError;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use sightline_scene::{Frame, GtObject};
 use std::time::Instant;
 
 /// Seed 003 Table 1 as published: measured tilt, three fits, μ, μ − M, σ.
@@ -19,17 +32,152 @@ pub const PAPER_TABLE1: [(f64, [f64; 3], f64, f64, f64); 4] = [
     (21.0, [26.0, 27.0, 23.0], 25.3, 4.3, 2.1),
 ];
 
+/// One static sheet to render: the sim's `sheet` cell knobs that the evaluation sets. Every
+/// part's state and tilt and the tilt axis are given, so consecutive frames differ only by
+/// sensor noise.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SheetScenario {
+    /// Name, for messages.
+    pub name: String,
+    /// Seed of the scene and its noise streams.
+    pub seed: u64,
+    /// Sheet size `[x, y]`, metres.
+    pub sheet_size_m: [f64; 2],
+    /// Built-in grid `[columns, rows]` (parts numbered row by row from 1; shapes cycle rect,
+    /// disc, L).
+    pub grid: [u32; 2],
+    /// Camera distance to the sheet centre, metres.
+    pub distance_m: f64,
+    /// Camera elevation above the sheet plane, degrees.
+    pub elevation_deg: f64,
+    /// Camera azimuth around z, degrees (0 = from −x).
+    pub azimuth_deg: f64,
+    /// State per part, layout order (`aligned`, `tilted`, `fallen` or `absent`).
+    pub states: Vec<PartState>,
+    /// Tilt per part, degrees (used for tilted parts).
+    pub tilts_deg: Vec<f64>,
+    /// Azimuth of every tilt axis in the sheet plane, degrees.
+    pub tilt_axis_deg: f64,
+}
+
+impl SheetScenario {
+    /// The scenario as `key=value` overrides of sightline-sim's `sheet` cell
+    /// (`sightline sim sheet --set key=value`, `sightline_sim::render_cell`).
+    pub fn overrides(&self) -> Vec<(String, String)> {
+        let list = |v: &[f64]| v.iter().map(|t| format!("{t}")).collect::<Vec<_>>().join(",");
+        let states = self.states.iter().map(|s| s.name()).collect::<Vec<_>>().join(",");
+        vec![
+            ("sheet_width_m".into(), format!("{}", self.sheet_size_m[0])),
+            ("sheet_height_m".into(), format!("{}", self.sheet_size_m[1])),
+            ("grid_cols".into(), self.grid[0].to_string()),
+            ("grid_rows".into(), self.grid[1].to_string()),
+            ("distance_m".into(), format!("{}", self.distance_m)),
+            ("elevation_deg".into(), format!("{}", self.elevation_deg)),
+            ("azimuth_deg".into(), format!("{}", self.azimuth_deg)),
+            ("states".into(), states),
+            ("tilts_deg".into(), list(&self.tilts_deg)),
+            ("tilt_axis_deg".into(), format!("{}", self.tilt_axis_deg)),
+        ]
+    }
+}
+
+/// Consecutive frames of one scenario, as a generator renders them.
+#[derive(Debug, Clone)]
+pub struct SheetShot {
+    /// The frames, oldest first (indices `first..first + count`).
+    pub frames: Vec<Frame>,
+    /// The cutting job's layout (sightline-sim writes it as `layout.csv`).
+    pub layout: Layout,
+    /// Ground truth of the last frame (class `part`: `state`, `tilt_deg`, `part_centre`).
+    pub truth: Vec<GtObject>,
+}
+
+/// Where the evaluation's frames come from. sightline-tasks does not depend on a simulator for
+/// this: the caller implements it over `sightline_sim::render_cell(CellKind::Sheet, …)` with
+/// [`SheetScenario::overrides`] (see `tests/sheet_support/mod.rs`). Closures
+/// `Fn(&SheetScenario, usize, usize) -> Result<SheetShot, TaskError>` implement it too.
+pub trait SheetScenes {
+    /// Renders frames `first..first + count` of `scenario`.
+    fn frames(&self, scenario: &SheetScenario, first: usize, count: usize) -> Result<SheetShot, TaskError>;
+}
+
+impl<F> SheetScenes for F
+where
+    F: Fn(&SheetScenario, usize, usize) -> Result<SheetShot, TaskError>,
+{
+    fn frames(&self, scenario: &SheetScenario, first: usize, count: usize) -> Result<SheetShot, TaskError> {
+        self(scenario, first, count)
+    }
+}
+
+/// The Table 1 scene: a 1.2 × 0.3 m sheet with a row of four parts (rect, disc, L, rect; about
+/// 0.21 m) tilted 20°, 25°, 22° and 21° about an axis at 30°, seen from 1.32 m at 37.3° elevation
+/// along the row, which puts the parts at ≈ 1.0, 1.2, 1.45 and 1.7 m from the camera.
+pub fn table1_scenario(seed: u64) -> SheetScenario {
+    SheetScenario {
+        name: "table1".into(),
+        seed,
+        sheet_size_m: [1.2, 0.3],
+        grid: [4, 1],
+        distance_m: 1.32,
+        elevation_deg: 37.3,
+        azimuth_deg: 0.0,
+        states: vec![PartState::Tilted; 4],
+        tilts_deg: PAPER_TABLE1.iter().map(|r| r.0).collect(),
+        tilt_axis_deg: 30.0,
+    }
+}
+
+/// `count` random 1.0 × 0.7 m sheets of 6 × 4 parts (24 each, 0.1–0.12 m) for the confusion
+/// matrix, deterministic for a seed: states 40 % aligned, 30 % tilted (8–30°), 15 % fallen, 15 %
+/// absent; camera 1.4–1.6 m from the sheet centre at 50–70° elevation, azimuth ±15° (the whole
+/// sheet in view, parts 1.1–1.9 m away); tilt axis 0–180°.
+pub fn confusion_scenarios(seed: u64, count: usize) -> Vec<SheetScenario> {
+    (0..count)
+        .map(|k| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EE7_0003 ^ (k as u64).wrapping_mul(0x9E37_79B9));
+            let n = 24;
+            let mut states = Vec::with_capacity(n);
+            let mut tilts = Vec::with_capacity(n);
+            for _ in 0..n {
+                let draw: f64 = rng.random_range(0.0..1.0);
+                let state = if draw < 0.4 {
+                    PartState::Aligned
+                } else if draw < 0.7 {
+                    PartState::Tilted
+                } else if draw < 0.85 {
+                    PartState::Fallen
+                } else {
+                    PartState::Absent
+                };
+                states.push(state);
+                tilts.push((rng.random_range(8.0..30.0f64) * 10.0).round() / 10.0);
+            }
+            SheetScenario {
+                name: format!("random sheet {k}"),
+                seed: seed.wrapping_add(1000 + k as u64),
+                sheet_size_m: [1.0, 0.7],
+                grid: [6, 4],
+                distance_m: (rng.random_range(1.4..1.6f64) * 100.0).round() / 100.0,
+                elevation_deg: rng.random_range(50.0..70.0f64).round(),
+                azimuth_deg: rng.random_range(-15.0..15.0f64).round(),
+                states,
+                tilts_deg: tilts,
+                tilt_axis_deg: rng.random_range(0.0..180.0f64).round(),
+            }
+        })
+        .collect()
+}
+
 /// What to evaluate.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SheetEvalConfig {
-    /// Seed of every synthetic sheet and noise stream.
+    /// Seed of every scenario.
     pub seed: u64,
     /// Runs per Table 1 part (the paper: 3).
     pub runs: usize,
-    /// Side of the Table 1 parts, metres.
-    pub table_part_size_m: f64,
-    /// Random sheets for the confusion matrix (20 parts each).
+    /// Random sheets for the confusion matrix (24 parts each).
     pub sheets: usize,
     /// The application's configuration.
     pub sheet: SheetConfig,
@@ -37,7 +185,7 @@ pub struct SheetEvalConfig {
 
 impl Default for SheetEvalConfig {
     fn default() -> Self {
-        Self { seed: 3, runs: 3, table_part_size_m: 0.2, sheets: 11, sheet: SheetConfig::default() }
+        Self { seed: 3, runs: 3, sheets: 9, sheet: SheetConfig::default() }
     }
 }
 
@@ -46,7 +194,9 @@ impl Default for SheetEvalConfig {
 pub struct TableRow {
     /// Piece number (1 = closest).
     pub piece: usize,
-    /// Camera to part centre, metres.
+    /// Part id in the layout.
+    pub part_id: u32,
+    /// Depth camera to the part's true centre, metres.
     pub distance_m: f64,
     /// True tilt M, degrees.
     pub true_tilt_deg: f64,
@@ -99,6 +249,26 @@ impl ConfusionMatrix {
         let correct: usize = (0..self.counts.len()).map(|i| self.counts[i][i]).sum();
         correct as f64 / self.total().max(1) as f64
     }
+
+    /// Fraction with the right pick decision, the paper's three colours: aligned (pick), tilted
+    /// (pick with the tilted tool frame), fallen or absent (leave; red in Fig. 6b), not visible.
+    pub fn decision_accuracy(&self) -> f64 {
+        let group = |s: PartState| match s {
+            PartState::Fallen | PartState::Absent => 2,
+            PartState::Aligned => 0,
+            PartState::Tilted => 1,
+            PartState::NotVisible => 3,
+        };
+        let mut correct = 0;
+        for (t, row) in PartState::ALL.iter().zip(&self.counts) {
+            for (p, n) in PartState::ALL.iter().zip(row) {
+                if group(*t) == group(*p) {
+                    correct += n;
+                }
+            }
+        }
+        correct as f64 / self.total().max(1) as f64
+    }
 }
 
 /// The result of `sightline eval sheet`.
@@ -112,14 +282,16 @@ pub struct SheetEvaluation {
     pub max_tilt_error_deg: f64,
     /// Largest σ over the Table 1 rows, degrees.
     pub max_sigma_deg: f64,
-    /// Diagonal fraction of the confusion matrix.
+    /// Diagonal fraction of the confusion matrix (four states).
     pub classification_accuracy: f64,
+    /// Fraction with the right pick decision ([`ConfusionMatrix::decision_accuracy`]).
+    pub decision_accuracy: f64,
     /// Parts in the confusion matrix.
     pub parts: usize,
     /// Fallen or absent parts reported as pickable (must be 0).
     pub unsafe_picks: usize,
-    /// Median time of the per-part stage per frame over the random sheets (after the median
-    /// filter, all cores), milliseconds.
+    /// Median time of the ROI crop and per-part stage per frame over the random sheets (after
+    /// the median filter, all cores, in whatever profile the caller built), milliseconds.
     pub parts_stage_ms: f64,
     /// Median time of the temporal median per frame group, milliseconds.
     pub median_stage_ms: f64,
@@ -144,40 +316,81 @@ fn median(values: &mut [f64]) -> f64 {
     values[values.len() / 2]
 }
 
-/// Runs the evaluation (deterministic for a seed).
-pub fn evaluate_sheet(config: &SheetEvalConfig) -> Result<SheetEvaluation, TaskError> {
+fn truth_state(gt: &GtObject) -> Result<PartState, TaskError> {
+    gt.state.as_deref().and_then(PartState::parse).ok_or_else(|| TaskError::BadInput {
+        source_name: "sheet ground truth".into(),
+        message: format!("part {} has state {:?}; expected aligned, tilted, fallen or absent", gt.obj_id, gt.state),
+    })
+}
+
+fn truth_for(truth: &[GtObject], id: u32) -> Result<&GtObject, TaskError> {
+    truth.iter().find(|g| g.class == "part" && g.obj_id == id).ok_or_else(|| TaskError::BadInput {
+        source_name: "sheet ground truth".into(),
+        message: format!("no ground truth for part {id}"),
+    })
+}
+
+fn check_shot(shot: &SheetShot, scenario: &SheetScenario, count: usize) -> Result<(), TaskError> {
+    if shot.frames.len() != count {
+        return Err(TaskError::BadInput {
+            source_name: scenario.name.clone(),
+            message: format!("the generator gave {} frames, {count} asked", shot.frames.len()),
+        });
+    }
+    Ok(())
+}
+
+/// Runs the evaluation on frames from `scenes` (deterministic when the generator is).
+pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Result<SheetEvaluation, TaskError> {
     let cfg = &config.sheet;
     let frames_per_run = cfg.frames.max(1);
-    // Table 1.
-    let sheet = SynthSheet::table1(config.table_part_size_m)?;
-    let layout = sheet.layout()?;
-    let analyzer = SheetAnalyzer::new(&sheet.camera, sheet.base_from_camera, &layout, cfg)?;
+    // Table 1: runs of consecutive frames of one static scene.
+    let scenario = table1_scenario(config.seed);
     let runs = config.runs.max(1);
-    let mut tilts = vec![Vec::with_capacity(runs); sheet.parts.len()];
-    let mut svd = vec![Vec::with_capacity(runs); sheet.parts.len()];
+    let mut analyzer: Option<SheetAnalyzer> = None;
+    let mut rows: Vec<(u32, f64, f64, Vec<f64>, Vec<f64>)> = Vec::new();
     for run in 0..runs {
-        let frames = sheet.frames(config.seed, run * frames_per_run, frames_per_run)?;
-        let report = analyze_with(&analyzer, &frames)?;
-        for (i, p) in report.parts.iter().enumerate() {
-            tilts[i].push(p.tilt_deg.unwrap_or(f64::NAN));
-            svd[i].push(p.tilt_svd_deg.unwrap_or(f64::NAN));
+        let shot = scenes.frames(&scenario, run * frames_per_run, frames_per_run)?;
+        check_shot(&shot, &scenario, frames_per_run)?;
+        let Some(last) = shot.frames.last() else { continue };
+        if analyzer.is_none() {
+            let camera = last.rig.depth.ok_or_else(|| TaskError::BadFrame {
+                index: last.index,
+                what: "no depth camera in the rig".into(),
+            })?;
+            let eye = last.base_from_depth_camera().translation();
+            for part in &shot.layout.parts {
+                let gt = truth_for(&shot.truth, part.id)?;
+                let centre = gt.points_of_interest.get("part_centre").copied().unwrap_or([part.x_m, part.y_m, 0.0]);
+                let distance = (nalgebra::Vector3::from(centre) - eye).norm();
+                rows.push((part.id, distance, gt.tilt_deg.unwrap_or(f64::NAN), Vec::new(), Vec::new()));
+            }
+            analyzer = Some(SheetAnalyzer::new(&camera, last.base_from_depth_camera(), &shot.layout, cfg)?);
+        }
+        let Some(analyzer) = analyzer.as_ref() else { continue };
+        let report = analyze_with(analyzer, &shot.frames)?;
+        for row in rows.iter_mut() {
+            let result = report.part(row.0);
+            row.3.push(result.and_then(|p| p.tilt_deg).unwrap_or(f64::NAN));
+            row.4.push(result.and_then(|p| p.tilt_svd_deg).unwrap_or(f64::NAN));
         }
     }
-    let table: Vec<TableRow> = sheet
-        .parts
-        .iter()
+    rows.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let table: Vec<TableRow> = rows
+        .into_iter()
         .enumerate()
-        .map(|(i, p)| {
-            let (mean, sigma) = mean_sigma(&tilts[i]);
+        .map(|(i, (id, distance_m, truth, tilts, svd))| {
+            let (mean, sigma) = mean_sigma(&tilts);
             TableRow {
                 piece: i + 1,
-                distance_m: TABLE1_DISTANCES_M.get(i).copied().unwrap_or_else(|| sheet.distance_m(i)),
-                true_tilt_deg: p.tilt_deg,
-                runs_deg: tilts[i].clone(),
+                part_id: id,
+                distance_m,
+                true_tilt_deg: truth,
+                runs_deg: tilts,
                 mean_deg: mean,
-                error_deg: (mean - p.tilt_deg).abs(),
+                error_deg: (mean - truth).abs(),
                 sigma_deg: sigma,
-                svd_mean_deg: mean_sigma(&svd[i]).0,
+                svd_mean_deg: mean_sigma(&svd).0,
                 paper: PAPER_TABLE1[i.min(3)],
             }
         })
@@ -186,22 +399,26 @@ pub fn evaluate_sheet(config: &SheetEvalConfig) -> Result<SheetEvaluation, TaskE
     let mut confusion = ConfusionMatrix::new();
     let mut unsafe_picks = 0;
     let (mut parts_ms, mut median_ms) = (Vec::new(), Vec::new());
-    for s in 0..config.sheets {
-        let sheet = SynthSheet::random(config.seed.wrapping_add(1000 + s as u64), 5, 4, 1)?;
-        let layout = sheet.layout()?;
-        let analyzer = SheetAnalyzer::new(&sheet.camera, sheet.base_from_camera, &layout, cfg)?;
-        let frames = sheet.frames(config.seed.wrapping_add(s as u64), 0, frames_per_run)?;
+    for scenario in confusion_scenarios(config.seed, config.sheets) {
+        let shot = scenes.frames(&scenario, 0, frames_per_run)?;
+        check_shot(&shot, &scenario, frames_per_run)?;
+        let Some(last) = shot.frames.last() else { continue };
+        let camera = last
+            .rig
+            .depth
+            .ok_or_else(|| TaskError::BadFrame { index: last.index, what: "no depth camera in the rig".into() })?;
+        let analyzer = SheetAnalyzer::new(&camera, last.base_from_depth_camera(), &shot.layout, cfg)?;
         let start = Instant::now();
-        let depths: Vec<_> = frames.iter().filter_map(|f| f.depth.as_ref()).collect();
+        let depths: Vec<_> = shot.frames.iter().filter_map(|f| f.depth.as_ref()).collect();
         let filtered = temporal_median(&depths)?;
         median_ms.push(start.elapsed().as_secs_f64() * 1000.0);
-        let cropped = super::crop_to_roi(&filtered, &sheet.camera, &sheet.base_from_camera, analyzer.roi())?;
         let start = Instant::now();
-        let results = analyzer.analyze(&cropped)?;
+        let results = analyzer.analyze(&filtered)?;
         parts_ms.push(start.elapsed().as_secs_f64() * 1000.0);
-        for (truth, result) in sheet.parts.iter().zip(&results) {
-            confusion.add(truth.state, result.state);
-            if result.pickable && !truth.state.pickable() {
+        for result in &results {
+            let truth = truth_state(truth_for(&shot.truth, result.id)?)?;
+            confusion.add(truth, result.state);
+            if result.pickable && !truth.pickable() {
                 unsafe_picks += 1;
             }
         }
@@ -212,6 +429,7 @@ pub fn evaluate_sheet(config: &SheetEvalConfig) -> Result<SheetEvaluation, TaskE
         max_tilt_error_deg,
         max_sigma_deg,
         classification_accuracy: confusion.accuracy(),
+        decision_accuracy: confusion.decision_accuracy(),
         parts: confusion.total(),
         unsafe_picks,
         table,
@@ -267,8 +485,9 @@ pub fn format_evaluation(evaluation: &SheetEvaluation) -> String {
         out.push('\n');
     }
     out.push_str(&format!(
-        "accuracy {:.1} % (target 100 %), fallen/absent reported pickable: {}\nper-part stage {:.2} ms per 20-part frame, median filter {:.2} ms\n",
+        "four-state accuracy {:.1} %, pick-decision accuracy {:.1} % (target 100 %), fallen/absent reported pickable: {}\nROI + per-part stage {:.2} ms per 24-part frame, median filter {:.2} ms\n",
         100.0 * evaluation.classification_accuracy,
+        100.0 * evaluation.decision_accuracy,
         evaluation.unsafe_picks,
         evaluation.parts_stage_ms,
         evaluation.median_stage_ms

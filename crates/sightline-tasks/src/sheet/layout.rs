@@ -3,7 +3,7 @@
 //!
 //! Three sources, chosen by [`Layout::load`] from the file extension:
 //! * CSV with a header, columns `id,x_m,y_m,shape,width_m,height_m` (any order, extra columns
-//!   ignored) — the `layout.csv` that `sightline sim` writes;
+//!   ignored) — the `layout.csv` that `sightline sim` writes (shapes `rect`, `disc`, `l`);
 //! * JSON, either an array of parts or `{"parts": [...]}`, each with the same fields;
 //! * DXF (the nesting drawing): every closed `LWPOLYLINE`/`POLYLINE` and every `CIRCLE` is a
 //!   contour; contours inside another contour are holes of that part and are skipped; when one
@@ -28,16 +28,21 @@ pub enum PartShape {
     Rectangle,
     /// Disc of diameter `width_m`.
     Circle,
+    /// L: the `width_m × height_m` box with its (+x, +y) quadrant removed down to arms of
+    /// [`L_ARM_FRACTION`] of the smaller side (sightline-sim's `l`); `(x_m, y_m)` is the box
+    /// centre, which lies in the removed quadrant.
+    L,
     /// Any closed contour (from a DXF); `outline_m` holds it.
     Polygon,
 }
 
 impl PartShape {
-    /// Parses `rectangle`/`rect`/`square`, `circle`/`disc`, `polygon`.
+    /// Parses `rectangle`/`rect`/`square`, `circle`/`disc`, `l`/`l_shape`, `polygon`.
     pub fn parse(text: &str) -> Option<Self> {
         match text.trim().to_ascii_lowercase().as_str() {
             "rectangle" | "rect" | "square" | "box" => Some(Self::Rectangle),
             "circle" | "disc" | "disk" | "round" => Some(Self::Circle),
+            "l" | "l_shape" | "lshape" => Some(Self::L),
             "polygon" | "poly" | "contour" => Some(Self::Polygon),
             _ => None,
         }
@@ -64,11 +69,35 @@ pub struct Part {
     pub outline_m: Vec<[f64; 2]>,
 }
 
+/// Arm width of an [`PartShape::L`] part as a fraction of its bounding box's smaller side.
+pub const L_ARM_FRACTION: f64 = 0.45;
+
 impl Part {
     /// Radius of the largest circle centred on the part that its bounding box holds, metres
     /// (half the smaller side).
     pub fn inscribed_radius_m(&self) -> f64 {
         0.5 * self.width_m.min(self.height_m)
+    }
+
+    /// The largest circle inside the part's material, `([x, y], radius)` in the sheet frame:
+    /// the box centre and half the smaller side for rectangles and discs; for an L the circle
+    /// in the corner where the arms meet (centre `c = √2·a/(1 + √2)` from both outer edges, `a`
+    /// the arm width, radius `c`); for a polygon the pole of inaccessibility found on a grid
+    /// and refined (the paper's "circle whose radius is proportional to the size of the part",
+    /// placed where the part is).
+    pub fn measuring_circle(&self) -> ([f64; 2], f64) {
+        match self.shape {
+            PartShape::Rectangle | PartShape::Circle if self.outline_m.is_empty() => {
+                ([self.x_m, self.y_m], self.inscribed_radius_m())
+            }
+            PartShape::L if self.outline_m.is_empty() => {
+                let a = L_ARM_FRACTION * self.width_m.min(self.height_m);
+                let c = std::f64::consts::SQRT_2 * a / (1.0 + std::f64::consts::SQRT_2);
+                ([self.x_m - 0.5 * self.width_m + c, self.y_m - 0.5 * self.height_m + c], c)
+            }
+            _ => pole_of_inaccessibility(&self.outline())
+                .unwrap_or(([self.x_m, self.y_m], self.inscribed_radius_m())),
+        }
     }
 
     /// The part's outline in the sheet frame: the DXF contour, the rectangle's corners or a
@@ -85,6 +114,18 @@ impl Part {
                     [self.x_m + hw * a.cos(), self.y_m + hh * a.sin()]
                 })
                 .collect(),
+            PartShape::L => {
+                let a = L_ARM_FRACTION * self.width_m.min(self.height_m);
+                let (x0, y0) = (self.x_m - hw, self.y_m - hh);
+                vec![
+                    [x0, y0],
+                    [self.x_m + hw, y0],
+                    [self.x_m + hw, y0 + a],
+                    [x0 + a, y0 + a],
+                    [x0 + a, self.y_m + hh],
+                    [x0, self.y_m + hh],
+                ]
+            }
             _ => vec![
                 [self.x_m - hw, self.y_m - hh],
                 [self.x_m + hw, self.y_m - hh],
@@ -176,7 +217,7 @@ impl Layout {
                 .map_err(|_| bad(source, format!("row {row}: id = {id_text:?} is not a whole number")))?;
             let shape_text = field(3)?;
             let shape = PartShape::parse(shape_text).ok_or_else(|| {
-                bad(source, format!("row {row}: shape = {shape_text:?} (expected rectangle, circle or polygon)"))
+                bad(source, format!("row {row}: shape = {shape_text:?} (expected rectangle, circle, l or polygon)"))
             })?;
             parts.push(Part {
                 id,
@@ -381,12 +422,76 @@ impl Layout {
             let shape = match p.shape {
                 PartShape::Rectangle => "rectangle",
                 PartShape::Circle => "circle",
+                PartShape::L => "l",
                 PartShape::Polygon => "polygon",
             };
             out.push_str(&format!("{},{},{},{},{},{}\n", p.id, p.x_m, p.y_m, shape, p.width_m, p.height_m));
         }
         out
     }
+}
+
+/// Centre and radius of the largest circle inside a simple polygon: the inside point farthest
+/// from every edge, on a 24 × 24 grid over the bounding box, refined three times on a finer grid
+/// around the best point. `None` for fewer than 3 vertices.
+fn pole_of_inaccessibility(polygon: &[[f64; 2]]) -> Option<([f64; 2], f64)> {
+    if polygon.len() < 3 {
+        return None;
+    }
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    for p in polygon {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let inside = |p: [f64; 2]| {
+        let mut inside = false;
+        for (i, a) in polygon.iter().enumerate() {
+            let b = polygon[(i + 1) % polygon.len()];
+            if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]) {
+                inside = !inside;
+            }
+        }
+        inside
+    };
+    let edge_distance = |p: [f64; 2]| {
+        let mut best = f64::INFINITY;
+        for (i, a) in polygon.iter().enumerate() {
+            let b = polygon[(i + 1) % polygon.len()];
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len_sq = dx * dx + dy * dy;
+            let t = if len_sq > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len_sq).clamp(0.0, 1.0) } else { 0.0 };
+            let (ex, ey) = (a[0] + t * dx - p[0], a[1] + t * dy - p[1]);
+            best = best.min((ex * ex + ey * ey).sqrt());
+        }
+        best
+    };
+    const N: usize = 24;
+    let mut best: Option<([f64; 2], f64)> = None;
+    let (mut centre, mut half) = ([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])], [0.5 * (hi[0] - lo[0]), 0.5 * (hi[1] - lo[1])]);
+    for _ in 0..4 {
+        for j in 0..=N {
+            for i in 0..=N {
+                let p = [
+                    centre[0] - half[0] + 2.0 * half[0] * i as f64 / N as f64,
+                    centre[1] - half[1] + 2.0 * half[1] * j as f64 / N as f64,
+                ];
+                if !inside(p) {
+                    continue;
+                }
+                let d = edge_distance(p);
+                if best.is_none_or(|(_, r)| d > r) {
+                    best = Some((p, d));
+                }
+            }
+        }
+        let (p, _) = best?;
+        centre = p;
+        half = [2.0 * half[0] / N as f64, 2.0 * half[1] / N as f64];
+    }
+    best
 }
 
 const COLUMNS: [&str; 6] = ["id", "x_m", "y_m", "shape", "width_m", "height_m"];

@@ -12,18 +12,21 @@
 //! 4. **Tool frame** — Eq. 4–5 at the part centre, and an approach pose along the normal.
 //! 5. **Outputs** — [`SheetReport`] (text table, JSON, the common [`Report`]), the Fig. 6b
 //!    picture ([`annotate_depth`]), the [`SheetLocator`] for transports, and the Table 1
-//!    evaluation ([`eval`]) on synthetic sheets ([`synth`]).
+//!    evaluation ([`eval`]) on frames from a caller-supplied generator ([`SheetScenes`], in
+//!    practice sightline-sim's `sheet` cell).
 
 pub mod analysis;
 pub mod eval;
 pub mod layout;
 pub mod preprocess;
-pub mod synth;
 
-pub use analysis::{PartResult, PartState, SheetAnalyzer, SheetConfig, kinect_v1_threshold_m};
-pub use eval::{ConfusionMatrix, SheetEvalConfig, SheetEvaluation, TableRow, evaluate_sheet, format_evaluation};
+pub use analysis::{PartResult, PartState, SheetAnalyzer, SheetConfig, empty_cloud, kinect_v1_threshold_m};
+pub use eval::{
+    ConfusionMatrix, SheetEvalConfig, SheetEvaluation, SheetScenario, SheetScenes, SheetShot, TableRow, confusion_scenarios,
+    evaluate_sheet, format_evaluation, table1_scenario,
+};
 pub use layout::{Layout, Part, PartShape};
-pub use preprocess::{Roi, crop_to_roi, temporal_median};
+pub use preprocess::{Roi, cloud_depth, crop_to_roi, crop_to_roi_into, temporal_median};
 
 use crate::annotate;
 use crate::{Locator, Report, TargetQuery, TargetReport, TaskError};
@@ -192,10 +195,12 @@ pub fn analyze_with(analyzer: &SheetAnalyzer, frames: &[Frame]) -> Result<SheetR
     }
     let median = temporal_median(&depths)?;
     let t_median = start.elapsed().as_secs_f64() * 1000.0;
-    let cropped = crop_to_roi(&median, &camera, analyzer.base_from_camera(), analyzer.roi())?;
+    let mut cloud = analysis::empty_cloud();
+    analyzer.crop(&median, &mut cloud)?;
     let t_roi = start.elapsed().as_secs_f64() * 1000.0;
-    let parts = analyzer.analyze(&cropped)?;
+    let parts = analyzer.analyze_cloud(&cloud)?;
     let t_parts = start.elapsed().as_secs_f64() * 1000.0;
+    let cropped = cloud_depth(&cloud)?;
     Ok(SheetReport {
         frame_index: last.index,
         frames_used: n,

@@ -2,10 +2,12 @@
 //! only where every frame has a reading (Fig. 4: more holes, but every kept depth is backed by
 //! all N frames), and the world-frame region-of-interest crop (points outside x, y, z bounds
 //! around the sheet, after Eq. 2 back-projection and Eq. 3 `base_from_camera`, are discarded).
+//! The back-projection is sightline-geometry's [`BackProjector`] (rays computed once per camera).
 
 use crate::TaskError;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use sightline_geometry::cloud::{BackProjector, OrganizedCloud};
 use sightline_geometry::{DepthImage, PinholeCamera, RigidTransform};
 
 /// Largest number of frames [`temporal_median`] accepts.
@@ -87,14 +89,18 @@ impl Roi {
     }
 }
 
-/// Sets to NaN every depth pixel whose point (Eq. 2, then `base_from_camera`, Eq. 3) falls
-/// outside `roi`. The depth image must have the camera's size.
-pub fn crop_to_roi(
+/// Back-projects `depth` (Eq. 2, with `projector`'s precomputed rays — sightline-geometry's
+/// [`BackProjector`]) into `cloud` (camera frame, buffers reused) and marks invalid every point
+/// that falls outside `roi` once moved to the base frame by `base_from_camera` (Eq. 3). The depth
+/// image must have the projector camera's size. Runs on the current rayon pool.
+pub fn crop_to_roi_into(
     depth: &DepthImage,
-    camera: &PinholeCamera,
+    projector: &BackProjector,
     base_from_camera: &RigidTransform,
     roi: &Roi,
-) -> Result<DepthImage, TaskError> {
+    cloud: &mut OrganizedCloud,
+) -> Result<(), TaskError> {
+    let camera = projector.camera();
     if depth.width() != camera.width || depth.height() != camera.height {
         return Err(TaskError::BadFrame {
             index: 0,
@@ -107,61 +113,46 @@ pub fn crop_to_roi(
             ),
         });
     }
-    let rays = RayTable::new(camera);
-    let m = base_from_camera.to_matrix();
-    let w = camera.width as usize;
-    let mut out = depth.as_slice().to_vec();
-    out.par_chunks_mut(w.max(1)).enumerate().for_each(|(row, chunk)| {
-        for (x, z) in chunk.iter_mut().enumerate() {
-            if z.is_nan() {
+    projector.project_into(depth, cloud)?;
+    let m = base_from_camera.to_matrix().cast::<f32>();
+    let (lo, hi) = (roi.min_m.map(|v| v as f32), roi.max_m.map(|v| v as f32));
+    const CHUNK: usize = 8192;
+    cloud.points.par_chunks(CHUNK).zip(cloud.valid.par_chunks_mut(CHUNK)).for_each(|(points, valid)| {
+        for (p, ok) in points.iter().zip(valid.iter_mut()) {
+            if !*ok {
                 continue;
             }
-            let (rx, ry) = rays.get(row * w + x);
-            let zc = *z as f64;
-            let (px, py, pz) = (rx * zc, ry * zc, zc);
-            let p = [
-                m[(0, 0)] * px + m[(0, 1)] * py + m[(0, 2)] * pz + m[(0, 3)],
-                m[(1, 0)] * px + m[(1, 1)] * py + m[(1, 2)] * pz + m[(1, 3)],
-                m[(2, 0)] * px + m[(2, 1)] * py + m[(2, 2)] * pz + m[(2, 3)],
+            let b = [
+                m[(0, 0)] * p.x + m[(0, 1)] * p.y + m[(0, 2)] * p.z + m[(0, 3)],
+                m[(1, 0)] * p.x + m[(1, 1)] * p.y + m[(1, 2)] * p.z + m[(1, 3)],
+                m[(2, 0)] * p.x + m[(2, 1)] * p.y + m[(2, 2)] * p.z + m[(2, 3)],
             ];
-            if !roi.contains(p) {
-                *z = f32::NAN;
-            }
+            *ok = (0..3).all(|k| b[k] >= lo[k] && b[k] <= hi[k]);
         }
     });
-    DepthImage::new(camera.width, camera.height, out).map_err(TaskError::from)
+    Ok(())
 }
 
-/// Normalized, undistorted ray `(x/z, y/z)` of every pixel of a camera (pixel centres at integer
-/// coordinates), computed once.
-#[derive(Debug, Clone)]
-pub struct RayTable {
-    camera: PinholeCamera,
-    rays: Vec<(f64, f64)>,
+/// As [`crop_to_roi_into`], returning the cropped depth (NaN outside the ROI or without a
+/// reading). Builds a [`BackProjector`] per call: keep one (or a
+/// [`super::SheetAnalyzer`]) for streams.
+pub fn crop_to_roi(
+    depth: &DepthImage,
+    camera: &PinholeCamera,
+    base_from_camera: &RigidTransform,
+    roi: &Roi,
+) -> Result<DepthImage, TaskError> {
+    let projector = BackProjector::new(camera);
+    let mut cloud = OrganizedCloud { width: 0, height: 0, points: Vec::new(), valid: Vec::new() };
+    crop_to_roi_into(depth, &projector, base_from_camera, roi, &mut cloud)?;
+    cloud_depth(&cloud)
 }
 
-impl RayTable {
-    /// Computes the table.
-    pub fn new(camera: &PinholeCamera) -> Self {
-        let mut rays = Vec::with_capacity(camera.pixel_count());
-        for v in 0..camera.height {
-            for u in 0..camera.width {
-                rays.push(camera.normalized(&sightline_geometry::Pixel::new(u as f64, v as f64)));
-            }
-        }
-        Self { camera: *camera, rays }
-    }
-
-    /// The camera.
-    pub fn camera(&self) -> &PinholeCamera {
-        &self.camera
-    }
-
-    /// Ray of pixel index `v * width + u`.
-    #[inline]
-    pub fn get(&self, index: usize) -> (f64, f64) {
-        self.rays[index]
-    }
+/// The camera-frame z of each valid point of an organized cloud, NaN elsewhere (the cropped
+/// depth map, for Fig. 6b).
+pub fn cloud_depth(cloud: &OrganizedCloud) -> Result<DepthImage, TaskError> {
+    let z = cloud.points.iter().zip(&cloud.valid).map(|(p, v)| if *v { p.z } else { f32::NAN }).collect();
+    DepthImage::new(cloud.width, cloud.height, z).map_err(TaskError::from)
 }
 
 #[cfg(test)]

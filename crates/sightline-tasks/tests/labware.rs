@@ -1,0 +1,185 @@
+//! The labware application on simulated Kinect V2 cells (seed 000): marks at P1–P8 located
+//! against ground truth, no false positives on scenes without marks or with look-alike decoys,
+//! a half-hidden mark (Fig. 17), and bad input.
+
+use sightline_geometry::Vector3;
+use sightline_scene::{Frame, GtObject};
+use sightline_sim::{CellKind, render_cell};
+use sightline_tasks::labware::{
+    Catalog, CatalogError, LabwareConfig, LabwareLocator, MarkClass, annotate, default_catalog,
+};
+use sightline_tasks::{Locator, Report, TargetQuery, TaskError};
+use std::sync::OnceLock;
+
+/// Position error target of the issue: ≤ 3 mm RMS with the Kinect V2 model; we assert every
+/// single mark within it.
+const TOLERANCE_MM: f64 = 3.0;
+
+fn locator() -> &'static LabwareLocator {
+    static LOCATOR: OnceLock<LabwareLocator> = OnceLock::new();
+    LOCATOR.get_or_init(|| {
+        let config = LabwareConfig::default();
+        let catalog = default_catalog(&config, false).expect("default catalog");
+        LabwareLocator::new(catalog, config).expect("locator")
+    })
+}
+
+fn render(overrides: &[(&str, &str)]) -> (Frame, Vec<GtObject>) {
+    let overrides: Vec<(String, String)> = overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    render_cell(CellKind::Labware, 7, 0, &overrides).expect("render")
+}
+
+fn found(report: &Report) -> Vec<&sightline_tasks::TargetReport> {
+    report.targets.iter().filter(|t| t.centre_px.is_some()).collect()
+}
+
+fn error_mm(report: &Report, kind: &str, g: &GtObject) -> Option<f64> {
+    let t = report.targets.iter().find(|t| t.kind == kind && t.id == g.obj_id && t.pose.is_some())?;
+    let c = g.points_of_interest["mark_centre"];
+    Some((t.pose?.translation() - Vector3::new(c[0], c[1], c[2])).norm() * 1000.0)
+}
+
+#[test]
+fn every_lid_mark_at_p1_to_p8_is_found_within_tolerance() {
+    let (frame, gt) = render(&[]);
+    let report = locator().locate(&frame, &TargetQuery::All).expect("locate");
+    let lids: Vec<&GtObject> = gt.iter().filter(|g| g.class == "labware_mark").collect();
+    assert_eq!(lids.len(), 8);
+    for g in &lids {
+        let err = error_mm(&report, "labware", g).unwrap_or_else(|| {
+            panic!(
+                "labware {} at {:?} not located: {:?}",
+                g.obj_id,
+                g.attributes["position"],
+                report.target("labware", g.obj_id)
+            )
+        });
+        assert!(err <= TOLERANCE_MM, "labware {} at {:?}: error {err:.2} mm", g.obj_id, g.attributes["position"]);
+        let t = report.target("labware", g.obj_id).expect("target");
+        assert_eq!(t.state, "found");
+        assert!(t.actionable);
+        // Grasp convention: tool z into the mark (down), x along the mark's x.
+        let pose = t.pose.expect("pose");
+        let r = pose.rotation_matrix();
+        let gt_r = g.base_from_object.rotation_matrix();
+        assert!(r.column(2).dot(&-gt_r.column(2)) > 0.995, "tool z vs -mark normal: {}", r.column(2));
+        assert!(r.column(0).dot(&gt_r.column(0)) > 0.99, "tool x vs mark x: {}", r.column(0));
+        let approach = t.approach_pose.expect("approach pose");
+        assert!((approach.translation() - pose.translation()).norm() > 0.05);
+        assert!(approach.translation().z > pose.translation().z);
+    }
+    // No detection without a ground-truth counterpart (holder marks included).
+    for t in found(&report) {
+        let class = if t.kind == "labware" { "labware_mark" } else { "holder_mark" };
+        let g = gt.iter().find(|g| g.class == class && g.obj_id == t.id);
+        let g = g.unwrap_or_else(|| panic!("false positive {}:{} ({})", t.kind, t.id, t.reason));
+        let err = error_mm(&report, &t.kind, g).expect("pose");
+        assert!(err <= 10.0, "{}:{} is {err:.1} mm from its ground truth", t.kind, t.id);
+    }
+    assert!(report.timings_ms.iter().any(|(name, _)| name == "total"));
+    // The annotated picture differs from the frame where marks are drawn.
+    let picture = annotate(&frame, &report);
+    assert_eq!(picture.dimensions(), frame.color.dimensions());
+    assert_ne!(picture, frame.color);
+}
+
+#[test]
+fn no_marks_and_decoys_give_no_detection() {
+    let (frame, _) = render(&[("lids", "false"), ("holder_marks", "false")]);
+    let report = locator().locate(&frame, &TargetQuery::All).expect("locate");
+    assert!(found(&report).is_empty(), "detections on a scene without marks: {:?}", found(&report));
+    assert!(report.targets.iter().all(|t| t.state == "not_found" && !t.reason.is_empty()));
+
+    let (frame, gt) = render(&[("decoys", "8"), ("holder_marks", "false")]);
+    assert_eq!(gt.iter().filter(|g| g.class == "decoy_mark").count(), 8);
+    let report = locator().locate(&frame, &TargetQuery::All).expect("locate");
+    assert!(found(&report).is_empty(), "detections on look-alike decoys: {:?}", found(&report));
+}
+
+#[test]
+fn a_half_hidden_mark_is_found() {
+    let (frame, gt) = render(&[("occlusion", "0.45"), ("occluded_position", "4"), ("holder_marks", "false")]);
+    let g = gt.iter().find(|g| g.class == "labware_mark" && g.attributes["position"] == "P4").expect("mark at P4");
+    let hidden = g.attributes["occluded_fraction"].as_f64().expect("fraction");
+    assert!(hidden > 0.3, "occluded fraction {hidden}");
+    let report = locator().locate(&frame, &TargetQuery::One { kind: "labware".into(), id: g.obj_id }).expect("locate");
+    assert_eq!(report.targets.len(), 1);
+    let err = error_mm(&report, "labware", g).unwrap_or_else(|| panic!("not found: {:?}", report.targets[0]));
+    assert!(err <= 2.0 * TOLERANCE_MM, "occluded mark error {err:.2} mm");
+}
+
+#[test]
+fn bad_input_gives_clear_errors() {
+    let (mut frame, gt) = render(&[("holder_marks", "false")]);
+    let loc = locator();
+    // Unknown id and kind.
+    match loc.locate(&frame, &TargetQuery::One { kind: "labware".into(), id: 99 }) {
+        Err(TaskError::UnknownId { kind, id: 99, known }) => {
+            assert_eq!(kind, "labware");
+            assert!(known.contains("24"));
+        }
+        other => panic!("expected UnknownId, got {other:?}"),
+    }
+    assert!(matches!(loc.locate(&frame, &TargetQuery::Kind("sprocket".into())), Err(TaskError::UnknownKind { .. })));
+    // Empty catalog.
+    match LabwareLocator::new(Catalog::new(), LabwareConfig::default()) {
+        Err(TaskError::BadInput { message, .. }) => assert!(message.contains("no marks"), "{message}"),
+        other => panic!("expected BadInput, got {other:?}"),
+    }
+    // A frame without depth: a 2D answer that says why there is no pose.
+    frame.depth = None;
+    let g = gt.iter().find(|g| g.class == "labware_mark" && g.attributes["position"] == "P5").expect("P5");
+    let report = loc.locate(&frame, &TargetQuery::One { kind: "labware".into(), id: g.obj_id }).expect("locate");
+    let t = &report.targets[0];
+    assert_eq!(t.state, "no_depth", "{t:?}");
+    assert!(!t.actionable && t.pose.is_none());
+    assert!(t.reason.contains("NoDepthImage"), "{}", t.reason);
+    let c = t.centre_px.expect("2D centre");
+    let truth = g.pixels_of_interest["mark_centre"];
+    assert!((c[0] - truth[0]).hypot(c[1] - truth[1]) < 3.0, "2D centre {c:?} vs {truth:?}");
+}
+
+#[test]
+fn catalog_round_trip_and_corrupt_files() {
+    let config = LabwareConfig::default();
+    let mut catalog = Catalog::new();
+    let image = sightline_sim::mark_image(sightline_sim::MarkKind::Lid, 8, 2.5);
+    catalog.teach(MarkClass::Labware, 8, &image, [90.0, 60.0], &config.preprocess, &config.teach).expect("teach");
+    let holder = sightline_sim::mark_image(sightline_sim::MarkKind::Holder, 3, 2.5);
+    catalog.teach(MarkClass::Holder, 3, &holder, [60.0, 40.0], &config.preprocess, &config.teach).expect("teach");
+    let dir = tempfile::tempdir().expect("tempdir");
+    catalog.save(dir.path()).expect("save");
+    let loaded = Catalog::load(dir.path()).expect("load");
+    assert_eq!(loaded, catalog);
+    assert_eq!(loaded.ids(MarkClass::Labware), vec![8]);
+
+    // A corrupt mark file: the error names it.
+    let file = dir.path().join("labware_008.json");
+    let text = std::fs::read_to_string(&file).expect("read");
+    std::fs::write(&file, &text[..text.len() / 2]).expect("write");
+    match Catalog::load(dir.path()) {
+        Err(e @ CatalogError::Corrupt { .. }) => assert!(e.to_string().contains("labware_008.json"), "{e}"),
+        other => panic!("expected Corrupt, got {other:?}"),
+    }
+    // A bad descriptor.
+    std::fs::write(&file, text.replacen("\"descriptor\": \"", "\"descriptor\": \"zz", 1)).expect("write");
+    assert!(matches!(Catalog::load(dir.path()), Err(CatalogError::Corrupt { .. })));
+    // Another version.
+    std::fs::write(&file, text.replacen("\"version\": 1", "\"version\": 9", 1)).expect("write");
+    assert!(matches!(Catalog::load(dir.path()), Err(CatalogError::Version { found: 9, .. })));
+    // No catalog at all.
+    let empty = tempfile::tempdir().expect("tempdir");
+    assert!(matches!(Catalog::load(empty.path()), Err(CatalogError::Io { .. })));
+    // A mark taught with another chain is refused by the locator.
+    let other = LabwareConfig {
+        preprocess: sightline_tasks::labware::paper_chain("GS_HE").expect("chain"),
+        ..LabwareConfig::default()
+    };
+    assert!(matches!(LabwareLocator::new(loaded, other), Err(TaskError::BadInput { .. })));
+    // Teaching a blank image fails with the mark named.
+    let blank = image::RgbImage::from_pixel(200, 120, image::Rgb([128, 128, 128]));
+    let err = Catalog::new()
+        .teach(MarkClass::Labware, 5, &blank, [90.0, 60.0], &config.preprocess, &config.teach)
+        .expect_err("blank mark");
+    assert!(err.to_string().contains("labware:5"), "{err}");
+}
