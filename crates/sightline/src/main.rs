@@ -39,6 +39,8 @@ enum Command {
     Sheet(commands::sheet::Args),
     /// Run a paper's experiment on simulated cells and print it beside the paper's figures.
     Eval(commands::eval::Args),
+    /// Serve robots: TCP line protocol, JSON lines, audit log and live web dashboard.
+    Serve(commands::serve::Args),
     /// Time the hot paths on this machine.
     Bench(commands::bench::Args),
 }
@@ -62,6 +64,7 @@ fn main() {
         Command::Sheet(args) => commands::sheet::run(args),
         Command::Demo(args) => commands::labware::demo(args),
         Command::Eval(args) => commands::eval::run(args),
+        Command::Serve(args) => commands::serve::run(args),
         Command::Teach(args) => commands::labware::teach(args),
         Command::Locate(args) => commands::labware::locate(args),
     };

@@ -7,5 +7,6 @@ pub mod eval;
 pub mod info;
 pub mod labware;
 pub mod plane;
+pub mod serve;
 pub mod sheet;
 pub mod sim;

@@ -1,0 +1,117 @@
+//! `sightline serve`: the robot-facing service — TCP line protocol (and JSON lines), audit log
+//! and live dashboard — answering from the labware application on a simulated, replayed or
+//! watched frame source. `docs/PROTOCOL.md` is the protocol reference.
+
+use crate::commands::labware::{load_catalog, load_config};
+use anyhow::{Context, Result, bail};
+use sightline_server::{AnnotateFn, DirectoryWatch, FnSource, FrameSource, SceneReplay, Server, ServerConfig};
+use sightline_sim::CellKind;
+use sightline_tasks::Locator;
+use sightline_tasks::labware::{LabwareLocator, annotate};
+use std::net::IpAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Live simulator as the frame source (the default): `labware`.
+    #[arg(long, conflicts_with_all = ["scene", "watch"])]
+    sim: Option<String>,
+    /// Replay a scene folder (looping).
+    #[arg(long, conflicts_with = "watch")]
+    scene: Option<PathBuf>,
+    /// Watch a scene folder for new frames.
+    #[arg(long)]
+    watch: Option<PathBuf>,
+    /// Address of the TCP protocol and the dashboard (loopback unless you say otherwise;
+    /// anything else needs --token).
+    #[arg(long, default_value = "127.0.0.1")]
+    bind: IpAddr,
+    /// TCP port of the line protocol.
+    #[arg(long, default_value_t = sightline_server::DEFAULT_PORT)]
+    port: u16,
+    /// Port of the web dashboard (0 = none).
+    #[arg(long, default_value_t = sightline_server::DEFAULT_HTTP_PORT)]
+    http_port: u16,
+    /// Append every request and reply to this JSON-lines file.
+    #[arg(long)]
+    audit: Option<PathBuf>,
+    /// Shared token: clients send `AUTH <token>` first.
+    #[arg(long)]
+    token: Option<String>,
+    /// Seconds between frames of the source.
+    #[arg(long, default_value_t = 1.0)]
+    period_s: f64,
+    /// Catalog folder; the project's own marks when omitted.
+    #[arg(long)]
+    catalog: Option<PathBuf>,
+    /// Labware config (TOML).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Simulator seed (with --sim).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Simulator knobs (with --sim), e.g. `--set lighting=N_L`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+}
+
+/// The frame source the arguments name.
+fn source(args: &Args) -> Result<Box<dyn FrameSource>> {
+    if !(args.period_s.is_finite() && args.period_s > 0.0) {
+        bail!("--period-s {} must be a positive number of seconds", args.period_s);
+    }
+    let period = Duration::from_secs_f64(args.period_s);
+    if let Some(dir) = &args.scene {
+        return Ok(Box::new(SceneReplay::open(dir, true, period).map_err(|e| anyhow::anyhow!("{e}"))?));
+    }
+    if let Some(dir) = &args.watch {
+        return Ok(Box::new(DirectoryWatch::new(dir, period)));
+    }
+    let cell = crate::commands::sim::parse_cell(args.sim.as_deref().unwrap_or("labware"))?;
+    if cell != CellKind::Labware {
+        bail!("--sim {cell}: the service answers with the labware application; use --sim labware");
+    }
+    let overrides = crate::commands::sim::parse_overrides(&args.overrides)?;
+    let seed = args.seed;
+    Ok(Box::new(FnSource::new(format!("simulated {cell} cell (seed {seed})"), period, move |index| {
+        sightline_sim::render_cell(cell, seed, index, &overrides).map(|(frame, _)| frame).map_err(|e| e.to_string())
+    })))
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let config = load_config(args.config.as_deref())?;
+    let catalog = load_catalog(args.catalog.as_deref(), &config)?;
+    let locator: Arc<dyn Locator> = Arc::new(LabwareLocator::new(catalog, config)?);
+    let annotate_fn: AnnotateFn = Arc::new(annotate);
+    let source = source(&args)?;
+    let server_config = ServerConfig {
+        bind: args.bind,
+        port: args.port,
+        http_bind: args.bind,
+        http_port: (args.http_port != 0).then_some(args.http_port),
+        audit: args.audit.clone(),
+        token: args.token.clone(),
+        ..ServerConfig::default()
+    };
+    let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    runtime.block_on(async move {
+        let server = Server::start(server_config, source, locator, Some(annotate_fn)).await?;
+        println!("sightline serve: TCP line protocol on {}", server.tcp_addr());
+        if let Some(http) = server.http_addr() {
+            println!("dashboard: http://{http}/");
+        }
+        println!(
+            "try: printf '1 PING\\n2 LOCATE labware 1\\n' | nc {} {}",
+            server.tcp_addr().ip(),
+            server.tcp_addr().port()
+        );
+        server
+            .run_until(async {
+                let _ = tokio::signal::ctrl_c().await;
+            })
+            .await?;
+        anyhow::Ok(())
+    })
+}
