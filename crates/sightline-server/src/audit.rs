@@ -1,0 +1,142 @@
+//! The audit log: every request and its reply appended to a JSON-lines file, one `write` per
+//! line on a file opened for appending, before the reply is sent, so that a lab can trace which
+//! pose a robot was given and when.
+//!
+//! Record fields (`docs/PROTOCOL.md`, "Audit log"): `t_unix` (seconds since the epoch), `event`
+//! (`start`, `connect`, `exchange`, `disconnect`, `stop`), `client` (connection number), `peer`,
+//! and for exchanges `seq`, `request`, `reply`, `code`, `frame_index`, `format`, `pose`
+//! (the encoded values the robot was given) and `latency_ms`.
+
+use serde::Serialize;
+use std::fs::{File, OpenOptions};
+use std::io::Write;
+use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, mpsc};
+use std::time::{SystemTime, UNIX_EPOCH};
+use tokio::sync::oneshot;
+
+/// One audit record.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct AuditRecord {
+    /// Seconds since the Unix epoch.
+    pub t_unix: f64,
+    /// `start`, `connect`, `exchange`, `disconnect` or `stop`.
+    pub event: &'static str,
+    /// Connection number (from 1), when about a connection.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub client: Option<u64>,
+    /// The client's address.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peer: Option<String>,
+    /// The request's sequence number.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seq: Option<u32>,
+    /// The request line as received (non-ASCII bytes shown as `\xNN`; long lines clipped).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub request: Option<String>,
+    /// The reply line as sent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reply: Option<String>,
+    /// `OK` or the error code.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub code: Option<&'static str>,
+    /// The frame the answer was computed on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frame_index: Option<usize>,
+    /// Pose format of the connection at the time.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub format: Option<&'static str>,
+    /// The pose values sent, in `format`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pose: Option<Vec<f64>>,
+    /// From the end of the request line to the reply, ms.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub latency_ms: Option<f64>,
+    /// Free text (`start`: addresses; `disconnect`: why).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
+}
+
+impl AuditRecord {
+    /// A record of `event` stamped now.
+    pub fn now(event: &'static str) -> Self {
+        let t_unix = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64());
+        Self { t_unix, event, ..Self::default() }
+    }
+}
+
+/// Shows received bytes as text: printable ASCII as is, others as `\xNN`, at most `max` bytes.
+pub fn show_bytes(bytes: &[u8], max: usize) -> String {
+    let mut out = String::with_capacity(bytes.len().min(max) + 16);
+    for &b in bytes.iter().take(max) {
+        if (0x20..0x7f).contains(&b) {
+            out.push(b as char);
+        } else {
+            out.push_str(&format!("\\x{b:02x}"));
+        }
+    }
+    if bytes.len() > max {
+        out.push_str(&format!("... ({} bytes)", bytes.len()));
+    }
+    out
+}
+
+type Job = (String, Option<oneshot::Sender<()>>);
+
+/// Handle to the audit writer thread; cloning is cheap. A log without a file discards records.
+#[derive(Debug, Clone)]
+pub(crate) struct AuditLog {
+    jobs: Option<mpsc::Sender<Job>>,
+    pub errors: Arc<AtomicU64>,
+}
+
+impl AuditLog {
+    pub fn disabled() -> Self {
+        Self { jobs: None, errors: Arc::new(AtomicU64::new(0)) }
+    }
+
+    /// Opens `path` for appending (creating it) and starts the writer thread.
+    pub fn open(path: &Path) -> Result<Self, std::io::Error> {
+        let file = OpenOptions::new().create(true).append(true).open(path)?;
+        let (jobs, queue) = mpsc::channel::<Job>();
+        let errors = Arc::new(AtomicU64::new(0));
+        let thread_errors = errors.clone();
+        std::thread::Builder::new().name("sightline-audit".into()).spawn(move || writer(file, queue, thread_errors))?;
+        Ok(Self { jobs: Some(jobs), errors })
+    }
+
+    /// Appends `record`; returns once it has been written (or failed: counted in `errors`).
+    pub async fn write(&self, record: &AuditRecord) {
+        let Some(jobs) = &self.jobs else { return };
+        let (done, written) = oneshot::channel();
+        let sent = serde_json::to_string(record).ok().is_some_and(|line| jobs.send((line, Some(done))).is_ok());
+        if sent {
+            let _ = written.await;
+        } else {
+            self.errors.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// Appends `record` without waiting.
+    pub fn write_later(&self, record: &AuditRecord) {
+        let Some(jobs) = &self.jobs else { return };
+        let sent = serde_json::to_string(record).ok().is_some_and(|line| jobs.send((line, None)).is_ok());
+        if !sent {
+            self.errors.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+fn writer(mut file: File, queue: mpsc::Receiver<Job>, errors: Arc<AtomicU64>) {
+    for (mut line, done) in queue {
+        line.push('\n');
+        // One write per record on an O_APPEND file: records never interleave.
+        if file.write_all(line.as_bytes()).and_then(|()| file.flush()).is_err() {
+            errors.fetch_add(1, Ordering::Relaxed);
+        }
+        if let Some(done) = done {
+            let _ = done.send(());
+        }
+    }
+}

@@ -1,0 +1,264 @@
+//! The web dashboard (seed 000, Fig. 21, grown up): server address and port, connected
+//! clients, the stream of commands and replies, the latest annotated frame and its per-stage
+//! timings, live over server-sent events. Plain HTML and JavaScript compiled into the binary.
+//!
+//! Routes: `/` the page, `/api/state` a JSON snapshot, `/events` the event stream (each event
+//! one JSON object with a `type`: `exchange`, `clients` or `report`), `/frame.jpg` the latest
+//! picture (the annotated report when an annotate function was given, otherwise the plain
+//! frame, on which the page draws the polygons and centres itself).
+
+use crate::Shared;
+use crate::engine::{FrameEntry, LatestReport};
+use axum::Router;
+use axum::extract::{Request, State};
+use axum::http::{StatusCode, header};
+use axum::middleware::{self, Next};
+use axum::response::sse::{Event, KeepAlive, Sse};
+use axum::response::{Html, IntoResponse, Response};
+use axum::routing::get;
+use futures_util::Stream;
+use serde_json::json;
+use std::convert::Infallible;
+use std::net::SocketAddr;
+use std::sync::{Arc, Mutex, PoisonError};
+use tokio::sync::broadcast::error::RecvError;
+
+const PAGE: &str = include_str!("dashboard.html");
+/// Exchanges kept for a page that opens late.
+const HISTORY: usize = 200;
+/// Longest request or reply text shown.
+const SHOWN: usize = 400;
+
+fn clip(text: &str) -> String {
+    if text.len() <= SHOWN { text.to_string() } else { format!("{}...", &text[..text.floor_char_boundary(SHOWN)]) }
+}
+
+fn publish(shared: &Shared, event: serde_json::Value, keep: bool) {
+    let text: Arc<str> = Arc::from(event.to_string());
+    if keep {
+        let mut history = shared.history.lock().unwrap_or_else(PoisonError::into_inner);
+        if history.len() == HISTORY {
+            history.pop_front();
+        }
+        history.push_back(text.clone());
+    }
+    // No receiver (no page open) is fine.
+    let _ = shared.events.send(text);
+}
+
+/// Records one request and its reply for the page.
+pub(crate) fn exchange(
+    shared: &Shared,
+    client: u64,
+    peer: &SocketAddr,
+    request: &str,
+    reply: &str,
+    code: &str,
+    latency_ms: f64,
+) {
+    if let Some(info) = shared.clients.lock().unwrap_or_else(PoisonError::into_inner).get_mut(&client) {
+        info.requests += 1;
+        info.last = clip(request);
+    }
+    let event = json!({
+        "type": "exchange",
+        "t_ms": shared.started.elapsed().as_secs_f64() * 1000.0,
+        "client": client,
+        "peer": peer.to_string(),
+        "request": clip(request),
+        "reply": clip(reply),
+        "code": code,
+        "latency_ms": latency_ms,
+    });
+    publish(shared, event, true);
+}
+
+fn clients_json(shared: &Shared) -> serde_json::Value {
+    let clients = shared.clients.lock().unwrap_or_else(PoisonError::into_inner);
+    json!(clients.values().collect::<Vec<_>>())
+}
+
+/// Tells the page that a client came or went.
+pub(crate) fn clients_changed(shared: &Shared) {
+    if shared.http_addr.is_some() {
+        publish(shared, json!({ "type": "clients", "clients": clients_json(shared) }), false);
+    }
+}
+
+fn report_json(latest: &LatestReport, overlay: bool) -> serde_json::Value {
+    let report = &latest.computed.report;
+    let targets: Vec<_> = report
+        .targets
+        .iter()
+        .map(|t| {
+            json!({
+                "kind": t.kind, "id": t.id, "state": t.state, "actionable": t.actionable,
+                "score": t.score, "reason": t.reason, "polygon_px": t.polygon_px, "centre_px": t.centre_px,
+            })
+        })
+        .collect();
+    json!({
+        "type": "report",
+        "serial": latest.serial,
+        "task": report.task,
+        "frame_index": latest.entry.frame.index,
+        "width": latest.entry.frame.color.width(),
+        "height": latest.entry.frame.color.height(),
+        "recognition_ms": latest.computed.recognition_ms,
+        "timings_ms": report.timings_ms,
+        "targets": targets,
+        "overlay": overlay,
+    })
+}
+
+/// Forwards every new report to the page.
+pub(crate) async fn forward_reports(shared: Arc<Shared>) -> Result<(), crate::ServerError> {
+    let mut reports = shared.engine.subscribe_reports();
+    let mut shutdown = shared.shutdown.clone();
+    loop {
+        tokio::select! {
+            _ = shutdown.wait_for(|&stop| stop) => return Ok(()),
+            changed = reports.changed() => if changed.is_err() { return Ok(()) },
+        }
+        let latest = reports.borrow_and_update().clone();
+        if let Some(latest) = latest {
+            publish(&shared, report_json(&latest, shared.annotate.is_none()), false);
+        }
+    }
+}
+
+struct Dash {
+    shared: Arc<Shared>,
+    /// The last picture sent: its key and JPEG bytes.
+    picture: Mutex<Option<(String, Arc<Vec<u8>>)>>,
+    /// Required as `?token=` when the dashboard is not on loopback and a token is set.
+    token: Option<String>,
+}
+
+pub(crate) async fn serve(listener: tokio::net::TcpListener, shared: Arc<Shared>) -> Result<(), crate::ServerError> {
+    let token = shared.config.token.clone().filter(|_| !shared.config.http_bind.is_loopback());
+    let dash = Arc::new(Dash { shared: shared.clone(), picture: Mutex::new(None), token });
+    let app = Router::new()
+        .route("/", get(|| async { Html(PAGE) }))
+        .route("/api/state", get(state))
+        .route("/events", get(events))
+        .route("/frame.jpg", get(picture))
+        .layer(middleware::from_fn_with_state(dash.clone(), guard))
+        .with_state(dash);
+    let mut shutdown = shared.shutdown.clone();
+    axum::serve(listener, app)
+        .with_graceful_shutdown(async move {
+            let _ = shutdown.wait_for(|&stop| stop).await;
+        })
+        .await
+        .map_err(crate::ServerError::Http)
+}
+
+async fn guard(State(dash): State<Arc<Dash>>, request: Request, next: Next) -> Response {
+    if let Some(token) = &dash.token {
+        let wanted = format!("token={token}");
+        if !request.uri().query().is_some_and(|q| q.split('&').any(|pair| pair == wanted)) {
+            return (StatusCode::UNAUTHORIZED, "open the dashboard as /?token=TOKEN\n").into_response();
+        }
+    }
+    next.run(request).await
+}
+
+async fn state(State(dash): State<Arc<Dash>>) -> Response {
+    let shared = &dash.shared;
+    let history: Vec<serde_json::Value> = shared
+        .history
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner)
+        .iter()
+        .filter_map(|text| serde_json::from_str(text).ok())
+        .collect();
+    let latest = shared.engine.subscribe_reports().borrow().clone();
+    let body = json!({
+        "tcp_addr": shared.tcp_addr.to_string(),
+        "http_addr": shared.http_addr.map(|a| a.to_string()),
+        "task": shared.engine.task_name(),
+        "source": shared.source_name,
+        "auth": shared.config.token.is_some(),
+        "clients": clients_json(shared),
+        "history": history,
+        "report": latest.map(|l| report_json(&l, shared.annotate.is_none())),
+        "frame_index": shared.engine.latest_frame().map(|e| e.frame.index),
+    });
+    axum::Json(body).into_response()
+}
+
+enum Step {
+    Stop,
+    Send(Arc<str>),
+    Skip,
+}
+
+async fn events(State(dash): State<Arc<Dash>>) -> Sse<impl Stream<Item = Result<Event, Infallible>>> {
+    let receiver = dash.shared.events.subscribe();
+    let shutdown = dash.shared.shutdown.clone();
+    let stream = futures_util::stream::unfold((receiver, shutdown), |(mut receiver, mut shutdown)| async move {
+        loop {
+            let next = tokio::select! {
+                _ = shutdown.wait_for(|&stop| stop) => Step::Stop,
+                message = receiver.recv() => match message {
+                    Ok(text) => Step::Send(text),
+                    Err(RecvError::Lagged(_)) => Step::Skip,
+                    Err(RecvError::Closed) => Step::Stop,
+                },
+            };
+            match next {
+                Step::Stop => return None,
+                Step::Skip => continue,
+                Step::Send(text) => return Some((Ok(Event::default().data(&*text)), (receiver, shutdown))),
+            }
+        }
+    });
+    Sse::new(stream).keep_alive(KeepAlive::default())
+}
+
+async fn picture(State(dash): State<Arc<Dash>>) -> Response {
+    let shared = &dash.shared;
+    let latest = shared.engine.subscribe_reports().borrow().clone();
+    let frame = shared.engine.latest_frame();
+    let (key, job): (String, Box<dyn FnOnce() -> image::RgbImage + Send>) = match (latest, &shared.annotate) {
+        (Some(latest), Some(annotate)) => {
+            let annotate = annotate.clone();
+            (format!("r{}", latest.serial), Box::new(move || annotate(&latest.entry.frame, &latest.computed.report)))
+        }
+        (Some(latest), None) => {
+            (format!("f{}", latest.entry.generation), Box::new(move || latest.entry.frame.color.clone()))
+        }
+        (None, _) => match frame {
+            Some(entry) => (format!("f{}", entry.generation), plain(entry)),
+            None => return (StatusCode::NOT_FOUND, "no frame yet\n").into_response(),
+        },
+    };
+    let cached = dash.picture.lock().unwrap_or_else(PoisonError::into_inner).clone();
+    let bytes = match cached {
+        Some((cached_key, bytes)) if cached_key == key => bytes,
+        _ => {
+            let encoded = tokio::task::spawn_blocking(move || {
+                let image = job();
+                let mut bytes = Vec::new();
+                image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, 85).encode_image(&image).map(|()| bytes)
+            })
+            .await;
+            match encoded {
+                Ok(Ok(bytes)) => {
+                    let bytes = Arc::new(bytes);
+                    *dash.picture.lock().unwrap_or_else(PoisonError::into_inner) = Some((key, bytes.clone()));
+                    bytes
+                }
+                Ok(Err(e)) => return (StatusCode::INTERNAL_SERVER_ERROR, format!("encoding: {e}\n")).into_response(),
+                Err(_) => return (StatusCode::INTERNAL_SERVER_ERROR, "drawing the picture failed\n").into_response(),
+            }
+        }
+    };
+    ([(header::CONTENT_TYPE, "image/jpeg"), (header::CACHE_CONTROL, "no-store")], bytes.as_ref().clone())
+        .into_response()
+}
+
+fn plain(entry: Arc<FrameEntry>) -> Box<dyn FnOnce() -> image::RgbImage + Send> {
+    Box::new(move || entry.frame.color.clone())
+}

@@ -1,0 +1,329 @@
+//! Transports of sightline: the TCP line protocol robot controllers speak (and JSON lines on
+//! the same port for other clients), the audit log, and the live web dashboard.
+//!
+//! The server is given a [`FrameSource`] (a replayed or watched scene folder, the simulator
+//! behind an [`FnSource`]), an application as an `Arc<dyn Locator>` and, optionally, a function
+//! that draws a report on its frame. It keeps the newest frame, answers each request from it
+//! (or from the next one, with `NEXT`), runs the application on a bounded blocking pool and
+//! caches the report per (frame, query). `docs/PROTOCOL.md` is the protocol reference.
+//!
+//! ```no_run
+//! # async fn demo(locator: std::sync::Arc<dyn sightline_tasks::Locator>) -> Result<(), sightline_server::ServerError> {
+//! use sightline_server::{SceneReplay, Server, ServerConfig};
+//! let source = SceneReplay::open("scenes/labware", true, std::time::Duration::from_millis(100))
+//!     .map_err(|e| sightline_server::ServerError::Config(e.to_string()))?;
+//! let server = Server::start(ServerConfig::default(), Box::new(source), locator, None).await?;
+//! println!("TCP {} dashboard {:?}", server.tcp_addr(), server.http_addr());
+//! server.run_until(async { let _ = tokio::signal::ctrl_c().await; }).await
+//! # }
+//! ```
+#![deny(missing_docs)]
+
+pub mod audit;
+pub mod bench;
+mod dashboard;
+mod engine;
+mod error;
+pub mod protocol;
+pub mod source;
+mod tcp;
+
+pub use bench::{BenchResult, bench_clients};
+pub use error::ServerError;
+pub use protocol::{ErrorCode, Mode, ProtocolError, Reply, Request, format_reply, parse_request};
+pub use source::{DirectoryWatch, FnSource, FrameSource, SceneReplay, SourceError, SourcePoll};
+
+use audit::{AuditLog, AuditRecord};
+use engine::{Engine, SourceHealth};
+use sightline_geometry::PoseFormat;
+use sightline_scene::Frame;
+use sightline_tasks::{Locator, Report};
+use std::collections::{BTreeMap, VecDeque};
+use std::future::Future;
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::path::PathBuf;
+use std::sync::atomic::AtomicU64;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::net::TcpListener;
+use tokio::sync::{broadcast, watch};
+use tokio::task::JoinHandle;
+
+/// Draws a report on its frame (polygons, crosses, verdict colours) for the dashboard.
+pub type AnnotateFn = Arc<dyn Fn(&Frame, &Report) -> image::RgbImage + Send + Sync>;
+
+/// Default TCP port of the line protocol.
+pub const DEFAULT_PORT: u16 = 5020;
+/// Default port of the dashboard.
+pub const DEFAULT_HTTP_PORT: u16 = 5080;
+
+/// Everything the server needs to know besides its source and application.
+#[derive(Debug, Clone)]
+pub struct ServerConfig {
+    /// Address of the line protocol (default 127.0.0.1).
+    pub bind: IpAddr,
+    /// Its port; 0 picks a free one ([`Server::tcp_addr`] tells which).
+    pub port: u16,
+    /// Address of the dashboard (default 127.0.0.1).
+    pub http_bind: IpAddr,
+    /// Its port (0 = any free one); `None` runs no dashboard.
+    pub http_port: Option<u16>,
+    /// JSON-lines audit file, appended to.
+    pub audit: Option<PathBuf>,
+    /// Shared token: when set, a client's first command must be `AUTH <token>`, and the
+    /// dashboard, when not on loopback, wants `?token=<token>`.
+    pub token: Option<String>,
+    /// Serve a non-loopback address without a token (refused otherwise).
+    pub allow_open: bool,
+    /// A connection with no complete request for this long is closed (`ERR IDLE_TIMEOUT`).
+    pub idle_timeout: Duration,
+    /// A client that does not take a reply within this long is disconnected.
+    pub write_timeout: Duration,
+    /// How long `NEXT` waits for a new frame (`ERR TIMEOUT`).
+    pub wait_timeout: Duration,
+    /// Longest request line, bytes before the `\n` (at most [`protocol::MAX_LINE`]).
+    pub max_line: usize,
+    /// Connections beyond this are answered `ERR BUSY` and closed.
+    pub max_clients: usize,
+    /// Pose encoding of a new connection (`FORMAT` changes it per connection).
+    pub default_format: PoseFormat,
+    /// Kind for `GRASP <id>` (seed 000: labware).
+    pub grasp_kind: String,
+    /// Kind for `PLACE <id>` (seed 000: holder).
+    pub place_kind: String,
+    /// Locator runs at once (0 = one per core).
+    pub workers: usize,
+}
+
+impl Default for ServerConfig {
+    fn default() -> Self {
+        Self {
+            bind: IpAddr::V4(Ipv4Addr::LOCALHOST),
+            port: DEFAULT_PORT,
+            http_bind: IpAddr::V4(Ipv4Addr::LOCALHOST),
+            http_port: Some(DEFAULT_HTTP_PORT),
+            audit: None,
+            token: None,
+            allow_open: false,
+            idle_timeout: Duration::from_secs(600),
+            write_timeout: Duration::from_secs(10),
+            wait_timeout: Duration::from_secs(5),
+            max_line: protocol::MAX_LINE,
+            max_clients: 256,
+            default_format: PoseFormat::Abb,
+            grasp_kind: "labware".to_string(),
+            place_kind: "holder".to_string(),
+            workers: 0,
+        }
+    }
+}
+
+impl ServerConfig {
+    /// Loopback, free ports for both servers (for tests and benchmarks).
+    pub fn ephemeral() -> Self {
+        Self { port: 0, http_port: Some(0), ..Self::default() }
+    }
+
+    fn check(&self) -> Result<(), ServerError> {
+        if self.max_line == 0 || self.max_line > protocol::MAX_LINE {
+            return Err(ServerError::Config(format!("max_line {} must be 1..={}", self.max_line, protocol::MAX_LINE)));
+        }
+        if self.max_clients == 0 {
+            return Err(ServerError::Config("max_clients must be at least 1".into()));
+        }
+        if self.token.as_deref().is_some_and(|t| t.is_empty() || !t.bytes().all(|b| b.is_ascii_graphic())) {
+            return Err(ServerError::Config("the token must be printable ASCII without spaces".into()));
+        }
+        let open = |ip: IpAddr| !ip.is_loopback() && self.token.is_none() && !self.allow_open;
+        if open(self.bind) {
+            return Err(ServerError::InsecureBind { addr: SocketAddr::new(self.bind, self.port) });
+        }
+        if let Some(port) = self.http_port.filter(|_| open(self.http_bind)) {
+            return Err(ServerError::InsecureBind { addr: SocketAddr::new(self.http_bind, port) });
+        }
+        Ok(())
+    }
+}
+
+/// A connected client, as the dashboard lists it.
+#[derive(Debug, Clone, serde::Serialize)]
+pub(crate) struct ClientInfo {
+    pub id: u64,
+    pub peer: String,
+    pub connected_unix: f64,
+    pub requests: u64,
+    pub last: String,
+}
+
+/// State shared by the server's tasks.
+pub(crate) struct Shared {
+    pub config: ServerConfig,
+    pub engine: Engine,
+    pub audit: AuditLog,
+    pub annotate: Option<AnnotateFn>,
+    pub source_name: String,
+    pub tcp_addr: SocketAddr,
+    pub http_addr: Option<SocketAddr>,
+    pub started: Instant,
+    pub clients: Mutex<BTreeMap<u64, ClientInfo>>,
+    pub next_client: AtomicU64,
+    pub requests: AtomicU64,
+    /// Dashboard events, JSON text.
+    pub events: broadcast::Sender<Arc<str>>,
+    /// The latest exchanges, JSON text, for a page that opens late.
+    pub history: Mutex<VecDeque<Arc<str>>>,
+    pub shutdown: watch::Receiver<bool>,
+}
+
+/// A running server: its addresses, and the handle to stop it.
+pub struct Server {
+    tcp_addr: SocketAddr,
+    http_addr: Option<SocketAddr>,
+    shutdown: watch::Sender<bool>,
+    tasks: Vec<(&'static str, JoinHandle<Result<(), ServerError>>)>,
+    audit: AuditLog,
+}
+
+impl std::fmt::Debug for Server {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Server").field("tcp_addr", &self.tcp_addr).field("http_addr", &self.http_addr).finish()
+    }
+}
+
+impl Server {
+    /// Binds the ports, opens the audit log and starts serving; returns once both ports
+    /// listen.
+    pub async fn start(
+        config: ServerConfig,
+        source: Box<dyn FrameSource>,
+        locator: Arc<dyn Locator>,
+        annotate: Option<AnnotateFn>,
+    ) -> Result<Self, ServerError> {
+        config.check()?;
+        let tcp_want = SocketAddr::new(config.bind, config.port);
+        let tcp = TcpListener::bind(tcp_want).await.map_err(|source| ServerError::Bind {
+            what: "tcp",
+            addr: tcp_want,
+            source,
+        })?;
+        let tcp_addr = tcp.local_addr().map_err(|source| ServerError::Bind { what: "tcp", addr: tcp_want, source })?;
+        let http = match config.http_port {
+            Some(port) => {
+                let want = SocketAddr::new(config.http_bind, port);
+                let listener = TcpListener::bind(want).await.map_err(|source| ServerError::Bind {
+                    what: "http",
+                    addr: want,
+                    source,
+                })?;
+                let addr =
+                    listener.local_addr().map_err(|source| ServerError::Bind { what: "http", addr: want, source })?;
+                Some((listener, addr))
+            }
+            None => None,
+        };
+        let http_addr = http.as_ref().map(|(_, addr)| *addr);
+        let audit = match &config.audit {
+            Some(path) => AuditLog::open(path).map_err(|source| ServerError::Audit { path: path.clone(), source })?,
+            None => AuditLog::disabled(),
+        };
+        let workers = match config.workers {
+            0 => std::thread::available_parallelism().map_or(2, usize::from),
+            n => n,
+        };
+        let (frames_tx, frames_rx) = watch::channel(None);
+        let (shutdown_tx, shutdown_rx) = watch::channel(false);
+        let health = Arc::new(SourceHealth::default());
+        let engine = Engine::new(locator, frames_rx, health.clone(), workers, config.wait_timeout);
+        let source_name = source.describe();
+        let mut start = AuditRecord::now("start");
+        start.note = Some(format!(
+            "tcp {tcp_addr}, dashboard {}, task {}, source {source_name}",
+            http_addr.map_or("off".to_string(), |a| a.to_string()),
+            engine.task_name()
+        ));
+        audit.write(&start).await;
+        let shared = Arc::new(Shared {
+            config,
+            engine,
+            audit: audit.clone(),
+            annotate,
+            source_name,
+            tcp_addr,
+            http_addr,
+            started: Instant::now(),
+            clients: Mutex::new(BTreeMap::new()),
+            next_client: AtomicU64::new(1),
+            requests: AtomicU64::new(0),
+            events: broadcast::channel(1024).0,
+            history: Mutex::new(VecDeque::new()),
+            shutdown: shutdown_rx.clone(),
+        });
+        let mut tasks: Vec<(&'static str, JoinHandle<Result<(), ServerError>>)> = Vec::new();
+        tasks.push((
+            "source",
+            tokio::spawn(async move {
+                engine::drive_source(source, frames_tx, health, shutdown_rx).await;
+                Ok(())
+            }),
+        ));
+        let tcp_shared = shared.clone();
+        tasks.push((
+            "tcp",
+            tokio::spawn(async move {
+                tcp::accept_loop(tcp, tcp_shared).await;
+                Ok(())
+            }),
+        ));
+        if let Some((listener, _)) = http {
+            tasks.push(("dashboard", tokio::spawn(dashboard::serve(listener, shared.clone()))));
+            tasks.push(("dashboard reports", tokio::spawn(dashboard::forward_reports(shared.clone()))));
+        }
+        Ok(Self { tcp_addr, http_addr, shutdown: shutdown_tx, tasks, audit })
+    }
+
+    /// Where the line protocol listens.
+    pub fn tcp_addr(&self) -> SocketAddr {
+        self.tcp_addr
+    }
+
+    /// Where the dashboard listens, if it runs.
+    pub fn http_addr(&self) -> Option<SocketAddr> {
+        self.http_addr
+    }
+
+    /// Stops accepting, closes every connection after its current request, and waits for
+    /// the tasks to end.
+    pub async fn shutdown(self) -> Result<(), ServerError> {
+        self.shutdown.send_replace(true);
+        let mut first_error = None;
+        for (what, task) in self.tasks {
+            let result = match task.await {
+                Ok(result) => result,
+                Err(e) => Err(ServerError::Task { what, message: e.to_string() }),
+            };
+            if let Err(e) = result {
+                first_error.get_or_insert(e);
+            }
+        }
+        self.audit.write(&AuditRecord::now("stop")).await;
+        first_error.map_or(Ok(()), Err)
+    }
+
+    /// Serves until `signal` completes, then shuts down.
+    pub async fn run_until(self, signal: impl Future<Output = ()>) -> Result<(), ServerError> {
+        signal.await;
+        self.shutdown().await
+    }
+}
+
+/// Starts the server and serves until `shutdown` completes. [`Server::start`] does the same
+/// and also tells the bound addresses.
+pub async fn run(
+    config: ServerConfig,
+    source: Box<dyn FrameSource>,
+    locator: Arc<dyn Locator>,
+    annotate: Option<AnnotateFn>,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(), ServerError> {
+    Server::start(config, source, locator, annotate).await?.run_until(shutdown).await
+}

@@ -1,0 +1,384 @@
+//! The TCP side: accepting connections, `\n` framing with a line limit, one task per
+//! connection answering its requests in order, the audit record written before each reply.
+
+use crate::audit::{AuditRecord, show_bytes};
+use crate::protocol::{
+    Command, ErrorCode, Located, Mode, ProtocolError, Reply, StatusInfo, Task, format_reply, parse_request_limited,
+};
+use crate::{ClientInfo, Shared};
+use sightline_geometry::PoseFormat;
+use std::io;
+use std::net::SocketAddr;
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, PoisonError};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use tokio::io::{AsyncBufReadExt, AsyncRead, AsyncWriteExt, BufReader};
+use tokio::net::TcpStream;
+use tokio::net::tcp::OwnedWriteHalf;
+use tokio::task::JoinSet;
+
+/// A line without `\n` after this many times the limit closes the connection.
+const DISCARD_FACTOR: usize = 16;
+
+/// One framed line.
+#[derive(Debug, PartialEq, Eq)]
+pub(crate) enum RawLine {
+    /// The bytes before the `\n`.
+    Complete(Vec<u8>),
+    /// A line over the limit, discarded; `ended` is false when the client sent so much
+    /// without a `\n` that the connection is given up.
+    TooLong { len: usize, ended: bool },
+}
+
+/// `\n` framing over a byte stream, holding at most `max` bytes of a line.
+pub(crate) struct LineReader<R> {
+    inner: BufReader<R>,
+    max: usize,
+}
+
+impl<R: AsyncRead + Unpin> LineReader<R> {
+    pub fn new(inner: R, max: usize) -> Self {
+        Self { inner: BufReader::new(inner), max }
+    }
+
+    /// The next line; `None` at the end of the stream (a last line without `\n` is dropped:
+    /// the framing is explicit).
+    pub async fn next_line(&mut self) -> io::Result<Option<RawLine>> {
+        let mut line = Vec::new();
+        let mut len = 0usize;
+        loop {
+            let buf = self.inner.fill_buf().await?;
+            if buf.is_empty() {
+                return Ok(None);
+            }
+            let newline = buf.iter().position(|&b| b == b'\n');
+            let chunk = &buf[..newline.unwrap_or(buf.len())];
+            len += chunk.len();
+            if len <= self.max {
+                line.extend_from_slice(chunk);
+            }
+            let used = chunk.len() + usize::from(newline.is_some());
+            self.inner.consume(used);
+            if newline.is_some() {
+                return Ok(Some(if len > self.max {
+                    RawLine::TooLong { len, ended: true }
+                } else {
+                    RawLine::Complete(line)
+                }));
+            }
+            if len > self.max.saturating_mul(DISCARD_FACTOR) {
+                return Ok(Some(RawLine::TooLong { len, ended: false }));
+            }
+        }
+    }
+}
+
+pub(crate) async fn accept_loop(listener: tokio::net::TcpListener, shared: Arc<Shared>) {
+    let mut shutdown = shared.shutdown.clone();
+    let mut connections = JoinSet::new();
+    loop {
+        let accepted = tokio::select! {
+            _ = shutdown.wait_for(|&stop| stop) => break,
+            accepted = listener.accept() => accepted,
+        };
+        while connections.try_join_next().is_some() {}
+        match accepted {
+            Ok((stream, peer)) => {
+                let id = shared.next_client.fetch_add(1, Ordering::Relaxed);
+                connections.spawn(connection(stream, peer, id, shared.clone()));
+            }
+            // Out of file descriptors and the like: wait instead of spinning.
+            Err(_) => tokio::time::sleep(Duration::from_millis(50)).await,
+        }
+    }
+    drop(listener);
+    while connections.join_next().await.is_some() {}
+}
+
+fn unix_now() -> f64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
+}
+
+async fn send(write: &mut OwnedWriteHalf, line: &str, timeout: Duration) -> bool {
+    let mut bytes = Vec::with_capacity(line.len() + 1);
+    bytes.extend_from_slice(line.as_bytes());
+    bytes.push(b'\n');
+    matches!(tokio::time::timeout(timeout, write.write_all(&bytes)).await, Ok(Ok(())))
+}
+
+/// The per-connection state a request may change.
+struct Session {
+    format: PoseFormat,
+    authed: bool,
+}
+
+/// What handling one line produced.
+struct Outcome {
+    reply: String,
+    seq: Option<u32>,
+    code: &'static str,
+    close: bool,
+    frame_index: Option<usize>,
+    pose: Option<Vec<f64>>,
+    /// The request carried the token.
+    secret: bool,
+}
+
+async fn connection(stream: TcpStream, peer: SocketAddr, id: u64, shared: Arc<Shared>) {
+    let _ = stream.set_nodelay(true);
+    let config = &shared.config;
+    let (read, mut write) = stream.into_split();
+    let admitted = {
+        let mut clients = shared.clients.lock().unwrap_or_else(PoisonError::into_inner);
+        let admitted = clients.len() < config.max_clients;
+        if admitted {
+            let info =
+                ClientInfo { id, peer: peer.to_string(), connected_unix: unix_now(), requests: 0, last: String::new() };
+            clients.insert(id, info);
+        }
+        admitted
+    };
+    let mut record = AuditRecord::now("connect");
+    record.client = Some(id);
+    record.peer = Some(peer.to_string());
+    if !admitted {
+        let reply = format_reply(
+            None,
+            Mode::Text,
+            &Reply::Error { code: ErrorCode::Busy, message: format!("{} clients connected", config.max_clients) },
+            config.default_format,
+        );
+        record.note = Some(reply.clone());
+        shared.audit.write_later(&record);
+        let _ = send(&mut write, &reply, config.write_timeout).await;
+        return;
+    }
+    shared.audit.write_later(&record);
+    crate::dashboard::clients_changed(&shared);
+
+    let mut lines = LineReader::new(read, config.max_line);
+    let mut session = Session { format: config.default_format, authed: config.token.is_none() };
+    let mut shutdown = shared.shutdown.clone();
+    let why = loop {
+        let read = tokio::select! {
+            _ = shutdown.wait_for(|&stop| stop) => break "server shutting down",
+            read = tokio::time::timeout(config.idle_timeout, lines.next_line()) => read,
+        };
+        let line = match read {
+            Err(_) => {
+                let reply = format_reply(
+                    None,
+                    Mode::Text,
+                    &Reply::Error {
+                        code: ErrorCode::IdleTimeout,
+                        message: format!("no request for {} s, closing", config.idle_timeout.as_secs_f64()),
+                    },
+                    session.format,
+                );
+                let _ = send(&mut write, &reply, config.write_timeout).await;
+                break "idle timeout";
+            }
+            Ok(Err(_)) => break "read error",
+            Ok(Ok(None)) => break "closed by the client",
+            Ok(Ok(Some(line))) => line,
+        };
+        let started = Instant::now();
+        let outcome = handle(&line, &mut session, &shared).await;
+        let latency_ms = started.elapsed().as_secs_f64() * 1000.0;
+        let request_text = match &line {
+            // The token is not written to the log or shown on the dashboard.
+            RawLine::Complete(_) if outcome.secret => {
+                outcome.seq.map_or("AUTH ***".to_string(), |seq| format!("{seq} AUTH ***"))
+            }
+            RawLine::Complete(bytes) => show_bytes(bytes, config.max_line),
+            RawLine::TooLong { len, .. } => format!("({len} bytes, over the limit)"),
+        };
+        let mut record = AuditRecord::now("exchange");
+        record.client = Some(id);
+        record.peer = Some(peer.to_string());
+        record.seq = outcome.seq;
+        record.request = Some(request_text.clone());
+        record.reply = Some(outcome.reply.clone());
+        record.code = Some(outcome.code);
+        record.frame_index = outcome.frame_index;
+        record.format = Some(session.format.name());
+        record.pose = outcome.pose.clone();
+        record.latency_ms = Some(latency_ms);
+        // Written before the reply goes out: a pose a robot received is always in the log.
+        shared.audit.write(&record).await;
+        shared.requests.fetch_add(1, Ordering::Relaxed);
+        crate::dashboard::exchange(&shared, id, &peer, &request_text, &outcome.reply, outcome.code, latency_ms);
+        if !send(&mut write, &outcome.reply, config.write_timeout).await {
+            break "client gone before its reply";
+        }
+        if outcome.close {
+            break "closed after the reply";
+        }
+        if let RawLine::TooLong { ended: false, .. } = line {
+            break "line without end";
+        }
+    };
+    let _ = write.shutdown().await;
+    shared.clients.lock().unwrap_or_else(PoisonError::into_inner).remove(&id);
+    let mut record = AuditRecord::now("disconnect");
+    record.client = Some(id);
+    record.peer = Some(peer.to_string());
+    record.note = Some(why.to_string());
+    shared.audit.write_later(&record);
+    crate::dashboard::clients_changed(&shared);
+}
+
+/// Compares without stopping at the first difference.
+fn same_token(a: &str, b: &str) -> bool {
+    a.len() == b.len() && a.bytes().zip(b.bytes()).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+}
+
+async fn handle(line: &RawLine, session: &mut Session, shared: &Shared) -> Outcome {
+    let config = &shared.config;
+    let parsed = match line {
+        RawLine::Complete(bytes) => parse_request_limited(bytes, config.max_line),
+        RawLine::TooLong { len, ended } => Err(ProtocolError {
+            seq: None,
+            mode: Mode::Text,
+            code: ErrorCode::LineTooLong,
+            message: if *ended {
+                format!("line of {len} bytes, limit {}", config.max_line)
+            } else {
+                format!("over {len} bytes without a newline, closing")
+            },
+        }),
+    };
+    let request = match parsed {
+        Ok(request) => request,
+        Err(e) => return outcome(e.seq, e.mode, e.reply(), session.format, false),
+    };
+    let (seq, mode) = (request.seq, request.mode);
+    let error = |code, message: String| Reply::Error { code, message };
+    if !session.authed && !matches!(request.command, Command::Auth(_) | Command::Quit) {
+        let reply = error(ErrorCode::AuthRequired, "send AUTH <token> first".into());
+        return outcome(seq, mode, reply, session.format, false);
+    }
+    let secret = matches!(request.command, Command::Auth(_));
+    let (reply, close) = match request.command {
+        Command::Ping => (Reply::Pong, false),
+        Command::Help => (Reply::Help, false),
+        Command::Quit => (Reply::Bye, true),
+        Command::Format(format) => {
+            session.format = format;
+            (Reply::Format(format), false)
+        }
+        Command::Auth(token) => match &config.token {
+            Some(expected) if !same_token(&token, expected) => {
+                (error(ErrorCode::AuthFailed, "wrong token, closing".into()), true)
+            }
+            _ => {
+                session.authed = true;
+                (Reply::Auth, false)
+            }
+        },
+        Command::Status => (Reply::Status(status(shared, session.format)), false),
+        Command::Locate { task, target, next } => {
+            let default_kind = if task == Task::Place { &config.place_kind } else { &config.grasp_kind };
+            let query = target.resolve(default_kind);
+            match shared.engine.locate(query, next).await {
+                Err((code, message)) => (error(code, message), false),
+                Ok(answer) => {
+                    let frame_index = Some(answer.entry.frame.index);
+                    let blocked =
+                        (task != Task::Locate).then(|| answer.targets.iter().find(|t| !t.actionable)).flatten();
+                    let reply = match blocked {
+                        Some(t) => {
+                            error(ErrorCode::NotActionable, format!("{} {} {}: {}", t.kind, t.id, t.state, t.reason))
+                        }
+                        None => Reply::Located(Located {
+                            task,
+                            frame_index: answer.entry.frame.index,
+                            recognition_ms: answer.computed.recognition_ms,
+                            cached: answer.cached,
+                            targets: answer.targets,
+                            timings_ms: answer.computed.report.timings_ms.clone(),
+                        }),
+                    };
+                    let mut out = outcome(seq, mode, reply, session.format, false);
+                    out.frame_index = frame_index;
+                    return out;
+                }
+            }
+        }
+    };
+    Outcome { secret, ..outcome(seq, mode, reply, session.format, close) }
+}
+
+fn outcome(seq: Option<u32>, mode: Mode, reply: Reply, format: PoseFormat, close: bool) -> Outcome {
+    let pose = match &reply {
+        Reply::Located(located) => match located.targets.as_slice() {
+            // The values as sent: rounded as printed on a text line, in full in JSON.
+            [target] => target.pose.as_ref().map(|p| match mode {
+                Mode::Json => format.encode(p).values,
+                Mode::Text => format.encode(p).to_string().split(' ').filter_map(|v| v.parse().ok()).collect(),
+            }),
+            _ => None,
+        },
+        _ => None,
+    };
+    let reply_line = format_reply(seq, mode, &reply, format);
+    Outcome { reply: reply_line, seq, code: reply.code(), close, frame_index: None, pose, secret: false }
+}
+
+fn status(shared: &Shared, format: PoseFormat) -> StatusInfo {
+    let latest = shared.engine.latest_frame();
+    StatusInfo {
+        task: shared.engine.task_name().to_string(),
+        source: shared.source_name.clone(),
+        frame_index: latest.as_ref().map(|e| e.frame.index),
+        frame_age_ms: latest.as_ref().map(|e| e.received.elapsed().as_secs_f64() * 1000.0),
+        frames: shared.engine.health.frames.load(Ordering::Relaxed),
+        clients: shared.clients.lock().unwrap_or_else(PoisonError::into_inner).len(),
+        requests: shared.requests.load(Ordering::Relaxed),
+        locates: shared.engine.locates.load(Ordering::Relaxed),
+        format,
+        source_error: shared.engine.health.last_error.lock().unwrap_or_else(PoisonError::into_inner).clone(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    async fn frame_all(input: &[u8], max: usize) -> Vec<RawLine> {
+        let mut reader = LineReader::new(input, max);
+        let mut lines = Vec::new();
+        while let Some(line) = reader.next_line().await.expect("in-memory reads do not fail") {
+            lines.push(line);
+        }
+        lines
+    }
+
+    #[tokio::test]
+    async fn framing_splits_merged_sends_and_rejects_long_lines() {
+        let long = [b'x'; 20];
+        let mut input = b"1 PING\n2 PING\r\n\n".to_vec();
+        input.extend_from_slice(&long);
+        input.extend_from_slice(b"\n3 PING\n4 PI");
+        let lines = frame_all(&input, 10).await;
+        assert_eq!(
+            lines,
+            vec![
+                RawLine::Complete(b"1 PING".to_vec()),
+                RawLine::Complete(b"2 PING\r".to_vec()),
+                RawLine::Complete(Vec::new()),
+                RawLine::TooLong { len: 20, ended: true },
+                RawLine::Complete(b"3 PING".to_vec()),
+            ]
+        );
+        let endless = vec![b'y'; 10 * DISCARD_FACTOR + 5];
+        assert!(matches!(frame_all(&endless, 10).await.as_slice(), [RawLine::TooLong { ended: false, .. }]));
+    }
+
+    #[test]
+    fn tokens_compare_exactly() {
+        assert!(same_token("abc", "abc"));
+        assert!(!same_token("abc", "abd"));
+        assert!(!same_token("abc", "abcd"));
+    }
+}

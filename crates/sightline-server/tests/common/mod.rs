@@ -1,0 +1,226 @@
+//! Test doubles: a fake application, tiny frames made in memory, sources, a line client.
+#![allow(dead_code)]
+
+use sightline_geometry::{DepthImage, PinholeCamera, RigidTransform, Vector3};
+use sightline_scene::{CameraRig, Frame};
+use sightline_server::{FrameSource, Server, ServerConfig, SourceError, SourcePoll};
+use sightline_tasks::{Locator, Report, TargetQuery, TargetReport, TaskError};
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Duration;
+use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+use tokio::net::TcpStream;
+use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
+
+pub const WIDTH: u32 = 16;
+pub const HEIGHT: u32 = 12;
+
+/// A tiny frame: a grey gradient, with or without depth (0.5 m everywhere).
+pub fn tiny_frame(index: usize, with_depth: bool) -> Frame {
+    let color =
+        image::RgbImage::from_fn(WIDTH, HEIGHT, |x, y| image::Rgb([(x * 15) as u8, (y * 20) as u8, index as u8]));
+    let camera = PinholeCamera::new(WIDTH, HEIGHT, 20.0, 20.0, 7.5, 5.5);
+    let depth =
+        with_depth.then(|| DepthImage::new(WIDTH, HEIGHT, vec![0.5; (WIDTH * HEIGHT) as usize]).expect("size matches"));
+    Frame {
+        index,
+        timestamp_s: index as f64 * 0.01,
+        color,
+        depth,
+        rig: CameraRig::registered(camera),
+        base_from_camera: RigidTransform::identity(),
+    }
+}
+
+/// The fake application: kinds `labware` and `holder`, ids 1..=8. Id 7 is "tilted" (not
+/// actionable); a frame without depth gives `no_depth`; kind `panic` panics; kind `strict`
+/// fails with `BadFrame` on a frame without depth. Each locate sleeps `cost` and is counted.
+pub struct FakeLocator {
+    pub calls: AtomicUsize,
+    pub cost: Duration,
+}
+
+impl FakeLocator {
+    pub fn new(cost: Duration) -> Arc<Self> {
+        Arc::new(Self { calls: AtomicUsize::new(0), cost })
+    }
+
+    pub fn calls(&self) -> usize {
+        self.calls.load(Ordering::SeqCst)
+    }
+}
+
+pub const KINDS: [&str; 2] = ["labware", "holder"];
+
+fn target(frame: &Frame, kind: &str, id: u32) -> TargetReport {
+    let centre = [2.0 + id as f64, 3.0];
+    let base = TargetReport {
+        id,
+        kind: kind.to_string(),
+        state: "found".into(),
+        actionable: true,
+        reason: format!("fake {kind} {id} on frame {}", frame.index),
+        score: 0.9,
+        polygon_px: vec![
+            [centre[0] - 1.0, 2.0],
+            [centre[0] + 1.0, 2.0],
+            [centre[0] + 1.0, 4.0],
+            [centre[0] - 1.0, 4.0],
+        ],
+        centre_px: Some(centre),
+        pose: Some(RigidTransform::from_translation(Vector3::new(id as f64 * 0.1, frame.index as f64 * 0.001, 0.5))),
+        approach_pose: None,
+        details: BTreeMap::new(),
+    };
+    if frame.depth.is_none() {
+        return TargetReport {
+            state: "no_depth".into(),
+            actionable: false,
+            pose: None,
+            reason: format!("frame {} has no depth image", frame.index),
+            ..base
+        };
+    }
+    if id == 7 {
+        return TargetReport { state: "tilted".into(), actionable: false, reason: "tilt 31.0 deg > 10".into(), ..base };
+    }
+    base
+}
+
+impl Locator for FakeLocator {
+    fn name(&self) -> &str {
+        "fake"
+    }
+
+    fn locate(&self, frame: &Frame, query: &TargetQuery) -> Result<Report, TaskError> {
+        self.calls.fetch_add(1, Ordering::SeqCst);
+        std::thread::sleep(self.cost);
+        let check_kind = |kind: &str| {
+            if kind == "panic" {
+                panic!("fake locator asked to panic");
+            }
+            if kind == "strict" && frame.depth.is_none() {
+                return Err(TaskError::BadFrame { index: frame.index, what: "no depth image".into() });
+            }
+            if kind == "strict" || KINDS.contains(&kind) {
+                Ok(())
+            } else {
+                Err(TaskError::UnknownKind { kind: kind.to_string(), known: KINDS.join(", ") })
+            }
+        };
+        let targets = match query {
+            TargetQuery::All => KINDS.iter().flat_map(|k| (1..=8).map(move |id| target(frame, k, id))).collect(),
+            TargetQuery::Kind(kind) => {
+                check_kind(kind)?;
+                (1..=8).map(|id| target(frame, kind, id)).collect()
+            }
+            TargetQuery::One { kind, id } => {
+                check_kind(kind)?;
+                if !(1..=8).contains(id) {
+                    return Err(TaskError::UnknownId { kind: kind.clone(), id: *id, known: "1..8".into() });
+                }
+                vec![target(frame, kind, *id)]
+            }
+        };
+        Ok(Report {
+            task: "fake".into(),
+            frame_index: frame.index,
+            targets,
+            timings_ms: vec![("detect".into(), 1.5), ("localize".into(), 0.5), ("total".into(), 2.0)],
+        })
+    }
+}
+
+/// A source that gives one frame, then no more.
+pub struct OneFrame(pub Option<Frame>);
+
+impl FrameSource for OneFrame {
+    fn describe(&self) -> String {
+        "one frame".into()
+    }
+    fn period(&self) -> Duration {
+        Duration::from_millis(5)
+    }
+    fn poll_frame(&mut self) -> Result<SourcePoll, SourceError> {
+        Ok(self.0.take().map_or(SourcePoll::Finished, |f| SourcePoll::Frame(Box::new(f))))
+    }
+}
+
+/// A source that never has a frame (a camera not started yet).
+pub struct NoFrames;
+
+impl FrameSource for NoFrames {
+    fn describe(&self) -> String {
+        "no frames".into()
+    }
+    fn period(&self) -> Duration {
+        Duration::from_millis(20)
+    }
+    fn poll_frame(&mut self) -> Result<SourcePoll, SourceError> {
+        Ok(SourcePoll::Pending)
+    }
+}
+
+/// A fresh frame with depth every `period`.
+pub fn stream_source(period: Duration) -> Box<dyn FrameSource> {
+    Box::new(sightline_server::FnSource::new("tiny stream", period, |i| Ok(tiny_frame(i, true))))
+}
+
+pub fn config() -> ServerConfig {
+    ServerConfig {
+        idle_timeout: Duration::from_secs(20),
+        wait_timeout: Duration::from_secs(2),
+        ..ServerConfig::ephemeral()
+    }
+}
+
+pub async fn start(config: ServerConfig, source: Box<dyn FrameSource>, locator: Arc<FakeLocator>) -> Server {
+    Server::start(config, source, locator, None).await.expect("server starts on loopback")
+}
+
+/// Waits until the server has a frame (PING is answered before; LOCATE needs one).
+pub async fn wait_for_frame(client: &mut Client) {
+    for _ in 0..200 {
+        let reply = client.ask("STATUS").await;
+        if !reply.contains("frame=-") {
+            return;
+        }
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    panic!("no frame within 1 s");
+}
+
+/// A line client.
+pub struct Client {
+    pub read: BufReader<OwnedReadHalf>,
+    pub write: OwnedWriteHalf,
+}
+
+impl Client {
+    pub async fn connect(addr: SocketAddr) -> Self {
+        let stream = TcpStream::connect(addr).await.expect("connects to loopback");
+        let (read, write) = stream.into_split();
+        Self { read: BufReader::new(read), write }
+    }
+
+    pub async fn send_raw(&mut self, bytes: &[u8]) {
+        self.write.write_all(bytes).await.expect("send");
+    }
+
+    /// The next reply line, without `\n`; `None` when the server closed.
+    pub async fn line(&mut self) -> Option<String> {
+        let mut line = String::new();
+        let read = tokio::time::timeout(Duration::from_secs(10), self.read.read_line(&mut line))
+            .await
+            .expect("a reply within 10 s")
+            .expect("read");
+        if read == 0 { None } else { Some(line.trim_end_matches('\n').to_string()) }
+    }
+
+    pub async fn ask(&mut self, request: &str) -> String {
+        self.send_raw(format!("{request}\n").as_bytes()).await;
+        self.line().await.unwrap_or_else(|| panic!("server closed instead of answering {request:?}"))
+    }
+}
