@@ -16,4 +16,5 @@ printf '{"seq":5,"cmd":"locate","kind":"holder","id":3,"next":true}' > corpus/pa
 printf '4 FORMAT kuka' > corpus/parse_line/format
 printf '\x00\xff PING' > corpus/parse_line/binary
 export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$here/target}
-exec cargo +nightly fuzz run parse_line -j 2 corpus/parse_line -- -max_total_time="$seconds" -max_len=8192 -timeout=5
+export CARGO_BUILD_JOBS=${CARGO_BUILD_JOBS:-2}
+exec cargo +nightly fuzz run parse_line corpus/parse_line -- -max_total_time="$seconds" -max_len=8192 -timeout=5
