@@ -1,61 +1,75 @@
-//! 100 parts on one 640×480 Kinect v1 frame, classified on one core after the temporal median
-//! (`cargo bench -p sightline-tasks --bench sheet`).
+//! 100 parts on one 640×480 Kinect v1 frame of sightline-sim's `sheet` cell, classified on one
+//! core after the temporal median (`cargo bench -p sightline-tasks --bench sheet`). Every stage
+//! runs inside a one-thread rayon pool, so the times are one core's.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use nalgebra::{Point3, Vector3};
-use sightline_geometry::RigidTransform;
-use sightline_tasks::sheet::synth::{SynthPart, SynthSheet, kinect_v1_camera};
-use sightline_tasks::sheet::{Part, PartShape, PartState, SheetAnalyzer, SheetConfig, crop_to_roi, temporal_median};
+use sightline_sim::{CellKind, render_cell};
+use sightline_tasks::sheet::{Layout, PartState, SheetAnalyzer, SheetConfig, empty_cloud, temporal_median};
 use std::hint::black_box;
 
-fn hundred_parts() -> SynthSheet {
-    let states = [PartState::Aligned, PartState::Tilted, PartState::Aligned, PartState::Fallen, PartState::Absent];
-    let mut parts = Vec::new();
-    for r in 0..10 {
-        for c in 0..10 {
-            let id = parts.len() as u32 + 1;
-            let state = states[(r * 10 + c) % states.len()];
-            parts.push(SynthPart {
-                part: Part {
-                    id,
-                    x_m: (c as f64 - 4.5) * 0.09,
-                    y_m: (r as f64 - 4.5) * 0.08,
-                    shape: PartShape::Rectangle,
-                    width_m: 0.06,
-                    height_m: 0.06,
-                    outline_m: Vec::new(),
-                },
-                state,
-                tilt_deg: if state == PartState::Tilted { 15.0 } else { 1.0 },
-                tilt_direction_deg: 30.0 * c as f64,
-            });
-        }
-    }
-    let eye = Point3::new(0.0, -0.2, 1.25);
-    let base_from_camera = RigidTransform::look_at(eye, Point3::origin(), Vector3::y()).expect("camera pose");
-    SynthSheet::new(kinect_v1_camera(), base_from_camera, parts)
+/// 10 × 10 parts (rect, disc, L; about 0.1 m) on a 1.2 × 1.0 m sheet seen from 1.6 m at 70°:
+/// states cycle aligned, tilted 15°, aligned, fallen, absent.
+fn hundred_parts() -> Vec<(String, String)> {
+    let cycle = ["aligned", "tilted", "aligned", "fallen", "absent"];
+    let states: Vec<&str> = (0..100).map(|k| cycle[k % 5]).collect();
+    [
+        ("sheet_width_m", "1.2".to_string()),
+        ("sheet_height_m", "1.0".to_string()),
+        ("grid_cols", "10".to_string()),
+        ("grid_rows", "10".to_string()),
+        ("distance_m", "1.6".to_string()),
+        ("elevation_deg", "70".to_string()),
+        ("states", states.join(",")),
+        ("tilt_deg", "15".to_string()),
+        ("tilt_axis_deg", "30".to_string()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect()
 }
 
 fn bench(c: &mut Criterion) {
-    let sheet = hundred_parts();
-    let layout = sheet.layout().expect("layout");
+    let overrides = hundred_parts();
+    let shots: Vec<_> = (0..3).map(|i| render_cell(CellKind::Sheet, 1, i, &overrides).expect("sim frame")).collect();
+    let csv = sightline_sim::SheetConfig::from_overrides(&overrides).and_then(|c| c.layout_csv()).expect("layout");
+    let layout = Layout::from_csv_str(&csv, "layout.csv").expect("layout");
+    let frame = &shots[2].0;
+    let camera = frame.rig.depth.expect("depth camera");
     let config = SheetConfig::default();
-    let analyzer = SheetAnalyzer::new(&sheet.camera, sheet.base_from_camera, &layout, &config).expect("analyzer");
-    let frames = sheet.frames(1, 0, 3).expect("frames");
-    let depths: Vec<_> = frames.iter().filter_map(|f| f.depth.as_ref()).collect();
+    let analyzer = SheetAnalyzer::new(&camera, frame.base_from_depth_camera(), &layout, &config).expect("analyzer");
+    let depths: Vec<_> = shots.iter().filter_map(|(f, _)| f.depth.as_ref()).collect();
+    let one_core = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
     let median = temporal_median(&depths).expect("median");
-    let cropped = crop_to_roi(&median, &sheet.camera, &sheet.base_from_camera, analyzer.roi()).expect("roi");
-    let results = analyzer.analyze_sequential(&cropped).expect("parts");
-    let wrong = results.iter().zip(&sheet.parts).filter(|(r, t)| r.state != t.state).count();
-    eprintln!("100-part bench frame: {wrong} misclassified");
-    c.bench_function("sheet/100 parts, 640x480, one core (after median)", |b| {
-        b.iter(|| analyzer.analyze_sequential(black_box(&cropped)).expect("parts"))
+    let mut cloud = empty_cloud();
+    analyzer.crop(&median, &mut cloud).expect("crop");
+    let results = analyzer.analyze_cloud_sequential(&cloud).expect("parts");
+    let truth = &shots[2].1;
+    let mut wrong = 0;
+    for r in &results {
+        let gt = truth.iter().find(|g| g.obj_id == r.id).and_then(|g| g.state.as_deref()).and_then(PartState::parse);
+        if gt != Some(r.state) {
+            wrong += 1;
+            eprintln!("part {:>3} {:?} -> {}: {}", r.id, gt, r.state.name(), r.reason);
+        }
+    }
+    eprintln!("100-part bench frame: {wrong} of {} not as the ground truth", results.len());
+    c.bench_function("sheet/100 parts, 640x480, one core (after median: crop + parts)", |b| {
+        b.iter(|| {
+            one_core.install(|| {
+                analyzer.crop(black_box(&median), &mut cloud).expect("crop");
+                analyzer.analyze_cloud_sequential(&cloud).expect("parts")
+            })
+        })
     });
-    c.bench_function("sheet/temporal median of 3, 640x480", |b| {
-        b.iter(|| temporal_median(black_box(&depths)).expect("median"))
+    c.bench_function("sheet/100 parts, per-part stage only, one core", |b| {
+        analyzer.crop(&median, &mut cloud).expect("crop");
+        b.iter(|| analyzer.analyze_cloud_sequential(black_box(&cloud)).expect("parts"))
     });
-    c.bench_function("sheet/roi crop, 640x480", |b| {
-        b.iter(|| crop_to_roi(black_box(&median), &sheet.camera, &sheet.base_from_camera, analyzer.roi()).expect("roi"))
+    c.bench_function("sheet/roi crop 640x480, one core", |b| {
+        b.iter(|| one_core.install(|| analyzer.crop(black_box(&median), &mut cloud).expect("crop")))
+    });
+    c.bench_function("sheet/temporal median of 3, 640x480, one core", |b| {
+        b.iter(|| one_core.install(|| temporal_median(black_box(&depths)).expect("median")))
     });
 }
 

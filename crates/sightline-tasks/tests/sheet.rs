@@ -1,9 +1,7 @@
 //! The sheet application on sightline-sim's `sheet` cell (Kinect v1 model, seeded).
 
-mod sheet_support;
-
-use sheet_support::{sim_shot, sim_shot_with};
 use sightline_geometry::DepthImage;
+use sightline_tasks::sheet::simulated::{sim_shot, sim_shot_with};
 use sightline_tasks::sheet::{
     Layout, Part, PartShape, PartState, SheetAnalyzer, SheetConfig, SheetEvalConfig, SheetScenario, analyze_sheet,
     annotate_depth, evaluate_sheet, format_evaluation, table1_scenario,
@@ -35,12 +33,21 @@ fn truth_state(shot: &sightline_tasks::sheet::SheetShot, id: u32) -> PartState {
 #[test]
 fn exact_depth_gives_exact_tilt_and_an_eq4_tool_frame() {
     let scenario = table1_scenario(2);
-    let shot = sim_shot_with(&scenario, 0, 1, &[("depth_model", "ideal")]).unwrap();
-    let report = analyze_sheet(&shot.frames, &shot.layout, &SheetConfig::default()).unwrap();
+    let shot = sim_shot_with(&scenario, 0, 1, &[("depth_model", "ideal"), ("raw_depth", "false")]).unwrap();
+    // Exact depth: a tight inlier band (the default follows Kinect noise and would admit the
+    // slat tips that show through the gap along the part's sunken edge).
+    let config = SheetConfig { ransac_threshold_m: Some(0.001), ..SheetConfig::default() };
+    let report = analyze_sheet(&shot.frames, &shot.layout, &config).unwrap();
     for result in &report.parts {
         let gt = shot.truth.iter().find(|g| g.obj_id == result.id).unwrap();
         let tilt = result.tilt_deg.unwrap();
-        assert!((tilt - gt.tilt_deg.unwrap()).abs() < 0.1, "part {}: {tilt}° vs {:?}: {}", result.id, gt.tilt_deg, result.reason);
+        assert!(
+            (tilt - gt.tilt_deg.unwrap()).abs() < 0.1,
+            "part {}: {tilt}° vs {:?}: {}",
+            result.id,
+            gt.tilt_deg,
+            result.reason
+        );
         let pose = result.pose.unwrap();
         let r = pose.rotation_matrix();
         let z_n = r.column(2).into_owned();
@@ -191,8 +198,17 @@ fn probe_confusion_parts() {
             if truth != r.state {
                 println!(
                     "{} part {:>2} {:<8} -> {:<11} px {:>4} valid {:>4} inl {:>4} cov {:.2} h {:?} tilt {:?}: {}",
-                    scenario.name, r.id, truth.name(), r.state.name(), r.circle_pixels, r.valid_points, r.inliers,
-                    cov, r.height_m.map(|h| (h * 1000.0).round()), r.tilt_deg.map(|t| (t * 10.0).round() / 10.0), r.reason
+                    scenario.name,
+                    r.id,
+                    truth.name(),
+                    r.state.name(),
+                    r.circle_pixels,
+                    r.valid_points,
+                    r.inliers,
+                    cov,
+                    r.height_m.map(|h| (h * 1000.0).round()),
+                    r.tilt_deg.map(|t| (t * 10.0).round() / 10.0),
+                    r.reason
                 );
             }
         }
@@ -201,7 +217,13 @@ fn probe_confusion_parts() {
         let mut c: Vec<f64> = coverage.iter().filter(|x| x.0 == t).map(|x| x.2).collect();
         c.sort_by(f64::total_cmp);
         if !c.is_empty() {
-            println!("{t}: coverage min {:.2} p10 {:.2} median {:.2} max {:.2}", c[0], c[c.len() / 10], c[c.len() / 2], c[c.len() - 1]);
+            println!(
+                "{t}: coverage min {:.2} p10 {:.2} median {:.2} max {:.2}",
+                c[0],
+                c[c.len() / 10],
+                c[c.len() / 2],
+                c[c.len() - 1]
+            );
         }
     }
 }

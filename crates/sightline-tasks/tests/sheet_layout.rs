@@ -51,6 +51,14 @@ fn lwpolyline(points: &[(f64, f64)], closed: bool) -> dxf::entities::Entity {
     dxf::entities::Entity::new(dxf::entities::EntityType::LwPolyline(poly))
 }
 
+/// A drawing saved as AutoCAD 2000: LWPOLYLINE exists from R14 on, and the crate's default
+/// (R12) silently drops it on saving.
+fn new_drawing() -> dxf::Drawing {
+    let mut drawing = dxf::Drawing::new();
+    drawing.header.version = dxf::enums::AcadVersion::R2000;
+    drawing
+}
+
 fn square(x: f64, y: f64, s: f64) -> Vec<(f64, f64)> {
     vec![(x, y), (x + s, y), (x + s, y + s), (x, y + s)]
 }
@@ -59,7 +67,7 @@ fn square(x: f64, y: f64, s: f64) -> Vec<(f64, f64)> {
 fn dxf_closed_polylines_and_circles_become_parts() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("job.dxf");
-    let mut drawing = dxf::Drawing::new();
+    let mut drawing = new_drawing();
     drawing.header.default_drawing_units = dxf::enums::Units::Millimeters;
     drawing.add_entity(lwpolyline(&square(0.0, 0.0, 1000.0), true)); // the sheet outline
     drawing.add_entity(lwpolyline(&square(100.0, 100.0, 80.0), true));
@@ -86,7 +94,7 @@ fn dxf_closed_polylines_and_circles_become_parts() {
 fn dxf_with_an_open_polyline_is_an_error_naming_it() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("open.dxf");
-    let mut drawing = dxf::Drawing::new();
+    let mut drawing = new_drawing();
     drawing.add_entity(lwpolyline(&square(0.0, 0.0, 50.0), true));
     drawing.add_entity(lwpolyline(&square(100.0, 0.0, 50.0), false));
     drawing.save_file(&path).unwrap();

@@ -384,14 +384,14 @@ pub(crate) fn gate_2d(hit: &Hit, gates: &GateConfig) -> Result<(), Rejection> {
         return Err(Rejection::Area { ratio: q.area_ratio, min, max });
     }
     let aspect_error = (q.aspect_ratio / q.reference_aspect_ratio - 1.0).abs();
-    if !(aspect_error <= gates.max_aspect_error) {
+    if aspect_error.is_nan() || aspect_error > gates.max_aspect_error {
         return Err(Rejection::Aspect {
             found: q.aspect_ratio,
             expected: q.reference_aspect_ratio,
             tolerance: gates.max_aspect_error,
         });
     }
-    if !(q.max_skew_deg <= gates.max_skew_deg) {
+    if q.max_skew_deg.is_nan() || q.max_skew_deg > gates.max_skew_deg {
         return Err(Rejection::Skew { deg: q.max_skew_deg, max: gates.max_skew_deg });
     }
     let [ew, eh] = hit.extent;

@@ -540,7 +540,9 @@ pub fn evaluate_with_progress(
         }
         let lid_target = if condition.lids { "labware" } else { "rack" };
         results.push(finish(condition.name, lid_target, &lid, &mut times.clone(), true));
-        results.push(finish(condition.name, "holder", &holder, &mut times, false));
+        if !locator.catalog().ids(MarkClass::Holder).is_empty() {
+            results.push(finish(condition.name, "holder", &holder, &mut times, false));
+        }
     }
     let marks: Vec<&ConditionResult> = results.iter().filter(|r| r.target != "rack").collect();
     let trials: usize = marks.iter().map(|r| r.trials).sum();
@@ -683,11 +685,11 @@ pub fn render_bar_chart(e: &LabwareEvaluation) -> RgbImage {
     ];
     for (g, r) in rows.iter().enumerate() {
         let x0 = margin_l + gap / 2 + g as i64 * group_w;
-        for p in 0..8 {
+        for (p, colour) in palette.iter().enumerate() {
             let v = r.success_per_position[p].clamp(0.0, 1.0);
             let h = (v * plot_h as f64).round() as i64;
             let x = x0 + p as i64 * bar_w;
-            draw::fill_rect(&mut img, x, top + plot_h - h, (bar_w - 1) as u32, h.max(0) as u32, palette[p]);
+            draw::fill_rect(&mut img, x, top + plot_h - h, (bar_w - 1) as u32, h.max(0) as u32, *colour);
             if let Some(paper) = &r.paper {
                 let y = top + plot_h - (paper.success_per_position[p].clamp(0.0, 1.0) * plot_h as f64).round() as i64;
                 draw::fill_rect(&mut img, x - 1, y - 1, (bar_w + 1) as u32, 3, BLACK);

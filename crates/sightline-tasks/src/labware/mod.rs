@@ -47,7 +47,10 @@ pub use catalog::{Catalog, CatalogError, MarkClass, TaughtMark, teach_mark};
 pub use config::{DepthConfig, GateConfig, LabwareConfig, RectifyConfig, TeachConfig, TopViewStrip, paper_chain};
 pub use detect::Rejection;
 pub use draw::annotate;
-pub use eval::{LabwareEvalConfig, LabwareEvaluation, evaluate, format_evaluation, render_bar_chart};
+pub use eval::{
+    ConditionResult, EvalSummary, LabwareEvalConfig, LabwareEvaluation, PaperRow, condition_names, evaluate,
+    evaluate_with_progress, format_evaluation, render_bar_chart,
+};
 
 use crate::{Locator, Report, TargetQuery, TargetReport, TaskError};
 use detect::{Hit, MarkSearch, point_in_polygon};
@@ -77,12 +80,14 @@ impl From<CatalogError> for TaskError {
 /// The catalog of the project's own marks, taught from [`sightline_sim::mark_image`]: lid marks
 /// 1–24 (`labware`, dark design of Fig. 12, or red-white of Fig. 16 when `red_white`) and
 /// holder marks 1–8 (`holder`, Fig. 18), each at its printed size, through `config`'s chain.
+/// The red-white catalog holds lid marks only: the black-on-white holder marks have no feature
+/// left after the red-mark HSV chain.
 pub fn default_catalog(config: &LabwareConfig, red_white: bool) -> Result<Catalog, CatalogError> {
     let mut catalog = Catalog::new();
     let lid = if red_white { MarkKind::LidRedWhite } else { MarkKind::Lid };
     let jobs: Vec<(MarkClass, MarkKind, u32)> = (1..=sightline_sim::LID_CATALOG_SIZE)
         .map(|id| (MarkClass::Labware, lid, id))
-        .chain((1..=8).map(|id| (MarkClass::Holder, MarkKind::Holder, id)))
+        .chain((1..=8).filter(|_| !red_white).map(|id| (MarkClass::Holder, MarkKind::Holder, id)))
         .collect();
     for (class, kind, id) in jobs {
         let size = kind.size();

@@ -25,7 +25,12 @@
 //! 5. **Verdict.** `not_visible` when the circle lies mostly outside the image or behind the
 //!    camera; `absent` when too few valid points or no plane; `fallen` when the fitted plane
 //!    lies entirely more than `fallen_depth_m` below the sheet or is steeper than
-//!    `fallen_min_tilt_deg`; else `aligned` below `aligned_max_deg` and `tilted` above.
+//!    `fallen_min_tilt_deg`; `absent` when the plane misses the sheet at the part's centre by
+//!    more than `max_centre_offset_m` plus what sliding in the cut-out allows; else `aligned` below
+//!    `aligned_max_deg` and `tilted` above. *Limit:* through an empty cut-out a Kinect sees the
+//!    slats and the tray; a fallen part lies on the tray 3 mm above it, mostly hidden by the
+//!    slats, so `fallen` and `absent` are told apart only when the fallen part itself is seen.
+//!    Both are red in Fig. 6b and never pickable, which is the paper's decision.
 //! 6. **Tool frame** (Eq. 4–5): `y_n = z_n × x_w`, `x_n = y_n × z_n`, at the point of the fitted
 //!    plane above the part's centre; for a tilted part also an approach pose `approach_distance_m`
 //!    out along `z_n`. The tool z axis is the part's outward normal (pointing up).
@@ -60,6 +65,12 @@ pub struct SheetConfig {
     /// A plane whose highest point within the circle lies this far below the sheet is a fallen
     /// part, metres.
     pub fallen_depth_m: f64,
+    /// A plane in place passes the part's centre within this distance of the sheet, plus
+    /// `L/2 · (1 − cos θ) · sin θ` (L the larger side, θ the tilt), metres; farther, the plane is the
+    /// support (the slats' 45° tooth flanks) or the tray seen through an empty cut-out. A part
+    /// tilting in its own cut-out (0.5 mm kerf) pivots about a line near its middle: it can slide
+    /// sideways by at most `L/2 · (1 − cos θ)` before its edges meet the cut-out.
+    pub max_centre_offset_m: f64,
     /// RANSAC inlier distance, metres; `None` = from the Kinect v1 noise at the part's depth
     /// (3σ_z + half the quantisation step, at least 4 mm).
     pub ransac_threshold_m: Option<f64>,
@@ -89,10 +100,11 @@ impl Default for SheetConfig {
             frames: 3,
             aligned_max_deg: 5.0,
             fallen_min_tilt_deg: 60.0,
-            radius_factor: 0.7,
+            radius_factor: 0.85,
             min_points: 30,
-            min_coverage: 0.3,
+            min_coverage: 0.6,
             fallen_depth_m: 0.03,
+            max_centre_offset_m: 0.01,
             ransac_threshold_m: None,
             ransac_seed: 3,
             ransac_max_iterations: 200,
@@ -602,6 +614,18 @@ impl SheetAnalyzer {
             );
             return result;
         }
+        let offset_limit =
+            cfg.max_centre_offset_m + 0.5 * part.width_m.max(part.height_m) * (1.0 - tilt.cos()) * tilt.sin();
+        if height.abs() > offset_limit {
+            result.state = PartState::Absent;
+            result.reason = format!(
+                "no part at sheet level: the plane lies {:+.0} mm from the sheet at the centre (limit ±{:.0} mm for \
+                 {tilt_deg:.1}°), the support or tray through the empty cut-out; {numbers}",
+                1000.0 * height,
+                1000.0 * offset_limit
+            );
+            return result;
+        }
         let position = Point3::new(part.x_m, part.y_m, sheet_z + height);
         let Ok(rotation) = tool_frame(&normal, &Vector3::from(cfg.reference_x)) else {
             result.state = PartState::Fallen;
@@ -672,14 +696,8 @@ fn part_mask(
     let (centre, circle_radius) = part.measuring_circle();
     let radius_m = cfg.radius_factor * circle_radius;
     let sheet_z = cfg.sheet_z_m;
-    let mut mask = PartMask {
-        radius_m,
-        centre_px: None,
-        radius_px: None,
-        pixels: Vec::new(),
-        outside: 0,
-        not_visible: None,
-    };
+    let mut mask =
+        PartMask { radius_m, centre_px: None, radius_px: None, pixels: Vec::new(), outside: 0, not_visible: None };
     let centre_cam = camera_from_base.transform_point(&Point3::new(centre[0], centre[1], sheet_z));
     let Some(centre_px) = camera.project(&centre_cam) else {
         mask.not_visible =

@@ -348,16 +348,18 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
     let scenario = table1_scenario(config.seed);
     let runs = config.runs.max(1);
     let mut analyzer: Option<SheetAnalyzer> = None;
-    let mut rows: Vec<(u32, f64, f64, Vec<f64>, Vec<f64>)> = Vec::new();
+    // (part id, distance, true tilt, tilt per run, SVD tilt per run)
+    type Row = (u32, f64, f64, Vec<f64>, Vec<f64>);
+    let mut rows: Vec<Row> = Vec::new();
     for run in 0..runs {
         let shot = scenes.frames(&scenario, run * frames_per_run, frames_per_run)?;
         check_shot(&shot, &scenario, frames_per_run)?;
         let Some(last) = shot.frames.last() else { continue };
         if analyzer.is_none() {
-            let camera = last.rig.depth.ok_or_else(|| TaskError::BadFrame {
-                index: last.index,
-                what: "no depth camera in the rig".into(),
-            })?;
+            let camera = last
+                .rig
+                .depth
+                .ok_or_else(|| TaskError::BadFrame { index: last.index, what: "no depth camera in the rig".into() })?;
             let eye = last.base_from_depth_camera().translation();
             for part in &shot.layout.parts {
                 let gt = truth_for(&shot.truth, part.id)?;

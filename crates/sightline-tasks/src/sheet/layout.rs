@@ -95,8 +95,7 @@ impl Part {
                 let c = std::f64::consts::SQRT_2 * a / (1.0 + std::f64::consts::SQRT_2);
                 ([self.x_m - 0.5 * self.width_m + c, self.y_m - 0.5 * self.height_m + c], c)
             }
-            _ => pole_of_inaccessibility(&self.outline())
-                .unwrap_or(([self.x_m, self.y_m], self.inscribed_radius_m())),
+            _ => pole_of_inaccessibility(&self.outline()).unwrap_or(([self.x_m, self.y_m], self.inscribed_radius_m())),
         }
     }
 
@@ -462,7 +461,8 @@ fn pole_of_inaccessibility(polygon: &[[f64; 2]]) -> Option<([f64; 2], f64)> {
             let b = polygon[(i + 1) % polygon.len()];
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
             let len_sq = dx * dx + dy * dy;
-            let t = if len_sq > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len_sq).clamp(0.0, 1.0) } else { 0.0 };
+            let t =
+                if len_sq > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len_sq).clamp(0.0, 1.0) } else { 0.0 };
             let (ex, ey) = (a[0] + t * dx - p[0], a[1] + t * dy - p[1]);
             best = best.min((ex * ex + ey * ey).sqrt());
         }
@@ -470,7 +470,8 @@ fn pole_of_inaccessibility(polygon: &[[f64; 2]]) -> Option<([f64; 2], f64)> {
     };
     const N: usize = 24;
     let mut best: Option<([f64; 2], f64)> = None;
-    let (mut centre, mut half) = ([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])], [0.5 * (hi[0] - lo[0]), 0.5 * (hi[1] - lo[1])]);
+    let (mut centre, mut half) =
+        ([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])], [0.5 * (hi[0] - lo[0]), 0.5 * (hi[1] - lo[1])]);
     for _ in 0..4 {
         for j in 0..=N {
             for i in 0..=N {

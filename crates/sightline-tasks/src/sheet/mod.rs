@@ -19,11 +19,12 @@ pub mod analysis;
 pub mod eval;
 pub mod layout;
 pub mod preprocess;
+pub mod simulated;
 
 pub use analysis::{PartResult, PartState, SheetAnalyzer, SheetConfig, empty_cloud, kinect_v1_threshold_m};
 pub use eval::{
-    ConfusionMatrix, SheetEvalConfig, SheetEvaluation, SheetScenario, SheetScenes, SheetShot, TableRow, confusion_scenarios,
-    evaluate_sheet, format_evaluation, table1_scenario,
+    ConfusionMatrix, SheetEvalConfig, SheetEvaluation, SheetScenario, SheetScenes, SheetShot, TableRow,
+    confusion_scenarios, evaluate_sheet, format_evaluation, table1_scenario,
 };
 pub use layout::{Layout, Part, PartShape};
 pub use preprocess::{Roi, cloud_depth, crop_to_roi, crop_to_roi_into, temporal_median};

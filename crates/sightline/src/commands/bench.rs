@@ -24,6 +24,30 @@ pub struct Args {
 enum What {
     /// Back-projection, RANSAC plane and Kabsch.
     Geometry(GeometryArgs),
+    /// The service under N concurrent loopback clients, on a cached frame and on fresh frames.
+    Serve(ServeArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct ServeArgs {
+    /// Concurrent clients.
+    #[arg(long, default_value_t = 64)]
+    clients: usize,
+    /// Requests per client.
+    #[arg(long, default_value_t = 100)]
+    requests: usize,
+    /// Time limit per scenario, seconds (requests not sent by then count as errors).
+    #[arg(long, default_value_t = 60.0)]
+    deadline_s: f64,
+    /// Distinct simulated frames cycled in the fresh-frames scenario.
+    #[arg(long, default_value_t = 4)]
+    fresh_frames: usize,
+    /// Period of the fresh-frames source, milliseconds.
+    #[arg(long, default_value_t = 250)]
+    fresh_period_ms: u64,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -43,6 +67,7 @@ struct GeometryArgs {
 pub fn run(args: Args) -> Result<()> {
     match args.what {
         What::Geometry(args) => geometry(args),
+        What::Serve(args) => serve(args),
     }
 }
 
@@ -205,6 +230,72 @@ fn geometry(args: GeometryArgs) -> Result<()> {
         println!("{:<44} {:>10}  notes", "what", "median ms");
         for (what, ms, notes) in rows {
             println!("{what:<44} {ms:>10.3}  {notes}");
+        }
+    }
+    Ok(())
+}
+
+/// Starts an in-process server on loopback with the labware application over `frames`
+/// (cycled every `period`), runs the clients, and stops the server.
+fn serve_scenario(
+    frames: Vec<sightline_scene::Frame>,
+    period: std::time::Duration,
+    args: &ServeArgs,
+) -> Result<sightline_server::BenchResult> {
+    use sightline_tasks::labware::{LabwareConfig, LabwareLocator, default_catalog};
+    let config = LabwareConfig::default();
+    let locator: std::sync::Arc<dyn sightline_tasks::Locator> =
+        std::sync::Arc::new(LabwareLocator::new(default_catalog(&config, false)?, config)?);
+    let source =
+        sightline_server::FnSource::new("benchmark frames", period, move |i| Ok(frames[i % frames.len()].clone()));
+    let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+    runtime.block_on(async {
+        let server = sightline_server::Server::start(
+            sightline_server::ServerConfig { http_port: None, ..sightline_server::ServerConfig::ephemeral() },
+            Box::new(source),
+            locator,
+            None,
+        )
+        .await?;
+        let addr = server.tcp_addr();
+        // Wait for the first frame before the clock starts.
+        tokio::time::sleep(period.min(std::time::Duration::from_millis(500)) + std::time::Duration::from_millis(200))
+            .await;
+        let deadline = std::time::Duration::from_secs_f64(args.deadline_s);
+        let result =
+            sightline_server::bench_clients(addr, args.clients, args.requests, deadline, "LOCATE labware 20").await;
+        server.shutdown().await?;
+        anyhow::Ok(result)
+    })
+}
+
+fn serve(args: ServeArgs) -> Result<()> {
+    if !(args.deadline_s.is_finite() && args.deadline_s > 0.0) {
+        anyhow::bail!("--deadline-s must be positive");
+    }
+    let render =
+        |i: usize| sightline_sim::render_cell(sightline_sim::CellKind::Labware, 1, i, &[]).map(|(frame, _)| frame);
+    let cached = serve_scenario(vec![render(0)?], std::time::Duration::from_secs(3600), &args)?;
+    let frames = (0..args.fresh_frames.max(1)).map(render).collect::<Result<Vec<_>, _>>()?;
+    let fresh = serve_scenario(frames, std::time::Duration::from_millis(args.fresh_period_ms.max(1)), &args)?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({ "cached": cached, "fresh": fresh, "clients": args.clients, "requests_per_client": args.requests })
+        );
+    } else {
+        println!(
+            "{:<16} {:>8} {:>9} {:>7} {:>12} {:>9} {:>9} {:>9}",
+            "scenario", "clients", "requests", "errors", "req/s", "p50 ms", "p99 ms", "max ms"
+        );
+        for (name, r) in [("cached frame", &cached), ("fresh frames", &fresh)] {
+            println!(
+                "{name:<16} {:>8} {:>9} {:>7} {:>12.1} {:>9.2} {:>9.2} {:>9.2}",
+                r.clients, r.requests, r.errors, r.throughput, r.p50_ms, r.p99_ms, r.max_ms
+            );
+            if let Some(error) = &r.first_error {
+                println!("  first error: {error}");
+            }
         }
     }
     Ok(())

@@ -16,6 +16,24 @@ pub struct Args {
 enum What {
     /// Seed 000's experiment: every mark at P1–P8 under each condition (Tables 2–6, Fig. 14).
     Labware(LabwareArgs),
+    /// Seed 003's experiment: Table 1 (tilt at 1.0–1.7 m, three runs) and the confusion matrix.
+    Sheet(SheetArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct SheetArgs {
+    /// Runs per Table 1 part (the paper: 3), each the median of 3 frames.
+    #[arg(long, default_value_t = 3)]
+    runs: usize,
+    /// Random sheets of 24 parts for the confusion matrix.
+    #[arg(long, default_value_t = 9)]
+    sheets: usize,
+    /// Simulator seed.
+    #[arg(long, default_value_t = 3)]
+    seed: u64,
+    /// Print the evaluation as JSON (max_tilt_error_deg, max_sigma_deg, classification_accuracy, parts…).
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -52,6 +70,7 @@ fn progress_bar(prefix: &str) -> ProgressBar {
 pub fn run(args: Args) -> Result<()> {
     match args.what {
         What::Labware(args) => labware(args),
+        What::Sheet(args) => sheet(args),
     }
 }
 
@@ -80,6 +99,19 @@ fn labware(args: LabwareArgs) -> Result<()> {
     } else {
         print!("{}", format_evaluation(&evaluation));
         println!("chart: {}", args.chart.display());
+    }
+    Ok(())
+}
+
+fn sheet(args: SheetArgs) -> Result<()> {
+    use sightline_tasks::sheet::{SheetEvalConfig, evaluate_sheet, format_evaluation, simulated::sim_shot};
+    let config =
+        SheetEvalConfig { seed: args.seed, runs: args.runs, sheets: args.sheets, ..SheetEvalConfig::default() };
+    let evaluation = evaluate_sheet(&config, &sim_shot)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&evaluation)?);
+    } else {
+        print!("{}", format_evaluation(&evaluation));
     }
     Ok(())
 }

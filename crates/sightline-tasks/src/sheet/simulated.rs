@@ -1,9 +1,9 @@
-//! The sheet evaluation's frame generator over sightline-sim (a dev-dependency): the adapter the
-//! `sightline eval sheet` binary mirrors.
+//! The sheet evaluation's frames from sightline-sim's `sheet` cell: the generator that
+//! `sightline eval sheet` and the tests hand to [`super::evaluate_sheet`].
 
+use super::{Layout, SheetScenario, SheetShot};
+use crate::TaskError;
 use sightline_sim::{CellKind, SimError, render_cell};
-use sightline_tasks::TaskError;
-use sightline_tasks::sheet::{Layout, SheetScenario, SheetShot};
 
 /// A simulator error as the tasks crate's error, naming the scenario.
 pub fn sim_error(scenario: &SheetScenario, e: SimError) -> TaskError {
