@@ -8,6 +8,7 @@
 //! ([`NoDepthReason`]): the pixel is outside the depth camera's view, or inside it where the
 //! sensor gave no reading.
 
+use crate::cloud::BackProjector;
 use crate::{DepthImage, GeometryError, PinholeCamera, Pixel, Point3, RigidTransform};
 use serde::{Deserialize, Serialize};
 
@@ -58,6 +59,19 @@ impl DepthRegistration {
         color_from_depth: &RigidTransform,
     ) -> Result<Self, GeometryError> {
         depth_camera.validate()?;
+        Self::with_projector(depth, &BackProjector::new(depth_camera), color_camera, color_from_depth)
+    }
+
+    /// As [`DepthRegistration::new`], reusing the depth camera's precomputed rays: a stream of
+    /// frames from one sensor pays the per-pixel undistortion once, not per frame.
+    pub fn with_projector(
+        depth: &DepthImage,
+        projector: &BackProjector,
+        color_camera: &PinholeCamera,
+        color_from_depth: &RigidTransform,
+    ) -> Result<Self, GeometryError> {
+        let depth_camera = projector.camera();
+        depth_camera.validate()?;
         color_camera.validate()?;
         if depth.width() != depth_camera.width || depth.height() != depth_camera.height {
             return Err(GeometryError::SizeMismatch {
@@ -70,7 +84,7 @@ impl DepthRegistration {
         }
         let (cw, ch) = (color_camera.width as usize, color_camera.height as usize);
         let mut z_in_color = vec![f32::NAN; cw * ch];
-        let cloud = crate::back_project(depth, depth_camera)?;
+        let cloud = projector.project(depth)?;
         let m = color_from_depth.to_matrix().cast::<f32>();
         for p in cloud.valid_points() {
             let q = m.transform_point(p);

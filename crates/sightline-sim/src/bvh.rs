@@ -223,12 +223,9 @@ impl Bvh {
         let t_root = root.bounds.hit(ray, t_max)?;
         let mut best = None;
         // (node, entry distance): a node is skipped when a closer hit was found after its push.
-        let mut stack = [(0u32, 0.0f64); 64];
-        stack[0] = (0, t_root);
-        let mut top = 1usize;
-        while top > 0 {
-            top -= 1;
-            let (index, t_entry) = stack[top];
+        let mut stack = Stack::new((0u32, 0.0f64));
+        stack.push((0, t_root));
+        while let Some((index, t_entry)) = stack.pop() {
             if t_entry > t_max {
                 continue;
             }
@@ -248,23 +245,17 @@ impl Bvh {
             let hl = self.nodes[l as usize].bounds.hit(ray, t_max);
             let hr = self.nodes[r as usize].bounds.hit(ray, t_max);
             // Push the far child first so the near one is visited next.
-            let mut push = |entry: (u32, f64)| {
-                if top < stack.len() {
-                    stack[top] = entry;
-                    top += 1;
-                }
-            };
             match (hl, hr) {
                 (Some(a), Some(b)) if a <= b => {
-                    push((r, b));
-                    push((l, a));
+                    stack.push((r, b));
+                    stack.push((l, a));
                 }
                 (Some(a), Some(b)) => {
-                    push((l, a));
-                    push((r, b));
+                    stack.push((l, a));
+                    stack.push((r, b));
                 }
-                (Some(a), None) => push((l, a)),
-                (None, Some(b)) => push((r, b)),
+                (Some(a), None) => stack.push((l, a)),
+                (None, Some(b)) => stack.push((r, b)),
                 (None, None) => {}
             }
         }
@@ -280,12 +271,10 @@ impl Bvh {
         if self.nodes.is_empty() {
             return false;
         }
-        let mut stack = [0u32; 64];
-        let mut top = 1usize;
-        stack[0] = 0;
-        while top > 0 {
-            top -= 1;
-            let node = &self.nodes[stack[top] as usize];
+        let mut stack = Stack::new(0u32);
+        stack.push(0);
+        while let Some(index) = stack.pop() {
+            let node = &self.nodes[index as usize];
             if node.bounds.hit(ray, t_max).is_none() {
                 continue;
             }
@@ -295,13 +284,53 @@ impl Bvh {
                         return true;
                     }
                 }
-            } else if top + 2 <= stack.len() {
-                stack[top] = node.first;
-                stack[top + 1] = node.first + 1;
-                top += 2;
+            } else {
+                stack.push(node.first);
+                stack.push(node.first + 1);
             }
         }
         false
+    }
+}
+
+/// Traversal stack: a small array on the stack (cheap to set up once per ray, which matters at
+/// millions of rays per frame) that spills into a `Vec` for unusually deep trees, so no node is
+/// ever dropped.
+struct Stack<T: Copy> {
+    inline: [T; STACK_INLINE],
+    top: usize,
+    spill: Vec<T>,
+}
+
+const STACK_INLINE: usize = 24;
+
+impl<T: Copy> Stack<T> {
+    #[inline]
+    fn new(fill: T) -> Self {
+        Self { inline: [fill; STACK_INLINE], top: 0, spill: Vec::new() }
+    }
+
+    #[inline]
+    fn push(&mut self, value: T) {
+        if self.top < STACK_INLINE {
+            self.inline[self.top] = value;
+            self.top += 1;
+        } else {
+            self.spill.push(value);
+        }
+    }
+
+    /// The most recently pushed value (spilled values are always the most recent ones).
+    #[inline]
+    fn pop(&mut self) -> Option<T> {
+        if let Some(v) = self.spill.pop() {
+            return Some(v);
+        }
+        if self.top == 0 {
+            return None;
+        }
+        self.top -= 1;
+        Some(self.inline[self.top])
     }
 }
 
@@ -324,5 +353,29 @@ mod tests {
             .closest(&ray_back, f64::INFINITY, |p, tmax| boxes[p as usize].hit(&ray_back, tmax).filter(|t| *t < tmax));
         assert_eq!(hit.map(|h| h.0), Some(49));
         assert!(bvh.any(&ray_back, f64::INFINITY, |p, tmax| boxes[p as usize].hit(&ray_back, tmax).is_some()));
+    }
+
+    #[test]
+    fn deep_trees_lose_no_nodes() {
+        // Geometrically spaced boxes make a lopsided tree deeper than the inline stack; every
+        // closest hit must still match brute force.
+        let boxes: Vec<Aabb> = (0..120)
+            .map(|i| {
+                let x = 1.15f64.powi(i);
+                Aabb { min: [x, -0.5, -0.5 + 0.001 * i as f64], max: [x * 1.05, 0.5, 0.5] }
+            })
+            .collect();
+        let bvh = Bvh::build(&boxes);
+        for k in 0..50 {
+            let y = -0.45 + 0.018 * k as f64;
+            let origin = Point3::new(1e9, y, 0.0);
+            let ray = RayInv::new(&origin, &Vector3::new(-1.0, 0.0, 0.0));
+            let brute = (0..boxes.len())
+                .filter_map(|i| boxes[i].hit(&ray, f64::INFINITY).map(|t| (i as u32, t)))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|h| h.0);
+            let hit = bvh.closest(&ray, f64::INFINITY, |p, tmax| boxes[p as usize].hit(&ray, tmax));
+            assert_eq!(hit.map(|h| h.0), brute);
+        }
     }
 }

@@ -27,6 +27,8 @@ pub(crate) struct CMaterial {
     pub texture: Option<Arc<Texture>>,
     pub specular: f32,
     pub glossiness: f32,
+    /// Below this n·h the Blinn lobe is < 1e-6 of its peak irradiance and is skipped.
+    pub blinn_cut: f64,
     pub ir: f32,
 }
 
@@ -89,11 +91,14 @@ impl CompiledScene {
                 None => None,
                 Some(t) => Some(build_texture(t)?),
             };
+            let glossiness = m.glossiness.max(1.0);
+            let g = glossiness as f64;
             materials.push(CMaterial {
                 albedo: m.albedo,
                 texture,
                 specular: m.specular.clamp(0.0, 1.0),
-                glossiness: m.glossiness.max(1.0),
+                glossiness,
+                blinn_cut: (1e-6 * 8.0 / (g + 8.0)).powf(1.0 / g),
                 ir: m.ir().clamp(0.0, 1.0),
             });
         }
@@ -192,7 +197,8 @@ impl CompiledScene {
         };
         let blinn = |to_light: &Vector3| -> f64 {
             let h = (to_light + view).try_normalize(1e-12).unwrap_or(n);
-            (g + 8.0) / 8.0 * n.dot(&h).max(0.0).powf(g)
+            let ndh = n.dot(&h);
+            if ndh <= m.blinn_cut { 0.0 } else { (g + 8.0) / 8.0 * ndh.powf(g) }
         };
         let add = |acc: &mut [f32; 3], e: &[f32; 3], k: f64| {
             for c in 0..3 {
@@ -247,6 +253,11 @@ impl CompiledScene {
                                 let q = hit.point + refl * s - centre;
                                 let (a, b) = (q.dot(u), q.dot(v));
                                 let sigma = (s * 2.0 / g.sqrt()).max(1e-6);
+                                // Beyond 5 σ outside the rectangle the lobe covers < 3e-7 of it
+                                // (the erf approximation's own error): skip the four erf calls.
+                                if a.abs() - hu > 5.0 * sigma || b.abs() - hv > 5.0 * sigma {
+                                    continue;
+                                }
                                 let cover = |x: f64, h: f64| normal_cdf((h - x) / sigma) - normal_cdf((-h - x) / sigma);
                                 let k = cover(a, *hu) * cover(b, *hv) * fresnel(cos_v) as f64;
                                 add(&mut spec, radiance, k);
@@ -353,7 +364,7 @@ fn build_texture(desc: &TextureDesc) -> Result<Arc<Texture>, SimError> {
             if w == 0 || h == 0 {
                 return Err(SimError::InvalidScene("grain texture with zero texels".to_string()));
             }
-            Arc::new(grain_texture(*seed, w, h, *contrast))
+            cached_grain(*seed, w, h, *contrast)
         }
         TextureDesc::Pixels { width, height, srgb } => {
             let (w, h) = (*width as usize, *height as usize);
@@ -370,6 +381,27 @@ fn build_texture(desc: &TextureDesc) -> Result<Arc<Texture>, SimError> {
             Arc::new(Texture::from_linear(w, h, texels))
         }
     })
+}
+
+/// Grain textures are the same for every frame of a cell: built once per process and shared.
+fn cached_grain(seed: u64, w: usize, h: usize, contrast: f32) -> Arc<Texture> {
+    use std::collections::HashMap;
+    use std::sync::{Mutex, OnceLock};
+    type Cache = Mutex<HashMap<(u64, usize, usize, u32), Arc<Texture>>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
+    let key = (seed, w, h, contrast.to_bits());
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    if let Some(t) = cache.lock().ok().and_then(|m| m.get(&key).cloned()) {
+        return t;
+    }
+    let texture = Arc::new(grain_texture(seed, w, h, contrast));
+    if let Ok(mut m) = cache.lock() {
+        if m.len() > 64 {
+            m.clear();
+        }
+        m.insert(key, texture.clone());
+    }
+    texture
 }
 
 /// Two octaves of smoothed value noise around 1.0.

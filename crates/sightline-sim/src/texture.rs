@@ -84,7 +84,7 @@ impl Texture {
     /// Samples at uv (0–1, clamped; v down) for a footprint of `texels_per_pixel` finest texels.
     pub fn sample(&self, u: f64, v: f64, texels_per_pixel: f64) -> [f32; 3] {
         let lod = texels_per_pixel.max(1.0).log2().min((self.levels.len() - 1) as f64);
-        let l0 = lod.floor() as usize;
+        let l0 = lod as usize; // lod ≥ 0: truncation is floor
         let a = (lod - l0 as f64) as f32;
         let s0 = self.bilinear(l0, u, v);
         if a <= 1e-3 || l0 + 1 >= self.levels.len() {
@@ -99,7 +99,7 @@ impl Texture {
         // Texel centres at (i + 0.5) / width.
         let x = (u.clamp(0.0, 1.0) * l.width as f64 - 0.5).clamp(0.0, (l.width - 1) as f64);
         let y = (v.clamp(0.0, 1.0) * l.height as f64 - 0.5).clamp(0.0, (l.height - 1) as f64);
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (x0, y0) = (x as usize, y as usize); // x, y ≥ 0: truncation is floor
         let (x1, y1) = ((x0 + 1).min(l.width - 1), (y0 + 1).min(l.height - 1));
         let (ax, ay) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
         let t = |xx: usize, yy: usize| l.texels[yy * l.width + xx];

@@ -37,6 +37,16 @@ struct LocalHit {
     uv_extent: [f64; 2],
 }
 
+/// A hit before its surface is evaluated: the distance, which part of the primitive (box axis,
+/// cylinder side or cap, prism face, mesh triangle) and what that part needs to give its normal
+/// and uv later (a prism wall's edge and position along it, a mesh triangle's barycentrics).
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    t: f64,
+    part: u32,
+    aux: [f64; 3],
+}
+
 /// A triangle mesh with its own BVH.
 #[derive(Debug, Clone)]
 pub(crate) struct Mesh {
@@ -92,7 +102,7 @@ impl Mesh {
         Self::new(vertices, triangles, false)
     }
 
-    fn intersect(&self, o: &Point3, d: &Vector3, t_max: f64) -> Option<LocalHit> {
+    fn candidate(&self, o: &Point3, d: &Vector3, t_max: f64) -> Option<Candidate> {
         let ray = RayInv::new(o, d);
         let mut bary = (0.0, 0.0);
         let (tri, t) = self.bvh.closest(&ray, t_max, |prim, tmax| {
@@ -105,10 +115,15 @@ impl Mesh {
         })?;
         // `bary` holds the last accepted candidate, which is the closest: candidates are only
         // accepted when closer than every earlier one.
-        let [ia, ib, ic] = self.triangles[tri as usize];
+        Some(Candidate { t, part: tri, aux: [bary.0, bary.1, 0.0] })
+    }
+
+    /// Normal and uv at the local point `p` of candidate `c` (triangle `c.part`).
+    fn surface(&self, p: &Point3, c: &Candidate) -> LocalHit {
+        let [ia, ib, ic] = self.triangles[c.part as usize];
         let normal = match &self.normals {
             Some(ns) => {
-                let (u, v) = bary;
+                let [u, v, _] = c.aux;
                 ns[ia as usize] * (1.0 - u - v) + ns[ib as usize] * u + ns[ic as usize] * v
             }
             None => {
@@ -116,10 +131,9 @@ impl Mesh {
                 (b - a).cross(&(c - a))
             }
         };
-        let p = o + d * t;
         let ext = [self.bounds.max[0] - self.bounds.min[0], self.bounds.max[1] - self.bounds.min[1]];
         let uv = [(p.x - self.bounds.min[0]) / ext[0].max(1e-9), (self.bounds.max[1] - p.y) / ext[1].max(1e-9)];
-        Some(LocalHit { t, normal, uv, uv_extent: ext })
+        LocalHit { t: c.t, normal, uv, uv_extent: ext }
     }
 
     fn occluded(&self, o: &Point3, d: &Vector3, t_max: f64) -> bool {
@@ -192,7 +206,9 @@ pub(crate) struct Tracer {
     bvh: Bvh,
     /// Object ids of the bounded objects in BVH primitive order (primitive i → objects[bounded[i]]).
     bounded: Vec<u32>,
-    planes: Vec<u32>,
+    /// Infinite planes: object id, world unit normal n and offset c of the plane n·p = c (tested
+    /// in world space: cheaper than moving every ray into the plane's frame).
+    planes: Vec<(u32, Vector3, f64)>,
 }
 
 impl Tracer {
@@ -287,7 +303,10 @@ impl Tracer {
         let mut planes = Vec::new();
         for (i, o) in objects.iter().enumerate() {
             match local_bounds(&o.geom) {
-                None => planes.push(i as u32),
+                None => {
+                    let n = o.world_from_object.transform_vector(&Vector3::z());
+                    planes.push((i as u32, n, n.dot(&o.world_from_object.translation.vector)));
+                }
                 Some(local) => {
                     let mut world = Aabb::EMPTY;
                     for c in local.corners() {
@@ -305,26 +324,30 @@ impl Tracer {
     /// Closest hit along a unit-direction ray.
     pub fn intersect(&self, origin: &Point3, dir: &Vector3, t_max: f64) -> Option<Hit> {
         let ray = RayInv::new(origin, dir);
-        let mut best: Option<(u32, LocalHit)> = None;
+        let mut best: Option<(u32, Candidate)> = None;
         let mut t_best = t_max;
-        for &i in &self.planes {
-            if let Some(h) = self.local_hit(i, origin, dir, t_best) {
-                t_best = h.t;
-                best = Some((i, h));
+        for &(i, n, c) in &self.planes {
+            if let Some(t) = plane_t(&n, c, origin, dir)
+                && t < t_best
+            {
+                t_best = t;
+                best = Some((i, Candidate { t, part: 0, aux: [0.0; 3] }));
             }
         }
-        let mut found: Option<(u32, LocalHit)> = None;
+        let mut found: Option<(u32, Candidate)> = None;
         self.bvh.closest(&ray, t_best, |prim, tmax| {
             let i = self.bounded[prim as usize];
-            let h = self.local_hit(i, origin, dir, tmax)?;
-            found = Some((i, h));
-            Some(h.t)
+            let c = self.candidate(i, origin, dir, tmax)?;
+            found = Some((i, c));
+            Some(c.t)
         });
         if let Some(f) = found {
             best = Some(f);
         }
-        let (i, h) = best?;
+        let (i, c) = best?;
         let o = &self.objects[i as usize];
+        let (lo, ld) = o.to_local(origin, dir);
+        let h = surface_local(&o.geom, &lo, &ld, &c);
         let mut normal = o.world_from_object.transform_vector(&h.normal).try_normalize(1e-30).unwrap_or(-dir);
         if normal.dot(dir) > 0.0 {
             normal = -normal;
@@ -334,10 +357,8 @@ impl Tracer {
 
     /// True when something lies on the ray closer than `t_max`.
     pub fn occluded(&self, origin: &Point3, dir: &Vector3, t_max: f64) -> bool {
-        for &i in &self.planes {
-            if self.local_hit(i, origin, dir, t_max).is_some() {
-                return true;
-            }
+        if self.planes.iter().any(|(_, n, c)| plane_t(n, *c, origin, dir).is_some_and(|t| t < t_max)) {
+            return true;
         }
         let ray = RayInv::new(origin, dir);
         self.bvh.any(&ray, t_max, |prim, tmax| {
@@ -347,15 +368,17 @@ impl Tracer {
                 let (lo, ld) = o.to_local(origin, dir);
                 return mesh.occluded(&lo, &ld, tmax);
             }
-            self.local_hit(i, origin, dir, tmax).is_some()
+            self.candidate(i, origin, dir, tmax).is_some()
         })
     }
 
-    fn local_hit(&self, index: u32, origin: &Point3, dir: &Vector3, t_max: f64) -> Option<LocalHit> {
+    /// Object `index`'s nearest hit on the world ray, closer than `t_max`.
+    #[inline]
+    fn candidate(&self, index: u32, origin: &Point3, dir: &Vector3, t_max: f64) -> Option<Candidate> {
         let o = &self.objects[index as usize];
         let (lo, ld) = o.to_local(origin, dir);
-        let h = intersect_local(&o.geom, &lo, &ld, t_max)?;
-        (h.t > T_MIN && h.t < t_max).then_some(h)
+        let c = candidate_local(&o.geom, &lo, &ld, t_max)?;
+        (c.t > T_MIN && c.t < t_max).then_some(c)
     }
 }
 
@@ -374,6 +397,17 @@ fn local_bounds(geom: &Geom) -> Option<Aabb> {
         }
         Geom::Mesh(m) => m.bounds,
     })
+}
+
+/// Distance to the world plane n·p = c along a ray, when above T_MIN.
+#[inline]
+fn plane_t(n: &Vector3, c: f64, o: &Point3, d: &Vector3) -> Option<f64> {
+    let nd = n.dot(d);
+    if nd.abs() < 1e-300 {
+        return None;
+    }
+    let t = (c - n.dot(&o.coords)) / nd;
+    (t > T_MIN).then_some(t)
 }
 
 fn plane_z(o: &Point3, d: &Vector3, z: f64) -> Option<f64> {
@@ -398,37 +432,22 @@ fn quadratic(a: f64, b: f64, c: f64) -> [Option<f64>; 2] {
     [(lo > T_MIN).then_some(lo), (hi > T_MIN).then_some(hi)]
 }
 
-fn intersect_local(geom: &Geom, o: &Point3, d: &Vector3, t_max: f64) -> Option<LocalHit> {
+/// Nearest intersection of a local ray with a primitive, closer than `t_max`: the distance and
+/// which part was hit, nothing else — most candidates lose to a closer one, so normals and uv
+/// are computed by [`surface_local`] for the winner only.
+fn candidate_local(geom: &Geom, o: &Point3, d: &Vector3, t_max: f64) -> Option<Candidate> {
+    let at = |t: f64| (t < t_max).then_some(Candidate { t, part: 0, aux: [0.0; 3] });
     match geom {
-        Geom::Plane => {
-            let t = plane_z(o, d, 0.0)?;
-            let p = o + d * t;
-            Some(LocalHit {
-                t,
-                normal: Vector3::z(),
-                uv: [p.x - p.x.floor(), -p.y - (-p.y).floor()],
-                uv_extent: [1.0, 1.0],
-            })
-        }
+        Geom::Plane => at(plane_z(o, d, 0.0)?),
         Geom::Quad { hw, hh } => {
             let t = plane_z(o, d, 0.0)?;
             let p = o + d * t;
-            (p.x.abs() <= *hw && p.y.abs() <= *hh).then(|| LocalHit {
-                t,
-                normal: Vector3::z(),
-                uv: [(p.x + hw) / (2.0 * hw), (hh - p.y) / (2.0 * hh)],
-                uv_extent: [2.0 * hw, 2.0 * hh],
-            })
+            if p.x.abs() <= *hw && p.y.abs() <= *hh { at(t) } else { None }
         }
         Geom::Disc { r } => {
             let t = plane_z(o, d, 0.0)?;
             let p = o + d * t;
-            (p.x * p.x + p.y * p.y <= r * r).then(|| LocalHit {
-                t,
-                normal: Vector3::z(),
-                uv: [(p.x + r) / (2.0 * r), (r - p.y) / (2.0 * r)],
-                uv_extent: [2.0 * r, 2.0 * r],
-            })
+            if p.x * p.x + p.y * p.y <= r * r { at(t) } else { None }
         }
         Geom::Box { half } => {
             let mut t0 = f64::NEG_INFINITY;
@@ -466,84 +485,44 @@ fn intersect_local(geom: &Geom, o: &Point3, d: &Vector3, t_max: f64) -> Option<L
             } else {
                 return None;
             };
-            if t >= t_max {
-                return None;
-            }
-            let p = o + d * t;
-            let mut normal = Vector3::zeros();
-            normal[axis] = p[axis].signum();
-            // Face uv: the two other axes, texture up along the next axis.
-            let (ua, va) = match axis {
-                0 => (1, 2),
-                1 => (0, 2),
-                _ => (0, 1),
-            };
-            let uv = [(p[ua] + half[ua]) / (2.0 * half[ua]), (half[va] - p[va]) / (2.0 * half[va])];
-            Some(LocalHit { t, normal, uv, uv_extent: [2.0 * half[ua], 2.0 * half[va]] })
+            (t < t_max).then_some(Candidate { t, part: axis as u32, aux: [0.0; 3] })
         }
         Geom::Cylinder { r, hh } => {
-            let mut best: Option<LocalHit> = None;
-            let mut consider = |h: LocalHit| {
-                if h.t < t_max && best.is_none_or(|b| h.t < b.t) {
-                    best = Some(h);
-                }
-            };
+            let mut best: Option<Candidate> = None;
             let a = d.x * d.x + d.y * d.y;
-            for t in quadratic(a, o.x * d.x + o.y * d.y, o.x * o.x + o.y * o.y - r * r).into_iter().flatten() {
-                let p = o + d * t;
-                if p.z.abs() <= *hh {
-                    let u = p.y.atan2(p.x) / std::f64::consts::TAU + 0.5;
-                    consider(LocalHit {
-                        t,
-                        normal: Vector3::new(p.x, p.y, 0.0),
-                        uv: [u, (hh - p.z) / (2.0 * hh)],
-                        uv_extent: [std::f64::consts::TAU * r, 2.0 * hh],
-                    });
-                }
+            if let Some(t) = quadratic(a, o.x * d.x + o.y * d.y, o.x * o.x + o.y * o.y - r * r)
+                .into_iter()
+                .flatten()
+                .find(|t| (o.z + d.z * t).abs() <= *hh)
+            {
+                best = closer(best, t, t_max, 0, [0.0; 3]);
             }
-            for z in [-*hh, *hh] {
+            for (part, z) in [(1, -*hh), (2, *hh)] {
                 if let Some(t) = plane_z(o, d, z) {
                     let p = o + d * t;
                     if p.x * p.x + p.y * p.y <= r * r {
-                        consider(LocalHit {
-                            t,
-                            normal: Vector3::new(0.0, 0.0, z.signum()),
-                            uv: [(p.x + r) / (2.0 * r), (r - p.y) / (2.0 * r)],
-                            uv_extent: [2.0 * r, 2.0 * r],
-                        });
+                        best = closer(best, t, t_max, part, [0.0; 3]);
                     }
                 }
             }
             best
         }
         Geom::Capsule { r, hl } => {
-            let mut best: Option<LocalHit> = None;
-            let mut consider = |t: f64, normal: Vector3, p: &Point3| {
-                if t < t_max && best.is_none_or(|b| t < b.t) {
-                    let u = p.y.atan2(p.x) / std::f64::consts::TAU + 0.5;
-                    let len = 2.0 * (hl + r);
-                    best = Some(LocalHit {
-                        t,
-                        normal,
-                        uv: [u, (hl + r - p.z) / len],
-                        uv_extent: [std::f64::consts::TAU * r, len],
-                    });
-                }
-            };
+            let mut best: Option<Candidate> = None;
             let a = d.x * d.x + d.y * d.y;
-            for t in quadratic(a, o.x * d.x + o.y * d.y, o.x * o.x + o.y * o.y - r * r).into_iter().flatten() {
-                let p = o + d * t;
-                if p.z.abs() <= *hl {
-                    consider(t, Vector3::new(p.x, p.y, 0.0), &p);
-                }
+            if let Some(t) = quadratic(a, o.x * d.x + o.y * d.y, o.x * o.x + o.y * o.y - r * r)
+                .into_iter()
+                .flatten()
+                .find(|t| (o.z + d.z * t).abs() <= *hl)
+            {
+                best = closer(best, t, t_max, 0, [0.0; 3]);
             }
-            for zc in [-*hl, *hl] {
+            for (part, zc) in [(1, -*hl), (2, *hl)] {
                 let oc = Vector3::new(o.x, o.y, o.z - zc);
                 for t in quadratic(d.norm_squared(), oc.dot(d), oc.norm_squared() - r * r).into_iter().flatten() {
-                    let p = o + d * t;
-                    let n = Vector3::new(p.x, p.y, p.z - zc);
-                    if (p.z - zc) * zc.signum() >= 0.0 || *hl == 0.0 {
-                        consider(t, n, &p);
+                    let pz = o.z + d.z * t;
+                    if (pz - zc) * zc.signum() >= 0.0 || *hl == 0.0 {
+                        best = closer(best, t, t_max, part, [zc, 0.0, 0.0]);
                     }
                 }
             }
@@ -552,32 +531,18 @@ fn intersect_local(geom: &Geom, o: &Point3, d: &Vector3, t_max: f64) -> Option<L
         Geom::Ellipsoid { radii } => {
             let os = Vector3::new(o.x / radii.x, o.y / radii.y, o.z / radii.z);
             let ds = Vector3::new(d.x / radii.x, d.y / radii.y, d.z / radii.z);
-            let t = quadratic(ds.norm_squared(), os.dot(&ds), os.norm_squared() - 1.0).into_iter().flatten().next()?;
-            if t >= t_max {
-                return None;
-            }
-            let p = o + d * t;
-            let normal = Vector3::new(p.x / (radii.x * radii.x), p.y / (radii.y * radii.y), p.z / (radii.z * radii.z));
-            let u = p.y.atan2(p.x) / std::f64::consts::TAU + 0.5;
-            let v = 0.5 - (p.z / radii.z).clamp(-1.0, 1.0).asin() / std::f64::consts::PI;
-            Some(LocalHit { t, normal, uv: [u, v], uv_extent: [std::f64::consts::TAU * radii.x, 2.0 * radii.z] })
+            at(quadratic(ds.norm_squared(), os.dot(&ds), os.norm_squared() - 1.0).into_iter().flatten().next()?)
         }
-        Geom::Prism { rings, thickness, min, max } => {
-            let ext = [max[0] - min[0], max[1] - min[1]];
-            let mut best: Option<LocalHit> = None;
-            for z in [0.0, *thickness] {
+        Geom::Prism { rings, thickness, .. } => {
+            let mut best: Option<Candidate> = None;
+            for (part, z) in [(0, 0.0), (1, *thickness)] {
                 if let Some(t) = plane_z(o, d, z)
                     && t < t_max
                     && best.is_none_or(|b| t < b.t)
                 {
                     let p = o + d * t;
                     if inside_rings(rings, p.x, p.y) {
-                        best = Some(LocalHit {
-                            t,
-                            normal: Vector3::new(0.0, 0.0, if z > 0.0 { 1.0 } else { -1.0 }),
-                            uv: [(p.x - min[0]) / ext[0], (max[1] - p.y) / ext[1]],
-                            uv_extent: ext,
-                        });
+                        best = Some(Candidate { t, part, aux: [0.0; 3] });
                     }
                 }
             }
@@ -599,20 +564,97 @@ fn intersect_local(geom: &Geom, o: &Point3, d: &Vector3, t_max: f64) -> Option<L
                     }
                     let z = o.z + t * d.z;
                     if (0.0..=*thickness).contains(&z) {
-                        let len = (e[0] * e[0] + e[1] * e[1]).sqrt();
-                        best = Some(LocalHit {
-                            t,
-                            normal: Vector3::new(e[1], -e[0], 0.0),
-                            uv: [s, (thickness - z) / thickness],
-                            uv_extent: [len, *thickness],
-                        });
+                        best = Some(Candidate { t, part: 2, aux: [e[0], e[1], s] });
                     }
                 }
             }
             best
         }
-        Geom::Mesh(mesh) => mesh.intersect(o, d, t_max),
+        Geom::Mesh(mesh) => mesh.candidate(o, d, t_max),
     }
+}
+
+/// `best` or the hit at `t` if that is closer and below `t_max`.
+#[inline]
+fn closer(best: Option<Candidate>, t: f64, t_max: f64, part: u32, aux: [f64; 3]) -> Option<Candidate> {
+    if t < t_max && best.is_none_or(|b| t < b.t) { Some(Candidate { t, part, aux }) } else { best }
+}
+
+/// Normal and texture coordinates of the winning candidate `c` of a local ray.
+fn surface_local(geom: &Geom, o: &Point3, d: &Vector3, c: &Candidate) -> LocalHit {
+    let t = c.t;
+    let p = o + d * t;
+    let (normal, uv, uv_extent) = match geom {
+        Geom::Plane => (Vector3::z(), [p.x - fast_floor(p.x), -p.y - fast_floor(-p.y)], [1.0, 1.0]),
+        Geom::Quad { hw, hh } => {
+            (Vector3::z(), [(p.x + hw) / (2.0 * hw), (hh - p.y) / (2.0 * hh)], [2.0 * hw, 2.0 * hh])
+        }
+        Geom::Disc { r } => (Vector3::z(), [(p.x + r) / (2.0 * r), (r - p.y) / (2.0 * r)], [2.0 * r, 2.0 * r]),
+        Geom::Box { half } => {
+            let axis = c.part as usize;
+            let mut normal = Vector3::zeros();
+            normal[axis] = p[axis].signum();
+            // Face uv: the two other axes, texture up along the next axis.
+            let (ua, va) = match axis {
+                0 => (1, 2),
+                1 => (0, 2),
+                _ => (0, 1),
+            };
+            let uv = [(p[ua] + half[ua]) / (2.0 * half[ua]), (half[va] - p[va]) / (2.0 * half[va])];
+            (normal, uv, [2.0 * half[ua], 2.0 * half[va]])
+        }
+        Geom::Cylinder { r, hh } => match c.part {
+            0 => {
+                let u = p.y.atan2(p.x) / std::f64::consts::TAU + 0.5;
+                (Vector3::new(p.x, p.y, 0.0), [u, (hh - p.z) / (2.0 * hh)], [std::f64::consts::TAU * r, 2.0 * hh])
+            }
+            part => (
+                Vector3::new(0.0, 0.0, if part == 1 { -1.0 } else { 1.0 }),
+                [(p.x + r) / (2.0 * r), (r - p.y) / (2.0 * r)],
+                [2.0 * r, 2.0 * r],
+            ),
+        },
+        Geom::Capsule { r, hl } => {
+            let normal = match c.part {
+                0 => Vector3::new(p.x, p.y, 0.0),
+                _ => Vector3::new(p.x, p.y, p.z - c.aux[0]),
+            };
+            let u = p.y.atan2(p.x) / std::f64::consts::TAU + 0.5;
+            let len = 2.0 * (hl + r);
+            (normal, [u, (hl + r - p.z) / len], [std::f64::consts::TAU * r, len])
+        }
+        Geom::Ellipsoid { radii } => {
+            let normal = Vector3::new(p.x / (radii.x * radii.x), p.y / (radii.y * radii.y), p.z / (radii.z * radii.z));
+            let u = p.y.atan2(p.x) / std::f64::consts::TAU + 0.5;
+            let v = 0.5 - (p.z / radii.z).clamp(-1.0, 1.0).asin() / std::f64::consts::PI;
+            (normal, [u, v], [std::f64::consts::TAU * radii.x, 2.0 * radii.z])
+        }
+        Geom::Prism { thickness, min, max, .. } => match c.part {
+            2 => {
+                let [ex, ey, s] = c.aux;
+                let len = (ex * ex + ey * ey).sqrt();
+                (Vector3::new(ey, -ex, 0.0), [s, (thickness - p.z) / thickness], [len, *thickness])
+            }
+            part => {
+                let ext = [max[0] - min[0], max[1] - min[1]];
+                (
+                    Vector3::new(0.0, 0.0, if part == 1 { 1.0 } else { -1.0 }),
+                    [(p.x - min[0]) / ext[0], (max[1] - p.y) / ext[1]],
+                    ext,
+                )
+            }
+        },
+        Geom::Mesh(mesh) => return mesh.surface(&p, c),
+    };
+    LocalHit { t, normal, uv, uv_extent }
+}
+
+/// `x.floor()` without the libm call (baseline x86-64 has no rounding instruction); exact for
+/// |x| < 2⁶³.
+#[inline]
+fn fast_floor(x: f64) -> f64 {
+    let i = x as i64 as f64;
+    if i > x { i - 1.0 } else { i }
 }
 
 /// Even–odd point-in-polygon over all rings (outline and holes).

@@ -154,3 +154,126 @@ fn sheet_parts_follow_the_given_states_and_tilts() {
     assert!((z_px - z_plane).abs() < 1e-5, "depth {z_px} vs plane {z_plane}");
     assert!((1.0..1.8).contains(&z_px), "part at {z_px} m");
 }
+
+fn rgb_at(img: &image::RgbImage, px: [f64; 2]) -> [f64; 3] {
+    let p = img.get_pixel(px[0].round() as u32, px[1].round() as u32);
+    [p[0] as f64, p[1] as f64, p[2] as f64]
+}
+
+#[test]
+fn door_keyhole_pixel_shows_the_keyhole_and_parts_are_in_view() {
+    let quiet = [o("noise", "false"), o("blur_px", "0"), o("depth_model", "ideal")];
+    // Arm camera at a quarter of its 1280×960 resolution, looking at the keyhole.
+    let mut arm = quiet.to_vec();
+    arm.extend([o("camera", "arm"), o("image_scale", "0.25"), o("metal", "steel")]);
+    let (frame, gt) = render_cell(CellKind::Door, 4, 0, &arm).unwrap();
+    assert!(frame.depth.is_none(), "the arm camera is color only");
+    assert_eq!((frame.color.width(), frame.color.height()), (320, 240));
+    let key = gt.iter().find(|g| g.class == "keyhole").unwrap();
+    let lock = gt.iter().find(|g| g.class == "lock").unwrap();
+    assert_eq!(key.points_of_interest["keyhole"], lock.points_of_interest["keyhole"]);
+    let px = lock.pixels_of_interest["keyhole"];
+    assert!((px[0] - 159.5).abs() < 0.5 && (px[1] - 119.5).abs() < 0.5, "keyhole at {px:?}, not centred");
+    // The keyhole shows the lock's dark interior; the escutcheon 1 cm beside it is bright metal.
+    let inside = rgb_at(&frame.color, px);
+    assert!(inside.iter().all(|c| *c < 40.0), "keyhole pixel {inside:?}");
+    let px_per_m = 320.0 / (2.0 * 0.30 * 11.5f64.to_radians().tan());
+    let plate = rgb_at(&frame.color, [px[0] + 0.01 * px_per_m, px[1]]);
+    assert!(plate.iter().all(|c| *c > 90.0), "escutcheon pixel {plate:?}");
+
+    // Head camera (Kinect v1, half resolution): every part projects into the image, the door
+    // centre's depth is the door plane's, the frame posts are left and right of the leaf.
+    let mut head = quiet.to_vec();
+    head.push(o("image_scale", "0.5"));
+    let (frame, gt) = render_cell(CellKind::Door, 4, 0, &head).unwrap();
+    let classes: Vec<&str> = gt.iter().map(|g| g.class.as_str()).collect();
+    assert_eq!(classes, ["door_plane", "door_handle", "lock", "keyhole", "doorplate", "light_switch"]);
+    for g in &gt {
+        let c = g.pixels_of_interest["centre"];
+        assert!((0.0..320.0).contains(&c[0]) && (0.0..240.0).contains(&c[1]), "{} at {c:?}", g.class);
+        assert!(g.attributes.contains_key("width_m") && g.attributes.contains_key("height_m"), "{} sizes", g.class);
+    }
+    let plane = &gt[0];
+    let (l, r) = (plane.pixels_of_interest["frame_left_bottom"], plane.pixels_of_interest["frame_right_bottom"]);
+    assert!(l[0] < plane.pixels_of_interest["centre"][0] && r[0] > plane.pixels_of_interest["centre"][0]);
+    let depth = frame.depth.as_ref().unwrap();
+    let cam = frame.rig.depth.unwrap();
+    let centre = plane.points_of_interest["centre"];
+    let p = frame
+        .base_from_depth_camera()
+        .inverse()
+        .transform_point(&sightline_geometry::Point3::new(centre[0], centre[1], centre[2]));
+    let dpx = cam.project(&p).unwrap();
+    let z = depth.get(dpx.x.round() as u32, dpx.y.round() as u32).unwrap() as f64;
+    assert!((z - p.z).abs() < 0.01, "door depth {z} vs {}", p.z);
+}
+
+#[test]
+fn door_and_belt_are_deterministic_by_seed() {
+    for (cell, knobs) in [
+        (CellKind::Door, vec![o("image_scale", "0.25")]),
+        (CellKind::Belt, vec![o("image_width_px", "320"), o("image_height_px", "240"), o("count", "4")]),
+    ] {
+        let (a, ga) = render_cell(cell, 7, 0, &knobs).unwrap();
+        let (b, gb) = render_cell(cell, 7, 0, &knobs).unwrap();
+        assert_eq!(a.color, b.color, "{cell}: same seed, same bytes");
+        assert_eq!(serde_json::to_string(&ga).unwrap(), serde_json::to_string(&gb).unwrap());
+        let (c, _) = render_cell(cell, 8, 0, &knobs).unwrap();
+        assert_ne!(a.color, c.color, "{cell}: another seed, another frame");
+    }
+}
+
+#[test]
+fn shaver_poi_lies_on_the_object_and_poses_differ_in_blue() {
+    let knobs = [
+        o("image_width_px", "400"),
+        o("image_height_px", "300"),
+        o("count", "3"),
+        o("poses", "back_up,side,back_down"),
+        o("noise", "false"),
+        o("blur_px", "0"),
+        o("camera_height_m", "0.5"),
+    ];
+    let (frame, gt) = render_cell(CellKind::Belt, 2, 0, &knobs).unwrap();
+    let states: Vec<_> = gt.iter().map(|g| g.state.clone().unwrap()).collect();
+    assert_eq!(states, ["back_up", "side", "back_down"]);
+    let heights: Vec<f64> = gt.iter().map(|g| g.attributes["height_m"].as_f64().unwrap()).collect();
+    assert!(heights[0] != heights[1] && heights[1] != heights[2] && heights[0] != heights[2], "{heights:?}");
+    for (g, h) in gt.iter().zip(&heights) {
+        assert!((g.points_of_interest["poi"][2] - h).abs() < 1e-12);
+        // The POI pixel is on the handle (white body or blue band), not on the dark belt.
+        let c = rgb_at(&frame.color, g.pixels_of_interest["poi"]);
+        assert!(c.iter().cloned().fold(0.0, f64::max) > 110.0, "{:?} POI pixel {c:?} is belt", g.state);
+        let o = g.attributes["orientation_deg"].as_f64().unwrap();
+        assert!(o > -90.0 && o <= 90.0);
+    }
+    // Blueness at the POI's top point: the band faces up in back_up, is hidden in back_down.
+    let blue = |g: &sightline_scene::GtObject| {
+        let c = rgb_at(&frame.color, g.pixels_of_interest["poi_top"]);
+        c[2] - 0.5 * (c[0] + c[1])
+    };
+    assert!(blue(&gt[0]) > 60.0, "back_up band {}", blue(&gt[0]));
+    assert!(blue(&gt[2]) < 20.0, "back_down band {}", blue(&gt[2]));
+}
+
+#[test]
+fn door_and_belt_knobs_are_checked_by_name() {
+    let err = render_cell(CellKind::Door, 1, 0, &[o("camera", "tail")]).unwrap_err().to_string();
+    assert!(err.contains("camera") && err.contains("tail"), "{err}");
+    let err = render_cell(CellKind::Door, 1, 0, &[o("door_width", "1")]).unwrap_err().to_string();
+    assert!(err.contains("door_width") && err.contains("door_width_m"), "{err}");
+    let err =
+        render_cell(CellKind::Door, 1, 0, &[o("camera", "arm"), o("parts", "handle"), o("arm_target", "keyhole")])
+            .unwrap_err()
+            .to_string();
+    assert!(err.contains("arm_target") && err.contains("lock"), "{err}");
+    let err = render_cell(CellKind::Door, 1, 0, &[o("arm_eye", "1,2")]).unwrap_err().to_string();
+    assert!(err.contains("arm_eye"), "{err}");
+    let err = render_cell(CellKind::Belt, 1, 0, &[o("poses", "upside")]).unwrap_err().to_string();
+    assert!(err.contains("poses") && err.contains("upside"), "{err}");
+    let err = render_cell(CellKind::Belt, 1, 0, &[o("count", "0")]).unwrap_err().to_string();
+    assert!(err.contains("count"), "{err}");
+    let err =
+        render_cell(CellKind::Belt, 1, 0, &[o("count", "40"), o("camera_height_m", "0.3")]).unwrap_err().to_string();
+    assert!(err.contains("count") && err.contains("placed only"), "{err}");
+}

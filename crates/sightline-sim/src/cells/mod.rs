@@ -6,7 +6,7 @@ mod door;
 mod labware;
 mod sheet;
 
-pub use belt::BeltConfig;
+pub use belt::{BeltConfig, SHAVER_POSES};
 pub use door::DoorConfig;
 pub use labware::LabwareConfig;
 pub use sheet::SheetConfig;

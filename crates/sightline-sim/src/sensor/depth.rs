@@ -436,7 +436,7 @@ impl CorrelatedField {
     fn at(&self, u: usize, v: usize) -> f64 {
         let x = u as f64 / self.spacing;
         let y = v as f64 / self.spacing;
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (x0, y0) = (x as usize, y as usize); // x, y ≥ 0: truncation is floor
         let (ax, ay) = (x - x0 as f64, y - y0 as f64);
         let g = |i: usize, j: usize| self.lattice[j * self.cols + i];
         let w = [(1.0 - ax) * (1.0 - ay), ax * (1.0 - ay), (1.0 - ax) * ay, ax * ay];

@@ -55,7 +55,8 @@ pub use eval::{
 use crate::{Locator, Report, TargetQuery, TargetReport, TaskError};
 use detect::{Hit, MarkSearch, point_in_polygon};
 use rectify::{DetectionSpace, TopView};
-use sightline_geometry::{DepthRegistration, NoDepth, NoDepthReason, Point3, RigidTransform, Vector3};
+use sightline_geometry::cloud::BackProjector;
+use sightline_geometry::{DepthRegistration, NoDepth, NoDepthReason, PinholeCamera, Point3, RigidTransform, Vector3};
 use sightline_scene::Frame;
 use sightline_sim::MarkKind;
 use sightline_vision::features::{Features, detect_and_compute};
@@ -106,6 +107,8 @@ pub struct LabwareLocator {
     catalog: Catalog,
     config: LabwareConfig,
     top_view: Mutex<Option<Arc<TopView>>>,
+    /// The depth camera's rays, kept between frames of the same sensor.
+    depth_rays: Mutex<Option<Arc<BackProjector>>>,
 }
 
 /// One detection before it becomes a [`TargetReport`].
@@ -138,7 +141,23 @@ impl LabwareLocator {
                 ),
             });
         }
-        Ok(Self { catalog, config, top_view: Mutex::new(None) })
+        Ok(Self { catalog, config, top_view: Mutex::new(None), depth_rays: Mutex::new(None) })
+    }
+
+    /// The depth camera's rays, computed once per camera.
+    fn depth_rays(&self, camera: &PinholeCamera) -> Result<Arc<BackProjector>, TaskError> {
+        let mut cache = self.depth_rays.lock().map_err(|_| TaskError::BadInput {
+            source_name: "labware".into(),
+            message: "depth-ray cache poisoned".into(),
+        })?;
+        match cache.as_ref() {
+            Some(rays) if rays.camera() == camera => Ok(rays.clone()),
+            _ => {
+                let rays = Arc::new(BackProjector::new(camera));
+                *cache = Some(rays.clone());
+                Ok(rays)
+            }
+        }
     }
 
     /// The catalog.
@@ -298,10 +317,18 @@ impl Locator for LabwareLocator {
         let t = Instant::now();
         let registration = if detections.iter().any(|d| d.verdict.is_ok()) {
             match (&frame.depth, &frame.rig.depth) {
-                (Some(depth), Some(depth_camera)) => Some(
-                    DepthRegistration::new(depth, depth_camera, &frame.rig.color, &frame.rig.color_from_depth)
+                (Some(depth), Some(depth_camera)) => {
+                    let projector = self.depth_rays(depth_camera)?;
+                    Some(
+                        DepthRegistration::with_projector(
+                            depth,
+                            &projector,
+                            &frame.rig.color,
+                            &frame.rig.color_from_depth,
+                        )
                         .map_err(TaskError::Geometry)?,
-                ),
+                    )
+                }
                 (Some(_), None) => {
                     return Err(TaskError::BadFrame {
                         index: frame.index,
