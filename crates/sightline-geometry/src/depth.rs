@@ -119,19 +119,16 @@ pub struct DepthImage {
     metres: Vec<f32>,
 }
 
+/// `SizeMismatch` unless `found` values fill a `width` × `height` image.
+fn check_size(what: &'static str, width: u32, height: u32, found: usize) -> Result<(), GeometryError> {
+    let expected = width as usize * height as usize;
+    if found == expected { Ok(()) } else { Err(GeometryError::SizeMismatch { what, width, height, expected, found }) }
+}
+
 impl DepthImage {
     /// Wraps depths in metres (NaN or non-positive = invalid), checking the size.
     pub fn new(width: u32, height: u32, mut metres: Vec<f32>) -> Result<Self, GeometryError> {
-        let expected = width as usize * height as usize;
-        if metres.len() != expected {
-            return Err(GeometryError::SizeMismatch {
-                what: "depth image",
-                width,
-                height,
-                expected,
-                found: metres.len(),
-            });
-        }
+        check_size("depth image", width, height, metres.len())?;
         for value in &mut metres {
             if !(value.is_finite() && *value > 0.0) {
                 *value = f32::NAN;
@@ -148,16 +145,7 @@ impl DepthImage {
         encoding: DepthEncoding,
         range: DepthRange,
     ) -> Result<Self, GeometryError> {
-        let expected = width as usize * height as usize;
-        if raw.len() != expected {
-            return Err(GeometryError::SizeMismatch {
-                what: "raw depth image",
-                width,
-                height,
-                expected,
-                found: raw.len(),
-            });
-        }
+        check_size("raw depth image", width, height, raw.len())?;
         let metres = raw
             .iter()
             .map(|&r| match encoding.decode(r) {
