@@ -159,6 +159,14 @@ fn text_width(s: &str, cell: f64) -> f64 {
     let n = s.chars().count() as f64;
     (n * (GLYPH_W + 1) as f64 - 1.0) * cell
 }
+/// The mark's big number in the bottom-right corner, on a box of `fill`, `ink` strokes.
+fn number_box(prims: &mut Vec<Prim>, number: &str, w: f64, h: f64, fill: Rgb, ink: Rgb) {
+    let cell = 3.6;
+    let nw = text_width(number, cell);
+    let (nx, ny) = (w - nw - 5.0, h - 7.0 * cell - 5.0);
+    prims.push(Prim::Rect { x0: nx - 2.5, y0: ny - 2.5, x1: nx + nw + 2.5, y1: ny + 7.0 * cell + 2.5, c: fill });
+    text(prims, number, nx, ny, cell, ink);
+}
 
 /// Random shapes over a region.
 fn scatter(
@@ -253,17 +261,7 @@ fn design(kind: MarkKind, id: u32) -> (Rgb, Vec<Prim>) {
             });
             text(&mut prims, &name, 4.5, 4.5, 1.4, light);
             text(&mut prims, &typ, 4.5, 19.0, 1.0, accent);
-            let cell = 3.6;
-            let nw = text_width(&number, cell);
-            let (nx, ny) = (w - nw - 5.0, h - 7.0 * cell - 5.0);
-            prims.push(Prim::Rect {
-                x0: nx - 2.5,
-                y0: ny - 2.5,
-                x1: nx + nw + 2.5,
-                y1: ny + 7.0 * cell + 2.5,
-                c: srgb(8, 8, 10),
-            });
-            text(&mut prims, &number, nx, ny, cell, light);
+            number_box(&mut prims, &number, w, h, srgb(8, 8, 10), light);
             // A few bright accents spread over the texture for corner features.
             scatter(&mut prims, &mut rng, [2.0, 30.0, w * 0.5, h - 2.0], 10, &[light, accent], (1.5, 4.0));
             // Light frame.
@@ -282,17 +280,7 @@ fn design(kind: MarkKind, id: u32) -> (Rgb, Vec<Prim>) {
             prims.push(Prim::Rect { x0: 3.0, y0: 3.0, x1: 3.0 + text_width(name, 1.4) + 3.0, y1: 15.8, c: white });
             text(&mut prims, name, 4.5, 4.5, 1.4, red);
             let number = format!("{id}");
-            let cell = 3.6;
-            let nw = text_width(&number, cell);
-            let (nx, ny) = (w - nw - 5.0, h - 7.0 * cell - 5.0);
-            prims.push(Prim::Rect {
-                x0: nx - 2.5,
-                y0: ny - 2.5,
-                x1: nx + nw + 2.5,
-                y1: ny + 7.0 * cell + 2.5,
-                c: white,
-            });
-            text(&mut prims, &number, nx, ny, cell, red);
+            number_box(&mut prims, &number, w, h, white, red);
             for (x0, y0, x1, y1) in [(0.0, 0.0, w, 1.5), (0.0, h - 1.5, w, h), (0.0, 0.0, 1.5, h), (w - 1.5, 0.0, w, h)]
             {
                 prims.push(Prim::Rect { x0, y0, x1, y1, c: red });

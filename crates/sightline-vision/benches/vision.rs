@@ -4,10 +4,8 @@
 //! `RAYON_NUM_THREADS=1 cargo bench -p sightline-vision --bench vision`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use image::{GrayImage, Luma};
-use imageproc::drawing::{draw_filled_circle_mut, draw_filled_rect_mut};
+use image::Luma;
 use imageproc::geometric_transformations::{Border, Interpolation, Projection, warp};
-use imageproc::rect::Rect;
 use nalgebra::Matrix3;
 use sightline_geometry::ransac::RansacConfig;
 use sightline_vision::features::{OrbConfig, OrbDetector, detect_and_compute};
@@ -15,26 +13,7 @@ use sightline_vision::homography::{Correspondence, estimate_homography};
 use sightline_vision::matching::{MatchConfig, match_descriptors};
 use std::hint::black_box;
 
-/// Cluttered scene: random rectangles and discs over a smooth ramp, lightly blurred.
-fn scene(width: u32, height: u32, seed: u64) -> GrayImage {
-    let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-    let mut next = move |n: u32| {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s % u64::from(n)) as u32
-    };
-    let mut img = GrayImage::from_fn(width, height, |x, y| Luma([(96 + (x / 7 + y / 5) % 64) as u8]));
-    for _ in 0..(width * height / 900) {
-        let (x, y, v) = (next(width) as i32, next(height) as i32, next(256) as u8);
-        if next(2) == 0 {
-            draw_filled_rect_mut(&mut img, Rect::at(x, y).of_size(4 + next(40), 4 + next(40)), Luma([v]));
-        } else {
-            draw_filled_circle_mut(&mut img, (x, y), 3 + next(20) as i32, Luma([v]));
-        }
-    }
-    imageproc::filter::gaussian_blur_f32(&img, 0.8)
-}
+use sightline_vision::synthetic::textured_scene as scene;
 
 fn benches(c: &mut Criterion) {
     let full = scene(1920, 1080, 1);

@@ -22,6 +22,7 @@ pub mod homography;
 pub mod matching;
 mod planar;
 pub mod preprocess;
+pub mod synthetic;
 
 pub use error::VisionError;
 pub use planar::{PlanarConfig, PlanarMatch, match_planar};

@@ -2,31 +2,9 @@ use super::*;
 use crate::homography::rectangle_corners;
 use crate::{PlanarConfig, match_planar};
 use image::Luma;
-use imageproc::drawing::{draw_filled_circle_mut, draw_filled_rect_mut};
 use imageproc::geometric_transformations::{Interpolation, Projection, warp};
-use imageproc::rect::Rect as DrawRect;
 
-/// Textured test image: random filled rectangles and discs on a smooth background, blurred.
-pub(crate) fn textured(width: u32, height: u32, seed: u64) -> GrayImage {
-    let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-    let mut next = move |n: u32| {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s % u64::from(n)) as u32
-    };
-    let mut img = GrayImage::from_fn(width, height, |x, y| Luma([(96 + (x / 7 + y / 5) % 64) as u8]));
-    for _ in 0..(width * height / 900) {
-        let (x, y, v) = (next(width) as i32, next(height) as i32, next(256) as u8);
-        if next(2) == 0 {
-            let rect = DrawRect::at(x, y).of_size(4 + next(40), 4 + next(40));
-            draw_filled_rect_mut(&mut img, rect, Luma([v]));
-        } else {
-            draw_filled_circle_mut(&mut img, (x, y), 3 + next(20) as i32, Luma([v]));
-        }
-    }
-    imageproc::filter::gaussian_blur_f32(&img, 0.8)
-}
+use crate::synthetic::textured_scene as textured;
 
 #[test]
 fn detects_requested_number_inside_the_image_deterministically() {
