@@ -35,7 +35,7 @@ impl MarkKind {
     pub fn size(self) -> MarkSize {
         match self {
             Self::Lid | Self::LidRedWhite | Self::Decoy => MarkSize { width_m: 0.090, height_m: 0.060 },
-            Self::Holder => MarkSize { width_m: 0.060, height_m: 0.040 },
+            Self::Holder => MarkSize { width_m: 0.080, height_m: 0.050 },
         }
     }
 
@@ -290,10 +290,12 @@ fn design(kind: MarkKind, id: u32) -> (Rgb, Vec<Prim>) {
         MarkKind::Holder => {
             let black = srgb(12, 12, 12);
             let grey = srgb(120, 120, 120);
-            scatter(&mut prims, &mut rng, [0.0, 0.0, w, h], 28, &[black, grey], (1.5, 4.5));
+            // Shapes of 3–8 mm: at the ~1.2 px/mm the robot sees the bench with, smaller ones
+            // blur away and the eight marks would differ by their digit only.
+            scatter(&mut prims, &mut rng, [0.0, 0.0, w, h], 45, &[black, grey], (3.0, 8.0));
             let white = srgb(250, 250, 250);
             // Crosshair target on the left, number on the right.
-            let (tx, ty) = (14.0, h * 0.5);
+            let (tx, ty) = (15.0, h * 0.5);
             prims.push(Prim::Circle { cx: tx, cy: ty, r: 10.0, c: white });
             prims.push(Prim::Ring { cx: tx, cy: ty, r0: 7.0, r1: 9.0, c: black });
             prims.push(Prim::Circle { cx: tx, cy: ty, r: 3.0, c: black });
@@ -411,6 +413,6 @@ mod tests {
         };
         assert!(mean(&a) < 90.0, "lid mean {}", mean(&a));
         assert!(mean(&mark_image(MarkKind::LidRedWhite, 3, 2.0)) > 150.0);
-        assert_eq!(mark_image(MarkKind::Holder, 2, 1.0).dimensions(), (60, 40));
+        assert_eq!(mark_image(MarkKind::Holder, 2, 1.0).dimensions(), (80, 50));
     }
 }

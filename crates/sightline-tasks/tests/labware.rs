@@ -146,7 +146,7 @@ fn catalog_round_trip_and_corrupt_files() {
     let image = sightline_sim::mark_image(sightline_sim::MarkKind::Lid, 8, 2.5);
     catalog.teach(MarkClass::Labware, 8, &image, [90.0, 60.0], &config.preprocess, &config.teach).expect("teach");
     let holder = sightline_sim::mark_image(sightline_sim::MarkKind::Holder, 3, 2.5);
-    catalog.teach(MarkClass::Holder, 3, &holder, [60.0, 40.0], &config.preprocess, &config.teach).expect("teach");
+    catalog.teach(MarkClass::Holder, 3, &holder, [80.0, 50.0], &config.preprocess, &config.teach).expect("teach");
     let dir = tempfile::tempdir().expect("tempdir");
     catalog.save(dir.path()).expect("save");
     let loaded = Catalog::load(dir.path()).expect("load");
@@ -164,8 +164,14 @@ fn catalog_round_trip_and_corrupt_files() {
     // A bad descriptor.
     std::fs::write(&file, text.replacen("\"descriptor\": \"", "\"descriptor\": \"zz", 1)).expect("write");
     assert!(matches!(Catalog::load(dir.path()), Err(CatalogError::Corrupt { .. })));
+    let current = format!("\"version\": {}", sightline_tasks::labware::catalog::CATALOG_VERSION);
+    assert!(text.contains(&current), "the mark file states its version");
+    // An appearance of the wrong size.
+    let cut = text.replacen("\"appearance\": \"", "\"appearance\": \"00", 1);
+    std::fs::write(&file, cut).expect("write");
+    assert!(matches!(Catalog::load(dir.path()), Err(CatalogError::Corrupt { .. })));
     // Another version.
-    std::fs::write(&file, text.replacen("\"version\": 1", "\"version\": 9", 1)).expect("write");
+    std::fs::write(&file, text.replacen(&current, "\"version\": 9", 1)).expect("write");
     assert!(matches!(Catalog::load(dir.path()), Err(CatalogError::Version { found: 9, .. })));
     // No catalog at all.
     let empty = tempfile::tempdir().expect("tempdir");

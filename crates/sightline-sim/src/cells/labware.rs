@@ -246,7 +246,7 @@ impl LabwareConfig {
                             .with_texture(TextureDesc::Mark { mark: MarkKind::Holder, id: p }),
                     )
                 };
-                let pose = pose_xyz_yaw(row_x - 0.085, y, BENCH_TOP_Z + 0.0003, mark_yaw);
+                let pose = pose_xyz_yaw(row_x - 0.09, y, BENCH_TOP_Z + 0.0003, mark_yaw);
                 let object = d.add_tagged(
                     Shape::Quad { width: size.width_m, height: size.height_m },
                     material,

@@ -27,7 +27,7 @@ pub const CATALOG_FORMAT: &str = "sightline-labware-catalog";
 /// Format name written in each mark file.
 pub const MARK_FORMAT: &str = "sightline-labware-mark";
 /// Version of both files written by this code; older or newer versions are refused.
-pub const CATALOG_VERSION: u32 = 1;
+pub const CATALOG_VERSION: u32 = 2;
 /// Name of the index file in a catalog folder.
 pub const INDEX_FILE: &str = "catalog.json";
 
@@ -147,6 +147,9 @@ pub struct TaughtMark {
     pub descriptors: Vec<Descriptor>,
     /// The photometric chain the reference went through (the scene must go through the same).
     pub preprocess: PreprocessChain,
+    /// The reference after the chain, `W × H` grey levels row by row: what the scene must look
+    /// like where the mark is seen (appearance verification of a detection).
+    pub appearance: Vec<u8>,
 }
 
 impl TaughtMark {
@@ -345,6 +348,7 @@ pub fn teach_mark(
     let processed = preprocess.apply(WorkImage::Rgb(padded)).map_err(vision)?;
     let gray = processed.image.into_gray().map_err(vision)?;
     let features = detect_and_compute(&gray, &config.orb).map_err(vision)?;
+    let appearance = image::imageops::crop_imm(&gray, pad, pad, w, h).to_image().into_raw();
     let (wf, hf, off) = (f64::from(w), f64::from(h), f64::from(pad) - 0.5);
     let mut keypoints = Vec::new();
     let mut descriptors = Vec::new();
@@ -372,6 +376,7 @@ pub fn teach_mark(
         keypoints,
         descriptors,
         preprocess: preprocess.clone(),
+        appearance,
     })
 }
 
@@ -417,6 +422,19 @@ struct MarkFile {
     size_px: [u32; 2],
     preprocess: PreprocessChain,
     features: Vec<StoredFeature>,
+    /// [`TaughtMark::appearance`] as hex, two digits per pixel.
+    appearance: String,
+}
+
+fn bytes_to_hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn bytes_from_hex(text: &str) -> Option<Vec<u8>> {
+    if !text.len().is_multiple_of(2) || !text.is_ascii() {
+        return None;
+    }
+    (0..text.len() / 2).map(|i| u8::from_str_radix(&text[2 * i..2 * i + 2], 16).ok()).collect()
 }
 
 fn descriptor_to_hex(d: &Descriptor) -> String {
@@ -459,6 +477,7 @@ impl MarkFile {
                     descriptor: descriptor_to_hex(d),
                 })
                 .collect(),
+            appearance: bytes_to_hex(&mark.appearance),
         }
     }
 
@@ -503,6 +522,10 @@ impl MarkFile {
             });
             descriptors.push(d);
         }
+        let pixels = self.size_px[0] as usize * self.size_px[1] as usize;
+        let appearance = bytes_from_hex(&self.appearance)
+            .filter(|a| a.len() == pixels)
+            .ok_or_else(|| corrupt(format!("appearance must be {pixels} pixels as hex, two digits each")))?;
         Ok(TaughtMark {
             kind: self.kind,
             id: self.id,
@@ -512,6 +535,7 @@ impl MarkFile {
             keypoints,
             descriptors,
             preprocess: self.preprocess,
+            appearance,
         })
     }
 }

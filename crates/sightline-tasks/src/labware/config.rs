@@ -31,7 +31,7 @@ impl Default for TeachConfig {
             blur_sigma_px: 0.7,
             pad_px: 20,
             orb: OrbConfig {
-                n_features: 200,
+                n_features: 400,
                 scale_factor: 1.25,
                 n_levels: 3,
                 fast_threshold: 12,
@@ -79,10 +79,14 @@ impl Default for RectifyConfig {
     fn default() -> Self {
         Self {
             strips: vec![
-                // Lid marks: 6-tube rack + lid top at 0.854 m, row at 0.73 ± 0.03 m.
-                TopViewStrip { plane_z_m: 0.854, x_range_m: [0.665, 0.795] },
-                // Holder marks on the bench (0.75 m), 85 mm in front of the row.
-                TopViewStrip { plane_z_m: 0.7503, x_range_m: [0.585, 0.70] },
+                // Each strip holds a whole mark wherever the ±3 cm robot–bench distance error
+                // puts it, plus 10 mm: a mark cut by a strip's edge is measured on the wrong
+                // plane and fails the size gate.
+                // Lid marks (60 mm deep): top at 0.854 m, centres at x 0.72–0.78 m.
+                TopViewStrip { plane_z_m: 0.854, x_range_m: [0.68, 0.82] },
+                // Holder marks (50 mm deep) on the bench (0.75 m), 90 mm in front of the lids:
+                // centres at x 0.63–0.69 m.
+                TopViewStrip { plane_z_m: 0.7503, x_range_m: [0.595, 0.725] },
             ],
             y_range_m: [-0.62, 0.62],
             px_per_mm: 1.2,
@@ -113,6 +117,16 @@ pub struct GateConfig {
     /// Two detections whose centres lie inside each other's polygon: the one with fewer
     /// inliers is rejected.
     pub suppress_overlaps: bool,
+    /// Appearance verification (module `verify`): cells across and down the mark.
+    pub appearance_grid: [u32; 2],
+    /// A textured cell agrees when its normalized cross-correlation with the reference is at
+    /// least this.
+    pub min_cell_ncc: f64,
+    /// Largest fraction of the cells with evidence that may contradict the reference (cells
+    /// hidden behind something nearer than the mark are excused).
+    pub max_contradicting: f64,
+    /// A cell is hidden when the depth there lies this much in front of the mark's plane, metres.
+    pub occluder_margin_m: f64,
 }
 
 impl Default for GateConfig {
@@ -122,9 +136,13 @@ impl Default for GateConfig {
             area_ratio: [0.35, 2.5],
             max_aspect_error: 0.25,
             max_skew_deg: 15.0,
-            min_inlier_extent: 0.3,
+            min_inlier_extent: 0.2,
             max_size_error: 0.2,
             suppress_overlaps: true,
+            appearance_grid: [6, 4],
+            min_cell_ncc: 0.5,
+            max_contradicting: 0.25,
+            occluder_margin_m: 0.01,
         }
     }
 }
@@ -287,17 +305,28 @@ pub(crate) fn check_photometric(chain: &PreprocessChain) -> Result<(), String> {
 
 /// The paper's preprocessing conditions as chains (seed 000 §4.1): `N` (none), `Br_Co`
 /// (brightness and contrast), `GS_HE` (grayscale + histogram equalization) and `red` (brightness,
-/// equalization of the value channel, HSV red segmentation to a binary image, Fig. 16).
+/// HSV red segmentation to a binary image, Fig. 16).
+///
+/// The red chain departs from the paper in two measured ways. The paper equalizes before the
+/// HSV step "to increase the color saturation"; an equalization of the value channel keeps
+/// saturation by construction and, on the simulated frames, hollowed the printed digits (6 of 8
+/// marks found on seed 2017's first N_L frame with it, 8 of 8 without). And the print, 1–2 mm
+/// strokes blurred with the white lid at ~1.3 px/mm, has saturation 0.15–0.5 (median 0.23)
+/// where the white lid stays below 0.05, so the band is S ≥ 0.12 and hue 0–15° ∪ 330–360°
+/// (a crisp red needs 0.4: [`HsvSegmentation::red`]).
 pub fn paper_chain(name: &str) -> Option<PreprocessChain> {
-    use sightline_vision::preprocess::HsvSegmentation;
+    use sightline_vision::preprocess::{HsvSegmentation, HueBand};
     let steps = match name {
         "N" | "none" => vec![],
         "Br_Co" => vec![PreprocessStep::BrightnessContrast { alpha: 1.25, beta: -15.0 }],
         "GS_HE" => vec![PreprocessStep::Grayscale, PreprocessStep::Equalize],
         "red" | "HSV" => vec![
             PreprocessStep::BrightnessContrast { alpha: 1.1, beta: 0.0 },
-            PreprocessStep::Equalize,
-            PreprocessStep::HsvSegment(HsvSegmentation::red()),
+            PreprocessStep::HsvSegment(HsvSegmentation {
+                hue_bands: vec![HueBand { min_deg: 0.0, max_deg: 15.0 }, HueBand { min_deg: 330.0, max_deg: 360.0 }],
+                min_saturation: 0.12,
+                min_value: 0.2,
+            }),
         ],
         _ => return None,
     };

@@ -88,6 +88,17 @@ pub enum Rejection {
         /// Largest relative error accepted.
         tolerance: f64,
     },
+    /// Where the mark is seen, it does not look like its reference (module `verify`).
+    Appearance {
+        /// Cells that correlate with the reference.
+        agreeing: usize,
+        /// Textured cells that do not, and are not hidden.
+        contradicting: usize,
+        /// Contradicting cells excused: something nearer than the mark stands there.
+        hidden: usize,
+        /// Largest fraction of contradicting cells accepted.
+        max_fraction: f64,
+    },
     /// Another detection with more inliers covers the same place.
     Overlap {
         /// The stronger detection, `kind:id`.
@@ -133,6 +144,11 @@ impl fmt::Display for Rejection {
                     100.0 * tolerance
                 )
             }
+            Rejection::Appearance { agreeing, contradicting, hidden, max_fraction } => write!(
+                f,
+                "looks unlike its reference: {contradicting} cells contradict, {agreeing} agree ({hidden} hidden excused), at most {:.0} % may contradict",
+                100.0 * max_fraction
+            ),
             Rejection::Overlap { stronger, stronger_inliers } => {
                 write!(f, "overlaps {stronger} with {stronger_inliers} inliers")
             }
@@ -165,20 +181,26 @@ pub(crate) struct MarkSearch {
     pub rejection: Option<(Rejection, usize)>,
 }
 
-/// Matches scene features against every searched mark and runs RANSAC + gates per mark.
+/// Matches scene features against every mark of `pool` (the whole catalog) and runs RANSAC +
+/// gates for the marks `searched` (indices into `pool`); the result is in `searched`'s order.
+///
+/// The ratio test runs over the whole pool even when one mark is asked for: a scene feature
+/// that resembles another taught mark better is evidence for that mark, not for the one
+/// searched (without it, mark 3 asked alone was found on the "3" of mark 23).
 pub(crate) fn search(
-    marks: &[&TaughtMark],
+    pool: &[&TaughtMark],
+    searched: &[usize],
     scene: &Features,
     config: &LabwareConfig,
     similarity_fallback: bool,
 ) -> Vec<MarkSearch> {
     let needed = config.gates.min_inliers;
     let empty = || MarkSearch { hits: Vec::new(), rejection: None };
-    let mut out: Vec<MarkSearch> = marks.iter().map(|_| empty()).collect();
+    let mut out: Vec<MarkSearch> = searched.iter().map(|_| empty()).collect();
     // Union of all references; `owner[i]` = mark of reference descriptor i.
     let mut train = Vec::new();
     let mut owner = Vec::new();
-    for (m, mark) in marks.iter().enumerate() {
+    for (m, mark) in pool.iter().enumerate() {
         train.extend_from_slice(&mark.descriptors);
         owner.extend(std::iter::repeat_n(m, mark.descriptors.len()));
     }
@@ -195,24 +217,31 @@ pub(crate) fn search(
             }
         }
     };
-    let mut per_mark: Vec<Vec<Correspondence>> = marks.iter().map(|_| Vec::new()).collect();
-    let mut offsets = Vec::with_capacity(marks.len());
+    // Position of each pool mark in `searched`, if searched.
+    let mut slot = vec![None; pool.len()];
+    for (k, &mi) in searched.iter().enumerate() {
+        slot[mi] = Some(k);
+    }
+    let mut per_mark: Vec<Vec<Correspondence>> = searched.iter().map(|_| Vec::new()).collect();
+    let mut offsets = Vec::with_capacity(pool.len());
     let mut start = 0;
-    for mark in marks {
+    for mark in pool {
         offsets.push(start);
         start += mark.descriptors.len();
     }
     for m in &matches {
         let mi = owner[m.train];
-        let r = marks[mi].keypoints[m.train - offsets[mi]];
+        let Some(k) = slot[mi] else { continue };
+        let r = pool[mi].keypoints[m.train - offsets[mi]];
         let s = scene.keypoints[m.query];
-        per_mark[mi].push(Correspondence {
+        per_mark[k].push(Correspondence {
             src: Point2::new(f64::from(r.x), f64::from(r.y)),
             dst: Point2::new(f64::from(s.x), f64::from(s.y)),
         });
     }
-    for (mi, (mark, mut corr)) in marks.iter().zip(per_mark).enumerate() {
-        let result = &mut out[mi];
+    for (k, (&mi, mut corr)) in searched.iter().zip(per_mark).enumerate() {
+        let mark = pool[mi];
+        let result = &mut out[k];
         for instance in 0..config.max_instances {
             if corr.len() < needed {
                 if instance == 0 {
@@ -238,7 +267,7 @@ pub(crate) fn search(
             };
             let (w, h) = mark.size_px_f64();
             let make_hit = |model: Homography, inliers: &[usize], iterations: usize, similarity: bool| Hit {
-                mark: mi,
+                mark: k,
                 instance,
                 homography: model,
                 tentative: corr.len(),

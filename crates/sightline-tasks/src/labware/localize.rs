@@ -56,6 +56,8 @@ pub(crate) struct SpaceMark {
     pub centre: Point3,
     /// Unit normal of the mark, pointing towards the camera.
     pub normal: Vector3,
+    /// The mark's plane (normal towards the camera).
+    pub plane: Plane,
     /// The mark's +x direction (reference image's rows), unit, in its plane.
     pub x_axis: Vector3,
     /// Corners: corner rays ∩ plane.
@@ -137,6 +139,7 @@ pub(crate) fn space_mark(
     Ok(SpaceMark {
         centre,
         normal: plane.normal,
+        plane,
         x_axis,
         corners,
         centroid,

@@ -14,10 +14,12 @@
 //! 3. **Preprocessing** — the cell's photometric chain from `sightline-vision` (`Br_Co`,
 //!    `GS_HE`, the red-mark HSV path; [`paper_chain`]), each step optional, applied to the
 //!    scene and, at teach time, to the references.
-//! 4. **Recognition** ([`Rejection`]) — scene keypoints matched against every mark searched
-//!    (ratio test over all of them), a seeded RANSAC homography per mark, then gates that keep
-//!    false positives at zero: inliers, convex and unmirrored quadrilateral, area and aspect,
-//!    corner skew, inlier extent, then physical size at the measured depth, and overlap
+//! 4. **Recognition** ([`Rejection`]) — scene keypoints matched against every taught mark
+//!    (one ratio test over the whole catalog, even when one mark is asked for), a seeded RANSAC
+//!    homography per mark searched, then gates that keep false positives at zero: inliers,
+//!    convex and unmirrored quadrilateral, area and aspect, corner skew, inlier extent, physical
+//!    size at the measured depth, appearance (module `verify`: the reference correlated with
+//!    the scene cell by cell, cells hidden behind something nearer excused), and overlap
 //!    suppression between marks. Several instances of a mark are found by removing an
 //!    accepted one's matches and searching again; a half-hidden mark keeps enough inliers
 //!    (Fig. 17).
@@ -42,6 +44,7 @@ mod draw;
 pub mod eval;
 mod localize;
 mod rectify;
+mod verify;
 
 pub use catalog::{Catalog, CatalogError, MarkClass, TaughtMark, teach_mark};
 pub use config::{DepthConfig, GateConfig, LabwareConfig, RectifyConfig, TeachConfig, TopViewStrip, paper_chain};
@@ -56,9 +59,12 @@ use crate::{Locator, Report, TargetQuery, TargetReport, TaskError};
 use detect::{Hit, MarkSearch, point_in_polygon};
 use rectify::{DetectionSpace, TopView};
 use sightline_geometry::cloud::BackProjector;
-use sightline_geometry::{DepthRegistration, NoDepth, NoDepthReason, PinholeCamera, Point3, RigidTransform, Vector3};
+use sightline_geometry::{
+    DepthRegistration, NoDepth, NoDepthReason, PinholeCamera, Plane, Point3, RigidTransform, Vector3,
+};
 use sightline_scene::Frame;
 use sightline_sim::MarkKind;
+use sightline_vision::VisionError;
 use sightline_vision::features::{Features, detect_and_compute};
 use sightline_vision::preprocess::{Rect, WorkImage, crop};
 use std::collections::BTreeMap;
@@ -176,6 +182,31 @@ impl LabwareLocator {
         Ok(self.detection_image(frame)?.0)
     }
 
+    /// The detection image of a frame after the preprocessing chain: what ORB sees.
+    pub fn preprocessed_view(&self, frame: &Frame) -> Result<image::GrayImage, TaskError> {
+        let (image, space) = self.detection_image(frame)?;
+        self.preprocess(image, &space)
+            .map_err(|e| TaskError::BadFrame { index: frame.index, what: format!("preprocessing: {e}") })
+    }
+
+    /// Runs the chain on each region of the detection image apart (each strip of the top view),
+    /// as the paper runs it on its ROI crop: a histogram equalization then spreads the grey
+    /// levels of the bench band where the marks are, not those of the whole view.
+    fn preprocess(&self, image: image::RgbImage, space: &DetectionSpace) -> Result<image::GrayImage, VisionError> {
+        let chain = &self.config.preprocess;
+        let regions = space.row_regions(image.height());
+        if let [_] = regions.as_slice() {
+            return chain.apply(WorkImage::Rgb(image))?.image.into_gray();
+        }
+        let mut out = image::GrayImage::new(image.width(), image.height());
+        for (y0, y1) in regions {
+            let band = image::imageops::crop_imm(&image, 0, y0, image.width(), y1 - y0).to_image();
+            let gray = chain.apply(WorkImage::Rgb(band))?.image.into_gray()?;
+            image::imageops::replace(&mut out, &gray, 0, i64::from(y0));
+        }
+        Ok(out)
+    }
+
     /// The marks a query asks for.
     fn select(&self, query: &TargetQuery) -> Result<Vec<&TaughtMark>, TaskError> {
         let known = || MarkClass::ALL.map(MarkClass::as_str).join(", ");
@@ -265,10 +296,7 @@ impl Locator for LabwareLocator {
         timings.push(("roi".to_string(), ms(t)));
         let t = Instant::now();
         let gray = self
-            .config
-            .preprocess
-            .apply(WorkImage::Rgb(image))
-            .and_then(|p| p.image.into_gray())
+            .preprocess(image, &space)
             .map_err(|e| TaskError::BadFrame { index: frame.index, what: format!("preprocessing: {e}") })?;
         timings.push(("preprocess".to_string(), ms(t)));
         let t = Instant::now();
@@ -279,7 +307,12 @@ impl Locator for LabwareLocator {
         timings.push(("features".to_string(), ms(t)));
         let t = Instant::now();
         let mut searches: Vec<MarkSearch> = match &feature_error {
-            None => detect::search(&marks, &features, &self.config, self.config.rectify.is_some()),
+            None => {
+                let pool: Vec<&TaughtMark> = self.catalog.marks().iter().collect();
+                let searched: Vec<usize> =
+                    marks.iter().filter_map(|m| pool.iter().position(|p| std::ptr::eq(*p, *m))).collect();
+                detect::search(&pool, &searched, &features, &self.config, self.config.rectify.is_some())
+            }
             Some(message) => marks
                 .iter()
                 .map(|_| MarkSearch {
@@ -351,7 +384,7 @@ impl Locator for LabwareLocator {
                 late_rejections.entry(d.hit.mark).or_insert((r.clone(), d.hit.inliers));
                 continue;
             }
-            match self.localize(frame, mark, &d.hit, &space, registration.as_ref()) {
+            match self.localize(frame, mark, &d.hit, &space, &gray, registration.as_ref()) {
                 Ok(report) => found.push(report),
                 Err(r) => {
                     late_rejections.entry(d.hit.mark).or_insert((r, d.hit.inliers));
@@ -404,6 +437,7 @@ impl LabwareLocator {
         mark: &TaughtMark,
         hit: &Hit,
         space: &DetectionSpace,
+        scene: &image::GrayImage,
         registration: Option<&DepthRegistration>,
     ) -> Result<TargetReport, detect::Rejection> {
         let size_px = mark.size_px_f64();
@@ -438,8 +472,46 @@ impl LabwareLocator {
             approach_pose: None,
             details,
         };
+        let gates = &self.config.gates;
+        let cells = verify::compare_cells(mark, &hit.homography, scene, gates.appearance_grid, gates.min_cell_ncc);
+        let agreeing = cells.iter().filter(|c| c.verdict == verify::CellVerdict::Agree).count();
+        let contradicting: Vec<&verify::Cell> =
+            cells.iter().filter(|c| c.verdict == verify::CellVerdict::Contradict).collect();
+        // A cell contradicting because something stands in front of the mark is excused.
+        let hidden = |plane: &Plane| {
+            contradicting
+                .iter()
+                .filter(|c| {
+                    localize::mark_to_color(&hit.homography, space, c.centre.x, c.centre.y)
+                        .and_then(|px| registration?.point_at(&px, 2).ok())
+                        .is_some_and(|p| plane.signed_distance(&p) > gates.occluder_margin_m)
+                })
+                .count()
+        };
+        let appearance_gate = |hidden: usize| {
+            let counted = contradicting.len() - hidden;
+            let with_evidence = agreeing + counted;
+            if with_evidence == 0 || counted as f64 > gates.max_contradicting * with_evidence as f64 {
+                Err(detect::Rejection::Appearance {
+                    agreeing,
+                    contradicting: counted,
+                    hidden,
+                    max_fraction: gates.max_contradicting,
+                })
+            } else {
+                Ok(())
+            }
+        };
+        details.insert("cells_agreeing".to_string(), agreeing as f64);
+        details.insert("cells_contradicting".to_string(), contradicting.len() as f64);
+        let evidence: Vec<f64> =
+            cells.iter().filter(|c| c.verdict != verify::CellVerdict::NoEvidence).map(|c| c.ncc).collect();
+        if !evidence.is_empty() {
+            details.insert("appearance_ncc".to_string(), evidence.iter().sum::<f64>() / evidence.len() as f64);
+        }
         let gates_text = format!("{} inliers of {} matches, gates passed", hit.inliers, hit.tentative);
         let Some(registration) = registration else {
+            appearance_gate(0)?;
             let why = NoDepth { pixel: image.centre, reason: NoDepthReason::NoDepthImage };
             return Ok(base("no_depth", false, format!("{gates_text}; {why}"), details));
         };
@@ -455,8 +527,14 @@ impl LabwareLocator {
             seed,
         ) {
             Ok(s) => s,
-            Err(why) => return Ok(base("no_depth", false, format!("{gates_text}; {why}"), details)),
+            Err(why) => {
+                appearance_gate(0)?;
+                return Ok(base("no_depth", false, format!("{gates_text}; {why}"), details));
+            }
         };
+        let hidden_cells = hidden(&space_mark.plane);
+        appearance_gate(hidden_cells)?;
+        details.insert("cells_hidden".to_string(), hidden_cells as f64);
         let (w_m, h_m) = space_mark.size_m();
         let (w_mm, h_mm) = (w_m * 1000.0, h_m * 1000.0);
         let [ew, eh] = mark.size_mm;

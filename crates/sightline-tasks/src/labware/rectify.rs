@@ -130,6 +130,17 @@ pub(crate) enum DetectionSpace {
 }
 
 impl DetectionSpace {
+    /// Row ranges `[y0, y1)` of the detection image preprocessed apart: each non-empty strip of
+    /// a top view, or the whole crop of `height` rows.
+    pub fn row_regions(&self, height: u32) -> Vec<(u32, u32)> {
+        match self {
+            DetectionSpace::TopView(view) => {
+                view.strip_rows.windows(2).map(|w| (w[0], w[1].min(height))).filter(|(a, b)| b > a).collect()
+            }
+            DetectionSpace::Crop { .. } => vec![(0, height)],
+        }
+    }
+
     /// The colour pixel of a detection-image point.
     pub fn to_color(&self, x: f64, y: f64) -> Option<Pixel> {
         match self {

@@ -171,6 +171,9 @@ pub struct LocateArgs {
     /// Annotated picture.
     #[arg(long, default_value = "locate.png")]
     picture: PathBuf,
+    /// Also write the detection image after preprocessing (what the feature detector sees).
+    #[arg(long)]
+    detection_image: Option<PathBuf>,
 }
 
 pub fn locate(args: LocateArgs) -> Result<()> {
@@ -182,6 +185,10 @@ pub fn locate(args: LocateArgs) -> Result<()> {
     let frame = dataset.frame(args.frame)?;
     let report = locator.locate(&frame, &query)?;
     annotate(&frame, &report).save(&args.picture).with_context(|| format!("writing {}", args.picture.display()))?;
+    if let Some(path) = &args.detection_image {
+        locator.preprocessed_view(&frame)?.save(path).with_context(|| format!("writing {}", path.display()))?;
+        eprintln!("detection image: {}", path.display());
+    }
     println!("{}", serde_json::to_string_pretty(&report)?);
     eprintln!("picture: {}", args.picture.display());
     Ok(())

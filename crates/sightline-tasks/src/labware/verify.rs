@@ -1,0 +1,106 @@
+//! Appearance verification of a detection: the taught reference, carried into the detection
+//! image by the hit's homography, must look like what is there.
+//!
+//! Local features can agree on a part of a mark only — the "10" of a look-alike labelled
+//! "110", the "3" of mark 23 — and a homography through that part passes every geometric gate.
+//! Normalized cross-correlation over the whole mark, cell by cell, sees the rest. A cell is
+//! evidence *for* the mark when it correlates, *against* it when it is textured and does not,
+//! and no evidence when it is flat in the scene or in the reference (glare washes a mark out).
+//! A contradicting cell is excused when something stands in front of the mark there (its
+//! depth is nearer than the mark's plane: Fig. 17's half-hidden mark); see
+//! `LabwareLocator::localize`.
+
+use super::catalog::TaughtMark;
+use image::GrayImage;
+use nalgebra::Point2;
+use sightline_vision::homography::Homography;
+
+/// What one cell of the mark says.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum CellVerdict {
+    /// Reference and scene correlate.
+    Agree,
+    /// Both are textured and do not correlate.
+    Contradict,
+    /// Flat in the scene or in the reference, or outside the detection image.
+    NoEvidence,
+}
+
+/// One cell of the comparison grid.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Cell {
+    /// Centre in mark coordinates, reference pixels.
+    pub centre: Point2<f64>,
+    /// Normalized cross-correlation (0 when there is no evidence).
+    pub ncc: f64,
+    pub verdict: CellVerdict,
+}
+
+/// Standard deviation below which a cell is flat, grey levels.
+const MIN_TEXTURE_STD: f64 = 6.0;
+
+/// Compares the reference with `scene` (the preprocessed detection image) on a `grid` of cells.
+pub(crate) fn compare_cells(
+    mark: &TaughtMark,
+    homography: &Homography,
+    scene: &GrayImage,
+    grid: [u32; 2],
+    min_ncc: f64,
+) -> Vec<Cell> {
+    let [w, h] = mark.size_px;
+    let [gx, gy] = grid.map(|g| g.max(1));
+    let mut cells = Vec::with_capacity((gx * gy) as usize);
+    for cy in 0..gy {
+        for cx in 0..gx {
+            let (x0, x1) = (w * cx / gx, w * (cx + 1) / gx);
+            let (y0, y1) = (h * cy / gy, h * (cy + 1) / gy);
+            let (mut n, mut sr, mut ss, mut srr, mut sss, mut srs) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+            let mut outside = false;
+            'rows: for y in y0..y1 {
+                for x in x0..x1 {
+                    let r = f64::from(mark.appearance[(y * w + x) as usize]);
+                    let Some(s) = homography
+                        .project(Point2::new(f64::from(x) + 0.5, f64::from(y) + 0.5))
+                        .and_then(|p| bilinear(scene, p.x, p.y))
+                    else {
+                        outside = true;
+                        break 'rows;
+                    };
+                    n += 1.0;
+                    sr += r;
+                    ss += s;
+                    srr += r * r;
+                    sss += s * s;
+                    srs += r * s;
+                }
+            }
+            let centre = Point2::new(0.5 * f64::from(x0 + x1), 0.5 * f64::from(y0 + y1));
+            let var_r = (srr - sr * sr / n) / n;
+            let var_s = (sss - ss * ss / n) / n;
+            let flat = var_r < MIN_TEXTURE_STD.powi(2) || var_s < MIN_TEXTURE_STD.powi(2);
+            if outside || n < 4.0 || flat {
+                cells.push(Cell { centre, ncc: 0.0, verdict: CellVerdict::NoEvidence });
+                continue;
+            }
+            let ncc = (srs - sr * ss / n) / n / (var_r * var_s).sqrt();
+            let verdict = if ncc >= min_ncc { CellVerdict::Agree } else { CellVerdict::Contradict };
+            cells.push(Cell { centre, ncc, verdict });
+        }
+    }
+    cells
+}
+
+/// Bilinear sample at pixel-centre coordinates; `None` outside the image.
+fn bilinear(image: &GrayImage, x: f64, y: f64) -> Option<f64> {
+    let (w, h) = image.dimensions();
+    if w < 2 || h < 2 || !(x >= 0.0 && y >= 0.0 && x < f64::from(w - 1) && y < f64::from(h - 1)) {
+        return None;
+    }
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = (x - x0, y - y0);
+    let (xi, yi) = (x0 as u32, y0 as u32);
+    let p = |dx: u32, dy: u32| f64::from(image.get_pixel(xi + dx, yi + dy)[0]);
+    let top = p(0, 0) * (1.0 - fx) + p(1, 0) * fx;
+    let bottom = p(0, 1) * (1.0 - fx) + p(1, 1) * fx;
+    Some(top * (1.0 - fy) + bottom * fy)
+}
