@@ -101,11 +101,7 @@ pub fn match_descriptors(
     if train.is_empty() {
         return Err(VisionError::EmptyFeatureSet { which: "train" });
     }
-    if let Some(r) = config.ratio
-        && !(r > 0.0 && r <= 1.0)
-    {
-        return Err(VisionError::InvalidParameter { name: "ratio", value: f64::from(r), reason: "must be in (0, 1]" });
-    }
+    check_ratio(config)?;
     let reverse: Option<Vec<usize>> =
         config.cross_check.then(|| train.par_iter().map(|t| best_two(t, query).0).collect());
     let matches = query
@@ -113,24 +109,168 @@ pub fn match_descriptors(
         .enumerate()
         .filter_map(|(qi, q)| {
             let (ti, best, second) = best_two(q, train);
-            let second = second.min(257);
-            if best > config.max_distance {
-                return None;
-            }
-            if let Some(r) = config.ratio
-                && (best as f32) >= r * second as f32
-            {
-                return None;
-            }
             if let Some(rev) = &reverse
                 && rev[ti] != qi
             {
                 return None;
             }
-            Some(Match { query: qi, train: ti, distance: best, second_distance: second })
+            accept(config, qi, ti, best, second)
         })
         .collect();
     Ok(matches)
+}
+
+/// Train descriptors grouped by keypoint orientation, so that a query is compared only with
+/// those whose orientation lies within a bound of its own. Under a known bound on the rotation
+/// between the two images (marks seen upright in a top view) this skips most of the scan, and
+/// the ratio test runs among the candidates that could be the same point.
+#[derive(Debug, Clone)]
+pub struct OrientationIndex {
+    /// Bin width, radians (at least the rotation bound).
+    bin_width: f32,
+    /// Train indices, bin by bin.
+    order: Vec<usize>,
+    /// `descriptors[order[i]]`, contiguous per bin.
+    sorted: Vec<Descriptor>,
+    /// Bin `b` is `sorted[starts[b]..starts[b + 1]]`.
+    starts: Vec<usize>,
+}
+
+impl OrientationIndex {
+    /// Indexes `descriptors` by their keypoints' `angles` (radians) for rotations up to
+    /// `max_rotation_rad` between query and train.
+    ///
+    /// Errors: [`VisionError::InvalidParameter`] for a bound that is not positive and finite or
+    /// a length mismatch.
+    pub fn new(descriptors: &[Descriptor], angles: &[f32], max_rotation_rad: f32) -> Result<Self, VisionError> {
+        if !(max_rotation_rad.is_finite() && max_rotation_rad > 0.0) {
+            return Err(VisionError::InvalidParameter {
+                name: "max_rotation_rad",
+                value: f64::from(max_rotation_rad),
+                reason: "must be positive and finite",
+            });
+        }
+        if descriptors.len() != angles.len() {
+            return Err(VisionError::InvalidParameter {
+                name: "angles",
+                value: angles.len() as f64,
+                reason: "need one angle per descriptor",
+            });
+        }
+        // Fewer than three bins cannot exclude anything: one bin holding everything.
+        let tau = std::f32::consts::TAU;
+        let bins = ((tau / max_rotation_rad).floor() as usize).max(1);
+        let bins = if bins < 3 { 1 } else { bins };
+        let bin_width = tau / bins as f32;
+        let bin_of = |a: f32| ((a.rem_euclid(tau) / bin_width) as usize).min(bins - 1);
+        let mut order: Vec<usize> = (0..descriptors.len()).collect();
+        order.sort_by_key(|&i| bin_of(angles[i]));
+        let mut starts = vec![0usize; bins + 1];
+        for &i in &order {
+            starts[bin_of(angles[i]) + 1] += 1;
+        }
+        for b in 0..bins {
+            starts[b + 1] += starts[b];
+        }
+        let sorted = order.iter().map(|&i| descriptors[i]).collect();
+        Ok(Self { bin_width, order, sorted, starts })
+    }
+
+    fn bins(&self) -> usize {
+        self.starts.len() - 1
+    }
+
+    /// Nearest and second-nearest train descriptor among those of orientation near `angle`:
+    /// `(train index, best, second)`.
+    fn best_two(&self, q: &Descriptor, angle: f32) -> (usize, u32, u32) {
+        let bins = self.bins();
+        let own = ((angle.rem_euclid(std::f32::consts::TAU) / self.bin_width) as usize).min(bins - 1);
+        let neighbours = if bins == 1 { vec![0] } else { vec![(own + bins - 1) % bins, own, (own + 1) % bins] };
+        let (mut best_i, mut best, mut second) = (0usize, u32::MAX, u32::MAX);
+        for b in neighbours {
+            let (start, end) = (self.starts[b], self.starts[b + 1]);
+            if start == end {
+                continue;
+            }
+            let (i, d1, d2) = best_two(q, &self.sorted[start..end]);
+            if d1 < best {
+                second = best.min(d2);
+                best = d1;
+                best_i = start + i;
+            } else {
+                second = second.min(d1);
+            }
+        }
+        (self.order.get(best_i).copied().unwrap_or(0), best, second)
+    }
+}
+
+/// [`match_descriptors`] against an [`OrientationIndex`]: each query (with its keypoint's
+/// orientation in `query_angles`) meets only train descriptors of similar orientation.
+/// Cross-check is not offered here.
+///
+/// Errors: as [`match_descriptors`]; [`VisionError::InvalidParameter`] for `cross_check` or a
+/// length mismatch.
+pub fn match_by_orientation(
+    query: &[Descriptor],
+    query_angles: &[f32],
+    index: &OrientationIndex,
+    config: &MatchConfig,
+) -> Result<Vec<Match>, VisionError> {
+    if query.is_empty() {
+        return Err(VisionError::EmptyFeatureSet { which: "query" });
+    }
+    if index.sorted.is_empty() {
+        return Err(VisionError::EmptyFeatureSet { which: "train" });
+    }
+    if query.len() != query_angles.len() {
+        return Err(VisionError::InvalidParameter {
+            name: "query_angles",
+            value: query_angles.len() as f64,
+            reason: "need one angle per query descriptor",
+        });
+    }
+    if config.cross_check {
+        return Err(VisionError::InvalidParameter {
+            name: "cross_check",
+            value: 1.0,
+            reason: "not offered with an orientation index",
+        });
+    }
+    check_ratio(config)?;
+    Ok(query
+        .par_iter()
+        .zip(query_angles.par_iter())
+        .enumerate()
+        .filter_map(|(qi, (q, &angle))| {
+            let (ti, best, second) = index.best_two(q, angle);
+            accept(config, qi, ti, best, second)
+        })
+        .collect())
+}
+
+/// Fails for a ratio outside `(0, 1]`.
+fn check_ratio(config: &MatchConfig) -> Result<(), VisionError> {
+    if let Some(r) = config.ratio
+        && !(r > 0.0 && r <= 1.0)
+    {
+        return Err(VisionError::InvalidParameter { name: "ratio", value: f64::from(r), reason: "must be in (0, 1]" });
+    }
+    Ok(())
+}
+
+/// The distance limit and the ratio test on one query's nearest two.
+fn accept(config: &MatchConfig, query: usize, train: usize, best: u32, second: u32) -> Option<Match> {
+    let second = second.min(257);
+    if best > config.max_distance {
+        return None;
+    }
+    if let Some(r) = config.ratio
+        && (best as f32) >= r * second as f32
+    {
+        return None;
+    }
+    Some(Match { query, train, distance: best, second_distance: second })
 }
 
 #[cfg(test)]
@@ -145,6 +285,39 @@ mod tests {
             s ^= s << 17;
             s
         })
+    }
+
+    #[test]
+    fn orientation_index_agrees_with_brute_force_within_the_bound() {
+        let train: Vec<Descriptor> = (0..400).map(desc).collect();
+        let angles: Vec<f32> = (0..400).map(|i| (i as f32 * 0.61).rem_euclid(6.2) - 3.1).collect();
+        let index = OrientationIndex::new(&train, &angles, 30f32.to_radians()).expect("index");
+        // Queries: copies of train[k] with 12 bits flipped, seen rotated by up to ±25°.
+        let query: Vec<Descriptor> = (0..100)
+            .map(|k| {
+                let mut d = train[4 * k];
+                for bit in 0..12 {
+                    d[bit % 4] ^= 1 << (bit * 5 % 64);
+                }
+                d
+            })
+            .collect();
+        let query_angles: Vec<f32> =
+            (0..100).map(|k| angles[4 * k] + ((k as f32 / 99.0) * 50.0 - 25.0).to_radians()).collect();
+        let config = MatchConfig::default();
+        let by_orientation = match_by_orientation(&query, &query_angles, &index, &config).expect("match");
+        let brute = match_descriptors(&query, &train, &config).expect("match");
+        assert_eq!(by_orientation.len(), 100);
+        for (a, b) in by_orientation.iter().zip(&brute) {
+            assert_eq!((a.query, a.train, a.distance), (b.query, b.train, b.distance));
+            assert_eq!(a.train, 4 * a.query);
+        }
+        // A query rotated by 180° finds nothing of its own.
+        let flipped: Vec<f32> = query_angles.iter().map(|a| a + std::f32::consts::PI).collect();
+        let far = match_by_orientation(&query, &flipped, &index, &config).expect("match");
+        assert!(far.iter().all(|m| m.train != 4 * m.query));
+        assert!(OrientationIndex::new(&train, &angles, 0.0).is_err());
+        assert!(match_by_orientation(&query, &query_angles[..3], &index, &config).is_err());
     }
 
     #[test]

@@ -196,8 +196,13 @@ pub struct LabwareConfig {
     /// Teaching references.
     pub teach: TeachConfig,
     /// Descriptor matching (scene keypoints against the references; the ratio test runs over
-    /// all the marks searched, so features two marks share are dropped).
+    /// the whole catalog, so features two marks share are dropped).
     pub matching: MatchConfig,
+    /// Largest rotation of a mark against its reference, degrees: a scene keypoint is compared
+    /// only with reference keypoints of similar orientation (a quarter of the scan at 30°).
+    /// The top view shows the marks upright (racks sit in holders; ±2° yaw in the simulator),
+    /// and keypoint orientations scatter by ±10–20° on blurred texture. `None` compares all.
+    pub max_rotation_deg: Option<f64>,
     /// Homography RANSAC (`inlier_threshold` in detection-image pixels; seeded).
     pub ransac: RansacConfig,
     /// Acceptance gates.
@@ -229,6 +234,7 @@ impl Default for LabwareConfig {
             },
             teach: TeachConfig::default(),
             matching: MatchConfig { ratio: Some(0.8), cross_check: false, max_distance: 80 },
+            max_rotation_deg: Some(30.0),
             ransac: RansacConfig { inlier_threshold: 3.0, max_iterations: 2000, confidence: 0.999, seed: 0 },
             gates: GateConfig::default(),
             max_instances: 2,

@@ -9,9 +9,10 @@ use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 use sightline_geometry::{Estimator, RansacError, ransac};
 use sightline_vision::VisionError;
+use sightline_vision::features::Descriptor;
 use sightline_vision::features::Features;
 use sightline_vision::homography::{Correspondence, Homography, QuadCheck, estimate_homography};
-use sightline_vision::matching::match_descriptors;
+use sightline_vision::matching::{Match, MatchConfig, OrientationIndex, match_by_orientation, match_descriptors};
 use std::fmt;
 
 /// Why a candidate is not a detection. Every variant carries the numbers that decided.
@@ -181,6 +182,43 @@ pub(crate) struct MarkSearch {
     pub rejection: Option<(Rejection, usize)>,
 }
 
+/// Every taught reference descriptor in one list, built once per locator: `owner[i]` is the
+/// mark (catalog index) of descriptor `i`, `offsets[m]` where mark `m`'s descriptors start,
+/// and, under a rotation bound, an orientation index over them.
+#[derive(Debug)]
+pub(crate) struct ReferencePool {
+    descriptors: Vec<Descriptor>,
+    owner: Vec<usize>,
+    offsets: Vec<usize>,
+    by_orientation: Option<OrientationIndex>,
+}
+
+impl ReferencePool {
+    pub fn new(marks: &[TaughtMark], max_rotation_deg: Option<f64>) -> Result<Self, VisionError> {
+        let (mut descriptors, mut owner, mut offsets, mut angles) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (m, mark) in marks.iter().enumerate() {
+            offsets.push(descriptors.len());
+            descriptors.extend_from_slice(&mark.descriptors);
+            owner.extend(std::iter::repeat_n(m, mark.descriptors.len()));
+            angles.extend(mark.keypoints.iter().map(|k| k.angle));
+        }
+        let by_orientation = max_rotation_deg
+            .map(|deg| OrientationIndex::new(&descriptors, &angles, deg.to_radians() as f32))
+            .transpose()?;
+        Ok(Self { descriptors, owner, offsets, by_orientation })
+    }
+
+    fn matches(&self, scene: &Features, config: &MatchConfig) -> Result<Vec<Match>, VisionError> {
+        match &self.by_orientation {
+            Some(index) => {
+                let angles: Vec<f32> = scene.keypoints.iter().map(|k| k.angle).collect();
+                match_by_orientation(&scene.descriptors, &angles, index, config)
+            }
+            None => match_descriptors(&scene.descriptors, &self.descriptors, config),
+        }
+    }
+}
+
 /// Matches scene features against every mark of `pool` (the whole catalog) and runs RANSAC +
 /// gates for the marks `searched` (indices into `pool`); the result is in `searched`'s order.
 ///
@@ -188,7 +226,8 @@ pub(crate) struct MarkSearch {
 /// that resembles another taught mark better is evidence for that mark, not for the one
 /// searched (without it, mark 3 asked alone was found on the "3" of mark 23).
 pub(crate) fn search(
-    pool: &[&TaughtMark],
+    pool: &[TaughtMark],
+    references: &ReferencePool,
     searched: &[usize],
     scene: &Features,
     config: &LabwareConfig,
@@ -197,17 +236,11 @@ pub(crate) fn search(
     let needed = config.gates.min_inliers;
     let empty = || MarkSearch { hits: Vec::new(), rejection: None };
     let mut out: Vec<MarkSearch> = searched.iter().map(|_| empty()).collect();
-    // Union of all references; `owner[i]` = mark of reference descriptor i.
-    let mut train = Vec::new();
-    let mut owner = Vec::new();
-    for (m, mark) in pool.iter().enumerate() {
-        train.extend_from_slice(&mark.descriptors);
-        owner.extend(std::iter::repeat_n(m, mark.descriptors.len()));
-    }
-    let matches = if train.is_empty() || scene.is_empty() {
+    let (owner, offsets) = (&references.owner, &references.offsets);
+    let matches = if references.descriptors.is_empty() || scene.is_empty() {
         Vec::new()
     } else {
-        match match_descriptors(&scene.descriptors, &train, &config.matching) {
+        match references.matches(scene, &config.matching) {
             Ok(m) => m,
             Err(e) => {
                 for s in &mut out {
@@ -223,12 +256,6 @@ pub(crate) fn search(
         slot[mi] = Some(k);
     }
     let mut per_mark: Vec<Vec<Correspondence>> = searched.iter().map(|_| Vec::new()).collect();
-    let mut offsets = Vec::with_capacity(pool.len());
-    let mut start = 0;
-    for mark in pool {
-        offsets.push(start);
-        start += mark.descriptors.len();
-    }
     for m in &matches {
         let mi = owner[m.train];
         let Some(k) = slot[mi] else { continue };
@@ -240,7 +267,7 @@ pub(crate) fn search(
         });
     }
     for (k, (&mi, mut corr)) in searched.iter().zip(per_mark).enumerate() {
-        let mark = pool[mi];
+        let mark = &pool[mi];
         let result = &mut out[k];
         for instance in 0..config.max_instances {
             if corr.len() < needed {

@@ -56,7 +56,7 @@ pub use eval::{
 };
 
 use crate::{Locator, Report, TargetQuery, TargetReport, TaskError};
-use detect::{Hit, MarkSearch, point_in_polygon};
+use detect::{Hit, MarkSearch, ReferencePool, point_in_polygon};
 use rectify::{DetectionSpace, TopView};
 use sightline_geometry::cloud::BackProjector;
 use sightline_geometry::{
@@ -112,6 +112,8 @@ pub fn default_catalog(config: &LabwareConfig, red_white: bool) -> Result<Catalo
 pub struct LabwareLocator {
     catalog: Catalog,
     config: LabwareConfig,
+    /// Every reference descriptor, indexed once.
+    references: ReferencePool,
     top_view: Mutex<Option<Arc<TopView>>>,
     /// The depth camera's rays, kept between frames of the same sensor.
     depth_rays: Mutex<Option<Arc<BackProjector>>>,
@@ -147,7 +149,9 @@ impl LabwareLocator {
                 ),
             });
         }
-        Ok(Self { catalog, config, top_view: Mutex::new(None), depth_rays: Mutex::new(None) })
+        let references = ReferencePool::new(catalog.marks(), config.max_rotation_deg)
+            .map_err(|e| TaskError::BadInput { source_name: "labware config".into(), message: e.to_string() })?;
+        Ok(Self { catalog, config, references, top_view: Mutex::new(None), depth_rays: Mutex::new(None) })
     }
 
     /// The depth camera's rays, computed once per camera.
@@ -308,10 +312,17 @@ impl Locator for LabwareLocator {
         let t = Instant::now();
         let mut searches: Vec<MarkSearch> = match &feature_error {
             None => {
-                let pool: Vec<&TaughtMark> = self.catalog.marks().iter().collect();
+                let pool = self.catalog.marks();
                 let searched: Vec<usize> =
-                    marks.iter().filter_map(|m| pool.iter().position(|p| std::ptr::eq(*p, *m))).collect();
-                detect::search(&pool, &searched, &features, &self.config, self.config.rectify.is_some())
+                    marks.iter().filter_map(|m| pool.iter().position(|p| std::ptr::eq(p, *m))).collect();
+                detect::search(
+                    pool,
+                    &self.references,
+                    &searched,
+                    &features,
+                    &self.config,
+                    self.config.rectify.is_some(),
+                )
             }
             Some(message) => marks
                 .iter()
@@ -475,8 +486,12 @@ impl LabwareLocator {
         let gates = &self.config.gates;
         let cells = verify::compare_cells(mark, &hit.homography, scene, gates.appearance_grid, gates.min_cell_ncc);
         let agreeing = cells.iter().filter(|c| c.verdict == verify::CellVerdict::Agree).count();
-        let contradicting: Vec<&verify::Cell> =
-            cells.iter().filter(|c| c.verdict == verify::CellVerdict::Contradict).collect();
+        // Contradicting cells at the edge of a covered area straddle the cover: excused.
+        let covered: Vec<&verify::Cell> = cells.iter().filter(|c| c.verdict == verify::CellVerdict::Covered).collect();
+        let contradicting: Vec<&verify::Cell> = cells
+            .iter()
+            .filter(|c| c.verdict == verify::CellVerdict::Contradict && !covered.iter().any(|k| k.borders(c)))
+            .collect();
         // A cell contradicting because something stands in front of the mark is excused.
         let hidden = |plane: &Plane| {
             contradicting
@@ -504,8 +519,12 @@ impl LabwareLocator {
         };
         details.insert("cells_agreeing".to_string(), agreeing as f64);
         details.insert("cells_contradicting".to_string(), contradicting.len() as f64);
-        let evidence: Vec<f64> =
-            cells.iter().filter(|c| c.verdict != verify::CellVerdict::NoEvidence).map(|c| c.ncc).collect();
+        details.insert("cells_covered".to_string(), covered.len() as f64);
+        let evidence: Vec<f64> = cells
+            .iter()
+            .filter(|c| matches!(c.verdict, verify::CellVerdict::Agree | verify::CellVerdict::Contradict))
+            .map(|c| c.ncc)
+            .collect();
         if !evidence.is_empty() {
             details.insert("appearance_ncc".to_string(), evidence.iter().sum::<f64>() / evidence.len() as f64);
         }

@@ -5,10 +5,11 @@
 //! "110", the "3" of mark 23 — and a homography through that part passes every geometric gate.
 //! Normalized cross-correlation over the whole mark, cell by cell, sees the rest. A cell is
 //! evidence *for* the mark when it correlates, *against* it when it is textured and does not,
-//! and no evidence when it is flat in the scene or in the reference (glare washes a mark out).
-//! A contradicting cell is excused when something stands in front of the mark there (its
-//! depth is nearer than the mark's plane: Fig. 17's half-hidden mark); see
-//! `LabwareLocator::localize`.
+//! *covered* when the reference is textured there and the scene is flat (a plain card lying on
+//! the mark, glare washing it out), and no evidence when the reference is flat. A contradicting
+//! cell is excused when it borders a covered cell (it straddles the cover's edge) or when
+//! something stands in front of the mark there (its depth is nearer than the mark's plane:
+//! Fig. 17's half-hidden mark); see `LabwareLocator::localize`.
 
 use super::catalog::TaughtMark;
 use image::GrayImage;
@@ -22,7 +23,9 @@ pub(crate) enum CellVerdict {
     Agree,
     /// Both are textured and do not correlate.
     Contradict,
-    /// Flat in the scene or in the reference, or outside the detection image.
+    /// The reference is textured, the scene flat: covered or washed out.
+    Covered,
+    /// Flat in the reference, or outside the detection image.
     NoEvidence,
 }
 
@@ -34,6 +37,15 @@ pub(crate) struct Cell {
     /// Normalized cross-correlation (0 when there is no evidence).
     pub ncc: f64,
     pub verdict: CellVerdict,
+    /// Column and row in the grid.
+    pub grid: [u32; 2],
+}
+
+impl Cell {
+    /// Whether `other` is one of the four cells beside this one.
+    pub fn borders(&self, other: &Cell) -> bool {
+        self.grid[0].abs_diff(other.grid[0]) + self.grid[1].abs_diff(other.grid[1]) == 1
+    }
 }
 
 /// Standard deviation below which a cell is flat, grey levels.
@@ -77,14 +89,19 @@ pub(crate) fn compare_cells(
             let centre = Point2::new(0.5 * f64::from(x0 + x1), 0.5 * f64::from(y0 + y1));
             let var_r = (srr - sr * sr / n) / n;
             let var_s = (sss - ss * ss / n) / n;
-            let flat = var_r < MIN_TEXTURE_STD.powi(2) || var_s < MIN_TEXTURE_STD.powi(2);
-            if outside || n < 4.0 || flat {
-                cells.push(Cell { centre, ncc: 0.0, verdict: CellVerdict::NoEvidence });
+            let grid = [cx, cy];
+            let min_var = MIN_TEXTURE_STD.powi(2);
+            if outside || n < 4.0 || var_r < min_var {
+                cells.push(Cell { centre, ncc: 0.0, verdict: CellVerdict::NoEvidence, grid });
+                continue;
+            }
+            if var_s < min_var {
+                cells.push(Cell { centre, ncc: 0.0, verdict: CellVerdict::Covered, grid });
                 continue;
             }
             let ncc = (srs - sr * ss / n) / n / (var_r * var_s).sqrt();
             let verdict = if ncc >= min_ncc { CellVerdict::Agree } else { CellVerdict::Contradict };
-            cells.push(Cell { centre, ncc, verdict });
+            cells.push(Cell { centre, ncc, verdict, grid });
         }
     }
     cells
