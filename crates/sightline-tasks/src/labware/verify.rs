@@ -61,6 +61,9 @@ pub(crate) fn compare_cells(
 ) -> Vec<Cell> {
     let [w, h] = mark.size_px;
     let [gx, gy] = grid.map(|g| g.max(1));
+    // Both sides smoothed over ~3x3 px, so a sub-pixel misregistration of thin strokes (the
+    // binary red-mark images) does not read as disagreement.
+    let reference = box3(&mark.appearance, w as usize, h as usize);
     let mut cells = Vec::with_capacity((gx * gy) as usize);
     for cy in 0..gy {
         for cx in 0..gx {
@@ -70,10 +73,10 @@ pub(crate) fn compare_cells(
             let mut outside = false;
             'rows: for y in y0..y1 {
                 for x in x0..x1 {
-                    let r = f64::from(mark.appearance[(y * w + x) as usize]);
+                    let r = reference[(y * w + x) as usize];
                     let Some(s) = homography
                         .project(Point2::new(f64::from(x) + 0.5, f64::from(y) + 0.5))
-                        .and_then(|p| bilinear(scene, p.x, p.y))
+                        .and_then(|p| smoothed(scene, p.x, p.y))
                     else {
                         outside = true;
                         break 'rows;
@@ -105,6 +108,34 @@ pub(crate) fn compare_cells(
         }
     }
     cells
+}
+
+/// 3×3 box mean of a `w × h` image (edges replicated).
+fn box3(pixels: &[u8], w: usize, h: usize) -> Vec<f64> {
+    let at = |x: usize, y: usize| f64::from(pixels[y * w + x]);
+    let mut out = Vec::with_capacity(w * h);
+    for y in 0..h {
+        for x in 0..w {
+            let mut sum = 0.0;
+            for yy in [y.saturating_sub(1), y, (y + 1).min(h - 1)] {
+                for xx in [x.saturating_sub(1), x, (x + 1).min(w - 1)] {
+                    sum += at(xx, yy);
+                }
+            }
+            out.push(sum / 9.0);
+        }
+    }
+    out
+}
+
+/// Mean of four bilinear samples around `(x, y)`, about a 3×3 px box.
+fn smoothed(image: &GrayImage, x: f64, y: f64) -> Option<f64> {
+    const D: f64 = 0.75;
+    let mut sum = 0.0;
+    for (dx, dy) in [(-D, -D), (D, -D), (-D, D), (D, D)] {
+        sum += bilinear(image, x + dx, y + dy)?;
+    }
+    Some(sum / 4.0)
 }
 
 /// Bilinear sample at pixel-centre coordinates; `None` outside the image.
