@@ -3,8 +3,8 @@
 use sightline_geometry::DepthImage;
 use sightline_tasks::sheet::simulated::{sim_shot, sim_shot_with};
 use sightline_tasks::sheet::{
-    Layout, Part, PartShape, PartState, SheetAnalyzer, SheetConfig, SheetEvalConfig, SheetScenario, analyze_sheet,
-    annotate_depth, evaluate_sheet, format_evaluation, table1_scenario,
+    Layout, Part, PartResult, PartShape, PartState, SheetAnalyzer, SheetConfig, SheetEvalConfig, SheetScenario,
+    analyze_sheet, annotate_depth, evaluate_sheet, format_evaluation, table1_scenario,
 };
 use sightline_tasks::{Locator, TargetQuery, TaskError};
 
@@ -77,9 +77,7 @@ fn fallen_and_absent_parts_are_never_pickable() {
     for result in &report.parts {
         let truth = truth_state(&shot, result.id);
         assert_eq!(result.pickable, truth.pickable(), "part {} ({truth:?}): {}", result.id, result.reason);
-        if truth.pickable() {
-            assert_eq!(result.state, truth, "part {}: {}", result.id, result.reason);
-        }
+        assert_four_way(result, truth, 30);
         if !result.pickable {
             assert!(result.pose.is_none());
         }
@@ -99,6 +97,18 @@ fn fallen_and_absent_parts_are_never_pickable() {
     let has = |c: image::Rgb<u8>| picture.pixels().any(|p| *p == c);
     assert!(has(sightline_tasks::annotate::GREEN) && has(sightline_tasks::annotate::ORANGE));
     assert!(has(sightline_tasks::annotate::RED));
+}
+
+/// The four-state verdict against the truth: exact, except for a fallen part whose floor below the
+/// cut-out the sheet hides (fewer than `min_points` floor points), which is reported `absent` and
+/// says why.
+fn assert_four_way(result: &PartResult, truth: PartState, min_points: usize) {
+    if truth == PartState::Fallen && result.floor_points < min_points {
+        assert_eq!(result.state, PartState::Absent, "part {}: {}", result.id, result.reason);
+        assert!(result.reason.contains("hides the floor"), "part {}: {}", result.id, result.reason);
+    } else {
+        assert_eq!(result.state, truth, "part {}: {}", result.id, result.reason);
+    }
 }
 
 fn extra_part(id: u32, x: f64, y: f64) -> Part {
@@ -163,6 +173,13 @@ fn evaluation_meets_the_targets_on_a_small_run() {
     assert!(evaluation.max_tilt_error_deg <= 1.0, "{text}");
     assert!(evaluation.max_sigma_deg <= 0.5, "{text}");
     assert_eq!(evaluation.decision_accuracy, 1.0, "{text}");
+    // Four states: every part the sensor can see has its true state; off the diagonal only fallen
+    // parts whose floor the sheet hides, reported absent.
+    assert_eq!(evaluation.observable_accuracy, 1.0, "{text}");
+    let c = &evaluation.confusion;
+    let diagonal: usize = (0..c.counts.len()).map(|i| c.counts[i][i]).sum();
+    assert_eq!(diagonal + evaluation.hidden_fallen, evaluation.parts, "{text}");
+    assert_eq!(c.counts[2][3], evaluation.hidden_fallen, "fallen reported absent: {text}");
     assert_eq!(evaluation.unsafe_picks, 0, "{text}");
     assert_eq!(evaluation.parts, 24);
     let json = serde_json::to_value(&evaluation).unwrap();

@@ -1,13 +1,16 @@
 //! Per-part analysis (seed 003 §3.3) and the tool frame (Eq. 4–5).
 //!
 //! For each part of the layout:
-//! 1. **Circle in the depth map.** The part's largest inner circle
-//!    ([`Part::measuring_circle`]: the centre and half the smaller side for rectangles and discs,
-//!    the arms' corner for an L) on the sheet plane (`z = sheet_z_m` in the base frame), shrunk by
-//!    `radius_factor`, is mapped into the depth image once per camera pose: a pixel belongs to the
-//!    circle when its ray (Eq. 2 inverted, then Eq. 3 `base_from_camera`) meets the sheet plane
-//!    inside the circle. This is the paper's "known positions mapped onto the depth map"; no image
-//!    detection.
+//! 1. **Region in the depth map.** The paper's circle around the part's known centre (radius
+//!    `radius_factor` × half the smaller side), cut to the part's material: the outline from the
+//!    layout ([`Part::outline`]: rectangle, disc, L or DXF contour) inset by `edge_margin_m`. On
+//!    the sheet plane (`z = sheet_z_m` in the base frame) it is mapped into the depth image once
+//!    per camera pose: a pixel belongs to the part when its ray (Eq. 2 inverted, then Eq. 3
+//!    `base_from_camera`) meets the sheet plane inside the region. This is the paper's "known
+//!    positions mapped onto the depth map" (no image detection). For a rectangle or disc the
+//!    region is the circle; an L's centre lies in its removed quadrant, so its region is the
+//!    inner parts of both arms (not the cut-out, the sheet or the slats below it). The largest
+//!    circle in the material ([`Part::measuring_circle`]) is drawn in the Fig. 6b picture.
 //! 2. **Points.** The frame is back-projected once (Eq. 2, sightline-geometry's `BackProjector`)
 //!    and cropped to the world-frame ROI; each part takes the valid points of its pixel list.
 //! 3. **Plane.** Seeded RANSAC with the SVD plane fit (sightline-geometry's `PlaneEstimator`)
@@ -22,20 +25,30 @@
 //! 4. **Tilt.** The angle between the part normal `z_n` (oriented upwards) and the sheet normal
 //!    `z_w` (base z); the 2D direction of tilt is the angle of the normal's projection on the
 //!    sheet's xOy plane (the direction the part slopes down to), degrees from base x.
-//! 5. **Verdict.** `not_visible` when the circle lies mostly outside the image or behind the
-//!    camera; `absent` when too few valid points or no plane; `fallen` when the fitted plane
-//!    lies entirely more than `fallen_depth_m` below the sheet or is steeper than
-//!    `fallen_min_tilt_deg`; `absent` when the plane misses the sheet at the part's centre by
-//!    more than `max_centre_offset_m` plus what sliding in the cut-out allows; else `aligned` below
-//!    `aligned_max_deg` and `tilted` above. *Limit:* through an empty cut-out a Kinect sees the
-//!    slats and the tray; a fallen part lies on the tray 3 mm above it, mostly hidden by the
-//!    slats, so `fallen` and `absent` are told apart only when the fallen part itself is seen.
-//!    Both are red in Fig. 6b and never pickable, which is the paper's decision.
-//! 6. **Tool frame** (Eq. 4–5): `y_n = z_n × x_w`, `x_n = y_n × z_n`, at the point of the fitted
+//! 5. **Verdict for a part in its cut-out.** `not_visible` when the footprint lies mostly outside
+//!    the image or behind the camera. The footprint's points are a part at sheet level when they
+//!    hold a plane no steeper than `max_tilt_deg` (a part cannot stand on an edge in its own
+//!    cut-out; steeper planes there are the slats, vertical plates), not entirely more than
+//!    `fallen_depth_m` below the sheet, and passing the part's centre within
+//!    `max_centre_offset_m` of the sheet plus what sliding in the cut-out allows (else it is the
+//!    slats' tooth flanks or the floor). Then `aligned` below `aligned_max_deg` (the paper: 5°)
+//!    and `tilted` above.
+//! 6. **Empty cut-out: fallen or absent.** Otherwise the cut-out is empty and the part fell onto
+//!    the floor (`floor_depth_m` below the sheet) or is gone. A part that fell lies on the floor
+//!    straight below its cut-out, its top `thickness_m` above the floor: the depth pixels whose
+//!    ray meets that plane inside the footprint are the floor below the part; their points within
+//!    the Kinect v1 threshold of it give a mean height above the floor. `fallen` when it is at
+//!    least half the thickness, `absent` when below. *Limit:* seen obliquely through the sheet
+//!    (elevation 50–70°, 0.2 m drop) the floor straight below a cut-out is usually hidden by the
+//!    sheet around it — the camera looks through the cut-out at the floor 75–170 mm farther on.
+//!    Then nothing tells a fallen part from a picked one; the verdict is `absent` ("nothing seen")
+//!    and the reason says the floor is hidden. Both are red in Fig. 6b and never pickable, which
+//!    is the paper's decision.
+//! 7. **Tool frame** (Eq. 4–5): `y_n = z_n × x_w`, `x_n = y_n × z_n`, at the point of the fitted
 //!    plane above the part's centre; for a tilted part also an approach pose `approach_distance_m`
 //!    out along `z_n`. The tool z axis is the part's outward normal (pointing up).
 
-use super::layout::{Layout, Part};
+use super::layout::{Layout, Part, signed_edge_distance};
 use super::preprocess::{Roi, crop_to_roi_into};
 use crate::TaskError;
 use nalgebra::{Matrix3, Point3, Vector3};
@@ -54,16 +67,23 @@ pub struct SheetConfig {
     pub frames: usize,
     /// Below this tilt a part is `aligned`, degrees (the paper: 5°).
     pub aligned_max_deg: f64,
-    /// Steeper than this a part is `fallen` (standing on an edge), degrees.
-    pub fallen_min_tilt_deg: f64,
-    /// Circle radius as a fraction of half the part's smaller side.
+    /// Steepest plane taken as a part in its cut-out, degrees; steeper ones are the support's
+    /// slats (vertical plates) seen through an empty cut-out.
+    pub max_tilt_deg: f64,
+    /// The measured region is the part's footprint (its layout outline on the sheet plane) inset
+    /// by this margin, metres: it keeps the kerf, the sheet's edge and the depth-edge pixels
+    /// (the Kinect's 9×9 correlation window straddles the edge) out of the fit.
+    pub edge_margin_m: f64,
+    /// ... within this fraction of half the part's smaller side from its centre (the line a
+    /// tilting part pivots about): farther out a tilted part's surface leaves its place on the
+    /// sheet plane as seen along the camera's rays.
     pub radius_factor: f64,
     /// Fewest valid points (and RANSAC inliers) for a plane.
     pub min_points: usize,
     /// Fewest RANSAC inliers as a fraction of the circle's pixels.
     pub min_coverage: f64,
-    /// A plane whose highest point within the circle lies this far below the sheet is a fallen
-    /// part, metres.
+    /// A plane whose highest point within the measured region lies this far below the sheet is
+    /// not a part in its cut-out (the support or the floor seen through it), metres.
     pub fallen_depth_m: f64,
     /// A plane in place passes the part's centre within this distance of the sheet, plus
     /// `L/2 · (1 − cos θ) · sin θ` (L the larger side, θ the tilt), metres; farther, the plane is the
@@ -86,6 +106,11 @@ pub struct SheetConfig {
     pub roi_z_m: [f64; 2],
     /// Height of the sheet plane in the base frame, metres.
     pub sheet_z_m: f64,
+    /// Sheet (and part) thickness, metres: a fallen part's top lies this far above the floor.
+    pub thickness_m: f64,
+    /// Depth of the floor (the tray a part falls onto) below the sheet's top surface, metres;
+    /// sightline-sim's sheet cell: 3 mm sheet on 150 mm slats, tray 50 mm below them.
+    pub floor_depth_m: f64,
     /// Distance of the approach pose from the part along its normal, metres.
     pub approach_distance_m: f64,
     /// The world axis `x_w` of Eq. 4.
@@ -99,7 +124,8 @@ impl Default for SheetConfig {
         Self {
             frames: 3,
             aligned_max_deg: 5.0,
-            fallen_min_tilt_deg: 60.0,
+            max_tilt_deg: 60.0,
+            edge_margin_m: 0.008,
             radius_factor: 0.85,
             min_points: 30,
             min_coverage: 0.6,
@@ -112,6 +138,8 @@ impl Default for SheetConfig {
             roi_margin_m: 0.05,
             roi_z_m: [-0.25, 0.25],
             sheet_z_m: 0.0,
+            thickness_m: 0.003,
+            floor_depth_m: 0.203,
             approach_distance_m: 0.10,
             reference_x: [1.0, 0.0, 0.0],
             min_visible_fraction: 0.5,
@@ -139,13 +167,22 @@ impl SheetConfig {
         if self.frames == 0 || self.frames > super::preprocess::MAX_MEDIAN_FRAMES {
             return Err(bad(format!("frames = {} (expected 1..=32)", self.frames)));
         }
-        if !(self.radius_factor > 0.0 && self.radius_factor <= 1.5) {
-            return Err(bad(format!("radius_factor = {} (expected 0 < f ≤ 1.5)", self.radius_factor)));
-        }
-        if !(self.aligned_max_deg > 0.0 && self.aligned_max_deg < self.fallen_min_tilt_deg) {
+        if !((0.0..0.5).contains(&self.edge_margin_m) && self.radius_factor > 0.0 && self.radius_factor <= 1.5) {
             return Err(bad(format!(
-                "aligned_max_deg = {} must be positive and below fallen_min_tilt_deg = {}",
-                self.aligned_max_deg, self.fallen_min_tilt_deg
+                "edge_margin_m = {} and radius_factor = {} (expected 0 ≤ m < 0.5 and 0 < f ≤ 1.5)",
+                self.edge_margin_m, self.radius_factor
+            )));
+        }
+        if !(self.thickness_m > 0.0 && self.floor_depth_m > self.thickness_m + self.fallen_depth_m) {
+            return Err(bad(format!(
+                "floor_depth_m = {} must exceed thickness_m = {} (> 0) plus fallen_depth_m = {}",
+                self.floor_depth_m, self.thickness_m, self.fallen_depth_m
+            )));
+        }
+        if !(self.aligned_max_deg > 0.0 && self.aligned_max_deg < self.max_tilt_deg) {
+            return Err(bad(format!(
+                "aligned_max_deg = {} must be positive and below max_tilt_deg = {}",
+                self.aligned_max_deg, self.max_tilt_deg
             )));
         }
         if !(0.0..=1.0).contains(&self.min_coverage) || !(0.0..=1.0).contains(&self.min_visible_fraction) {
@@ -166,9 +203,10 @@ pub enum PartState {
     Aligned,
     /// Tilted: pick along its normal (adaptive), approach first.
     Tilted,
-    /// Fell through or stands on an edge: never picked.
+    /// Fell through its cut-out and seen lying on the floor below it: never picked.
     Fallen,
-    /// Nothing measurable where the part should be: never picked.
+    /// Empty cut-out and no part seen on the floor below it (picked, or hidden by the sheet):
+    /// never picked.
     Absent,
     /// Outside the camera's view.
     NotVisible,
@@ -225,9 +263,9 @@ pub struct PartResult {
     pub centre_px: Option<[f64; 2]>,
     /// Approximate circle radius in the depth image, pixels.
     pub radius_px: Option<f64>,
-    /// Circle radius on the sheet, metres.
+    /// Radius of the part's measuring circle on the sheet (Fig. 6b), metres.
     pub radius_m: f64,
-    /// Depth pixels inside the circle (in the image).
+    /// Depth pixels of the measured footprint (in the image).
     pub circle_pixels: usize,
     /// Valid points among them inside the ROI.
     pub valid_points: usize,
@@ -235,6 +273,11 @@ pub struct PartResult {
     pub inliers: usize,
     /// RMS point-to-plane distance of the inliers, millimetres.
     pub rms_mm: Option<f64>,
+    /// Empty cut-out: valid points at floor level straight below the cut-out.
+    pub floor_points: usize,
+    /// Empty cut-out: their mean height above the floor, millimetres (a part lying there: its
+    /// thickness).
+    pub floor_height_mm: Option<f64>,
     /// `base_from_tool` at the part centre (Eq. 4–5).
     pub pose: Option<RigidTransform>,
     /// Approach pose along the normal (tilted parts).
@@ -260,6 +303,8 @@ impl PartResult {
             valid_points: 0,
             inliers: 0,
             rms_mm: None,
+            floor_points: 0,
+            floor_height_mm: None,
             pose: None,
             approach_pose: None,
         }
@@ -298,10 +343,14 @@ struct PartMask {
     centre_px: Option<[f64; 2]>,
     /// Circle radius in the depth image at the centre's depth.
     radius_px: Option<f64>,
-    /// Row-major indices of the circle's pixels inside the image.
+    /// Row-major indices of the footprint's pixels inside the image.
     pixels: Vec<u32>,
-    /// Circle pixels outside the image.
+    /// Footprint pixels outside the image.
     outside: usize,
+    /// Pixels whose ray meets the top of a part lying on the floor within the floor region.
+    floor_pixels: Vec<u32>,
+    /// Radius of the measured region around the part centre, metres.
+    reach_m: f64,
     /// Why the part cannot be seen at all, when so.
     not_visible: Option<String>,
 }
@@ -456,9 +505,6 @@ impl SheetAnalyzer {
             result.reason = reason.clone();
             return result;
         }
-        let sheet_z = cfg.sheet_z_m;
-        let r = &self.rotation;
-        let o = &self.translation;
         scratch.points.clear();
         for &i in &mask.pixels {
             let i = i as usize;
@@ -474,42 +520,40 @@ impl SheetAnalyzer {
         if total == 0 || visible < cfg.min_visible_fraction {
             result.state = PartState::NotVisible;
             result.reason = format!(
-                "{:.0} % of the part's circle lies inside the image (need {:.0} %)",
+                "{:.0} % of the part's footprint lies inside the image (need {:.0} %)",
                 100.0 * visible,
                 100.0 * cfg.min_visible_fraction
             );
             return result;
         }
         let needed = cfg.min_points.max((cfg.min_coverage * inside as f64).ceil() as usize).max(3);
-        // Points well below the sheet: a part that fell through, partly hidden by the sheet.
-        let below_limit = sheet_z - cfg.fallen_depth_m;
-        let below = scratch
-            .points
-            .iter()
-            .filter(|p| r[(2, 0)] * p.x as f64 + r[(2, 1)] * p.y as f64 + r[(2, 2)] * p.z as f64 + o.z < below_limit)
-            .count();
-        let fell_through = |result: &mut PartResult| {
-            result.state = PartState::Fallen;
-            result.reason = format!(
-                "fell below the sheet: {below} of {} valid points lie more than {:.0} mm below it, too few at sheet level",
-                result.valid_points,
-                1000.0 * cfg.fallen_depth_m
-            );
-        };
-        if scratch.points.len() < needed {
-            if below >= cfg.min_points {
-                fell_through(&mut result);
-                return result;
-            }
-            result.state = PartState::Absent;
-            result.reason = format!(
-                "{} valid points in the circle of {} pixels (need {needed}): nothing at the part's place",
-                scratch.points.len(),
-                inside
-            );
-            return result;
+        if let Err(why) = self.part_in_cut_out(part, mask, needed, scratch, &mut result) {
+            self.empty_cut_out(cloud, mask, &why, &mut result);
         }
-        let mean_z = scratch.points.iter().map(|p| p.z as f64).sum::<f64>() / scratch.points.len() as f64;
+        result
+    }
+
+    /// Steps 3–5 for a part in its cut-out: the plane of the footprint's points, its tilt and
+    /// height, `aligned` or `tilted` with the tool frame. `Err` says why the points are not a part
+    /// at sheet level (the cut-out is empty).
+    fn part_in_cut_out(
+        &self,
+        part: &Part,
+        mask: &PartMask,
+        needed: usize,
+        scratch: &Scratch,
+        result: &mut PartResult,
+    ) -> Result<(), String> {
+        let cfg = &self.config;
+        let points = &scratch.points;
+        if points.len() < needed {
+            return Err(format!(
+                "{} valid points in the footprint's {} pixels (need {needed})",
+                points.len(),
+                result.circle_pixels
+            ));
+        }
+        let mean_z = points.iter().map(|p| p.z as f64).sum::<f64>() / points.len() as f64;
         let threshold = cfg.ransac_threshold_m.unwrap_or_else(|| kinect_v1_threshold_m(mean_z));
         let ransac_config = RansacConfig {
             inlier_threshold: threshold,
@@ -517,53 +561,34 @@ impl SheetAnalyzer {
             confidence: 0.999,
             seed: cfg.ransac_seed ^ part.id as u64,
         };
-        let fit = match ransac(&PlaneEstimator, &scratch.points, &ransac_config, needed) {
-            Ok(fit) => fit,
-            Err(_) if below >= cfg.min_points => {
-                fell_through(&mut result);
-                return result;
-            }
-            Err(e) => {
-                result.state = PartState::Absent;
-                result.reason = format!("no plane in the circle's {} points: {e}", scratch.points.len());
-                return result;
-            }
-        };
+        let fit = ransac(&PlaneEstimator, points, &ransac_config, needed)
+            .map_err(|e| format!("no plane in the footprint's {} points: {e}", points.len()))?;
         result.inliers = fit.inliers.len();
         let svd_normal = self.rotation * fit.model.normal;
         result.tilt_svd_deg = Some(svd_normal.z.abs().min(1.0).acos().to_degrees());
         // Disparity-space least squares on the inliers (see the module doc), one re-selection.
-        let mut plane = disparity_plane(&scratch.points, &fit.inliers);
+        let mut plane = disparity_plane(points, &fit.inliers);
         if let Some((n, d)) = plane {
-            let mut reselected = 0usize;
             let (mut sums, mut count) = (DisparitySums::default(), 0usize);
-            for p in &scratch.points {
+            for p in points {
                 let dist = (n.x * p.x as f64 + n.y * p.y as f64 + n.z * p.z as f64 + d).abs();
                 if dist <= threshold {
                     sums.add(p);
                     count += 1;
-                    reselected += 1;
                 }
             }
             if count >= needed
                 && let Some(refit) = sums.solve()
             {
                 plane = Some(refit);
-                result.inliers = reselected;
+                result.inliers = count;
             }
         }
-        let (normal_cam, d_cam) = match plane {
-            Some(p) => p,
-            None => {
-                // Fall back on the SVD plane.
-                let model = fit.model;
-                (model.normal, model.d)
-            }
-        };
+        // Fall back on the SVD plane.
+        let (normal_cam, d_cam) = plane.unwrap_or((fit.model.normal, fit.model.d));
         // RMS distance of the inliers to the final plane.
-        let mut sq = 0.0;
-        let mut count = 0usize;
-        for p in &scratch.points {
+        let (mut sq, mut count) = (0.0, 0usize);
+        for p in points {
             let dist = normal_cam.x * p.x as f64 + normal_cam.y * p.y as f64 + normal_cam.z * p.z as f64 + d_cam;
             if dist.abs() <= threshold {
                 sq += dist * dist;
@@ -573,8 +598,7 @@ impl SheetAnalyzer {
         result.rms_mm = Some(1000.0 * (sq / count.max(1) as f64).sqrt());
         // Into the base frame, normal pointing up.
         let mut normal = self.rotation * normal_cam;
-        let point_on_plane_cam = Point3::from(-d_cam * normal_cam);
-        let point_on_plane = self.base_from_camera.transform_point(&point_on_plane_cam);
+        let point_on_plane = self.base_from_camera.transform_point(&Point3::from(-d_cam * normal_cam));
         if normal.z < 0.0 {
             normal = -normal;
         }
@@ -586,54 +610,41 @@ impl SheetAnalyzer {
         if tilt_deg > 1e-6 {
             result.tilt_direction_deg = Some(normal.y.atan2(normal.x).to_degrees());
         }
-        let height = if normal.z > 1e-6 {
-            -(normal.x * part.x_m + normal.y * part.y_m + d) / normal.z - sheet_z
-        } else {
-            f64::NAN
-        };
-        result.height_m = height.is_finite().then_some(height);
-        let top = height + radius_m * tilt.tan();
         let numbers = format!(
-            "tilt {tilt_deg:.1}°, plane {:+.1} mm at the centre, {} inliers of {} points (threshold {:.1} mm)",
-            1000.0 * height,
+            "tilt {tilt_deg:.1}°, {} inliers of {} points (threshold {:.1} mm)",
             result.inliers,
             result.valid_points,
             1000.0 * threshold
         );
-        if !height.is_finite() || tilt_deg > cfg.fallen_min_tilt_deg {
-            result.state = PartState::Fallen;
-            result.reason = format!("standing on an edge: {numbers} (steeper than {:.0}°)", cfg.fallen_min_tilt_deg);
-            return result;
+        if tilt_deg > cfg.max_tilt_deg {
+            // A part cannot stand on an edge in its own cut-out; a steep plane there is the
+            // support's slats (vertical plates) seen through the empty cut-out.
+            return Err(format!("the plane is steeper than {:.0}° (the slats): {numbers}", cfg.max_tilt_deg));
         }
+        let height = -(normal.x * part.x_m + normal.y * part.y_m + d) / normal.z - cfg.sheet_z_m;
+        result.height_m = Some(height);
+        let numbers = format!("{numbers}, plane {:+.1} mm at the centre", 1000.0 * height);
+        let top = height + mask.reach_m * tilt.tan();
         if top < -cfg.fallen_depth_m {
-            result.state = PartState::Fallen;
-            result.reason = format!(
-                "fell below the sheet: highest point {:.0} mm below it (limit {:.0} mm); {numbers}",
+            return Err(format!(
+                "the plane lies entirely below the sheet (highest point {:.0} mm below it, limit {:.0} mm): {numbers}",
                 -1000.0 * top,
                 1000.0 * cfg.fallen_depth_m
-            );
-            return result;
+            ));
         }
         let offset_limit =
             cfg.max_centre_offset_m + 0.5 * part.width_m.max(part.height_m) * (1.0 - tilt.cos()) * tilt.sin();
         if height.abs() > offset_limit {
-            result.state = PartState::Absent;
-            result.reason = format!(
-                "no part at sheet level: the plane lies {:+.0} mm from the sheet at the centre (limit ±{:.0} mm for \
-                 {tilt_deg:.1}°), the support or tray through the empty cut-out; {numbers}",
-                1000.0 * height,
+            return Err(format!(
+                "the plane misses the sheet at the centre by more than ±{:.0} mm for {tilt_deg:.1}° (the slats' \
+                 tooth flanks or the floor): {numbers}",
                 1000.0 * offset_limit
-            );
-            return result;
+            ));
         }
-        let position = Point3::new(part.x_m, part.y_m, sheet_z + height);
-        let Ok(rotation) = tool_frame(&normal, &Vector3::from(cfg.reference_x)) else {
-            result.state = PartState::Fallen;
-            result.reason = format!("normal parallel to the reference axis, no tool frame: {numbers}");
-            return result;
-        };
-        let pose = RigidTransform::from_parts(rotation, position.coords);
-        result.pose = Some(pose);
+        let position = Point3::new(part.x_m, part.y_m, cfg.sheet_z_m + height);
+        let rotation = tool_frame(&normal, &Vector3::from(cfg.reference_x))
+            .map_err(|_| format!("normal parallel to the reference axis, no tool frame: {numbers}"))?;
+        result.pose = Some(RigidTransform::from_parts(rotation, position.coords));
         if tilt_deg < cfg.aligned_max_deg {
             result.state = PartState::Aligned;
             result.reason = format!("aligned: {numbers} (below {:.1}°)", cfg.aligned_max_deg);
@@ -644,7 +655,60 @@ impl SheetAnalyzer {
             result.approach_pose = Some(RigidTransform::from_parts(rotation, approach.coords));
         }
         result.pickable = true;
-        result
+        Ok(())
+    }
+
+    /// The verdict for an empty cut-out (`why`), step 6 of the module doc: the points seen on the
+    /// floor straight below the cut-out (within the Kinect v1 threshold at each point's depth of
+    /// the height of a part lying there). A part there raises the floor by its thickness:
+    /// `fallen` when their mean height above the floor is at least half the thickness, `absent`
+    /// when lower or when the sheet hides that floor from the camera.
+    fn empty_cut_out(&self, cloud: &OrganizedCloud, mask: &PartMask, why: &str, result: &mut PartResult) {
+        let cfg = &self.config;
+        let (r, o) = (&self.rotation, &self.translation);
+        let floor_z = cfg.sheet_z_m - cfg.floor_depth_m;
+        let middle = floor_z + 0.5 * cfg.thickness_m;
+        let (mut count, mut sum) = (0usize, 0.0);
+        for &i in &mask.floor_pixels {
+            let i = i as usize;
+            if !cloud.valid[i] {
+                continue;
+            }
+            let p = cloud.points[i];
+            let z = r[(2, 0)] * p.x as f64 + r[(2, 1)] * p.y as f64 + r[(2, 2)] * p.z as f64 + o.z;
+            if (z - middle).abs() <= kinect_v1_threshold_m(p.z as f64) {
+                count += 1;
+                sum += z - floor_z;
+            }
+        }
+        result.floor_points = count;
+        result.pose = None;
+        result.approach_pose = None;
+        result.pickable = false;
+        if count < cfg.min_points {
+            result.state = PartState::Absent;
+            result.reason = format!(
+                "empty cut-out ({why}); the sheet hides the floor under it ({count} floor points, need {}), so a \
+                 part that fell cannot be seen",
+                cfg.min_points
+            );
+            return;
+        }
+        let mean = sum / count as f64;
+        result.floor_height_mm = Some(1000.0 * mean);
+        let numbers = format!(
+            "{count} floor points {:.1} mm above the floor on average (a {:.0} mm part lying there: {:.1} mm)",
+            1000.0 * mean,
+            1000.0 * cfg.thickness_m,
+            1000.0 * cfg.thickness_m
+        );
+        if mean >= 0.5 * cfg.thickness_m {
+            result.state = PartState::Fallen;
+            result.reason = format!("fell through: {numbers}; empty cut-out ({why})");
+        } else {
+            result.state = PartState::Absent;
+            result.reason = format!("absent, the floor under it is bare: {numbers}; empty cut-out ({why})");
+        }
     }
 }
 
@@ -683,9 +747,9 @@ fn disparity_plane(points: &[nalgebra::Point3<f32>], inliers: &[usize]) -> Optio
     sums.solve()
 }
 
-/// Maps a part's measuring circle ([`Part::measuring_circle`] × `radius_factor`) into the depth
-/// image: a pixel belongs to it when its ray (Eq. 2 inverted, then Eq. 3) meets the sheet plane
-/// inside the circle.
+/// Maps a part into the depth image (step 1 of the module doc): its footprint on the sheet plane
+/// inset by `edge_margin_m`, and its footprint on the top of a part lying on the floor straight
+/// below the cut-out; plus the measuring circle for the picture.
 fn part_mask(
     camera: &PinholeCamera,
     base_from_camera: &RigidTransform,
@@ -693,12 +757,20 @@ fn part_mask(
     part: &Part,
     cfg: &SheetConfig,
 ) -> PartMask {
-    let (centre, circle_radius) = part.measuring_circle();
-    let radius_m = cfg.radius_factor * circle_radius;
-    let sheet_z = cfg.sheet_z_m;
-    let mut mask =
-        PartMask { radius_m, centre_px: None, radius_px: None, pixels: Vec::new(), outside: 0, not_visible: None };
-    let centre_cam = camera_from_base.transform_point(&Point3::new(centre[0], centre[1], sheet_z));
+    let (centre, radius_m) = part.measuring_circle();
+    let outline = part.outline();
+    let reach_m = cfg.radius_factor * part.inscribed_radius_m();
+    let mut mask = PartMask {
+        radius_m,
+        centre_px: None,
+        radius_px: None,
+        pixels: Vec::new(),
+        outside: 0,
+        floor_pixels: Vec::new(),
+        reach_m,
+        not_visible: None,
+    };
+    let centre_cam = camera_from_base.transform_point(&Point3::new(centre[0], centre[1], cfg.sheet_z_m));
     let Some(centre_px) = camera.project(&centre_cam) else {
         mask.not_visible =
             Some(format!("part centre is behind the camera (z = {:.3} m in the camera frame)", centre_cam.z));
@@ -706,53 +778,96 @@ fn part_mask(
     };
     mask.centre_px = Some([centre_px.x, centre_px.y]);
     mask.radius_px = Some(radius_m * camera.fx / centre_cam.z);
-    // Bounding box of the circle in the image: project 16 rim points.
-    let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-    for k in 0..16 {
-        let a = k as f64 / 16.0 * std::f64::consts::TAU;
-        let rim = Point3::new(centre[0] + radius_m * a.cos(), centre[1] + radius_m * a.sin(), sheet_z);
-        match camera.project(&camera_from_base.transform_point(&rim)) {
-            Some(px) => {
-                u0 = u0.min(px.x);
-                v0 = v0.min(px.y);
-                u1 = u1.max(px.x);
-                v1 = v1.max(px.y);
-            }
-            None => {
-                mask.not_visible = Some("the part's circle reaches behind the camera".to_string());
-                return mask;
-            }
+    let sheet = Footprint {
+        outline: &outline,
+        plane_z: cfg.sheet_z_m,
+        inset_m: cfg.edge_margin_m,
+        within: Some(([part.x_m, part.y_m], reach_m)),
+    };
+    match sheet.pixels(camera, base_from_camera, camera_from_base) {
+        Some((pixels, outside)) => (mask.pixels, mask.outside) = (pixels, outside),
+        None => {
+            mask.not_visible = Some("the part's footprint reaches behind the camera".to_string());
+            return mask;
         }
     }
-    let (u0, v0, u1, v1) =
-        ((u0 - 2.0).floor() as i64, (v0 - 2.0).floor() as i64, (u1 + 2.0).ceil() as i64, (v1 + 2.0).ceil() as i64);
-    let (w, h) = (camera.width as i64, camera.height as i64);
-    let r = base_from_camera.rotation_matrix();
-    let o = base_from_camera.translation();
-    let r_sq = radius_m * radius_m;
-    for v in v0..=v1 {
-        for u in u0..=u1 {
-            let (rx, ry) = camera.normalized(&Pixel::new(u as f64, v as f64));
-            // Ray direction in the base frame, meeting the sheet plane.
-            let dz = r[(2, 0)] * rx + r[(2, 1)] * ry + r[(2, 2)];
-            if dz.abs() < 1e-12 {
-                continue;
-            }
-            let s = (sheet_z - o.z) / dz;
-            if s <= 0.0 {
-                continue;
-            }
-            let qx = o.x + s * (r[(0, 0)] * rx + r[(0, 1)] * ry + r[(0, 2)]) - centre[0];
-            let qy = o.y + s * (r[(1, 0)] * rx + r[(1, 1)] * ry + r[(1, 2)]) - centre[1];
-            if qx * qx + qy * qy > r_sq {
-                continue;
-            }
-            if u >= 0 && v >= 0 && u < w && v < h {
-                mask.pixels.push((v * w + u) as u32);
-            } else {
-                mask.outside += 1;
-            }
-        }
-    }
+    let floor = Footprint {
+        outline: &outline,
+        plane_z: cfg.sheet_z_m - cfg.floor_depth_m + cfg.thickness_m,
+        inset_m: 0.0,
+        within: None,
+    };
+    mask.floor_pixels = floor.pixels(camera, base_from_camera, camera_from_base).map(|(p, _)| p).unwrap_or_default();
     mask
+}
+
+/// A region of a horizontal plane: the points at least `inset_m` (≥ 0) inside `outline` at height
+/// `plane_z`, and within the disc `within` (centre, radius) when given.
+struct Footprint<'a> {
+    outline: &'a [[f64; 2]],
+    plane_z: f64,
+    inset_m: f64,
+    within: Option<([f64; 2], f64)>,
+}
+
+impl Footprint<'_> {
+    /// The depth pixels whose ray (Eq. 2 inverted, then Eq. 3) meets the plane inside the region:
+    /// row-major indices inside the image and the count outside it; `None` when the region
+    /// reaches behind the camera.
+    fn pixels(
+        &self,
+        camera: &PinholeCamera,
+        base_from_camera: &RigidTransform,
+        camera_from_base: &RigidTransform,
+    ) -> Option<(Vec<u32>, usize)> {
+        // Image bounding box: the corners of the outline's box.
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for q in self.outline {
+            for k in 0..2 {
+                lo[k] = lo[k].min(q[k]);
+                hi[k] = hi[k].max(q[k]);
+            }
+        }
+        let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for (x, y) in [(lo[0], lo[1]), (hi[0], lo[1]), (hi[0], hi[1]), (lo[0], hi[1])] {
+            let px = camera.project(&camera_from_base.transform_point(&Point3::new(x, y, self.plane_z)))?;
+            u0 = u0.min(px.x);
+            v0 = v0.min(px.y);
+            u1 = u1.max(px.x);
+            v1 = v1.max(px.y);
+        }
+        let (u0, v0, u1, v1) =
+            ((u0 - 2.0).floor() as i64, (v0 - 2.0).floor() as i64, (u1 + 2.0).ceil() as i64, (v1 + 2.0).ceil() as i64);
+        let (w, h) = (camera.width as i64, camera.height as i64);
+        let r = base_from_camera.rotation_matrix();
+        let o = base_from_camera.translation();
+        let (mut pixels, mut outside) = (Vec::new(), 0);
+        for v in v0..=v1 {
+            for u in u0..=u1 {
+                let (rx, ry) = camera.normalized(&Pixel::new(u as f64, v as f64));
+                // Ray direction in the base frame, meeting the plane.
+                let dz = r[(2, 0)] * rx + r[(2, 1)] * ry + r[(2, 2)];
+                if dz.abs() < 1e-12 {
+                    continue;
+                }
+                let s = (self.plane_z - o.z) / dz;
+                if s <= 0.0 {
+                    continue;
+                }
+                let qx = o.x + s * (r[(0, 0)] * rx + r[(0, 1)] * ry + r[(0, 2)]);
+                let qy = o.y + s * (r[(1, 0)] * rx + r[(1, 1)] * ry + r[(1, 2)]);
+                if self.within.is_some_and(|(c, r)| (qx - c[0]).hypot(qy - c[1]) > r)
+                    || signed_edge_distance(self.outline, [qx, qy]) < self.inset_m
+                {
+                    continue;
+                }
+                if u >= 0 && v >= 0 && u < w && v < h {
+                    pixels.push((v * w + u) as u32);
+                } else {
+                    outside += 1;
+                }
+            }
+        }
+        Some((pixels, outside))
+    }
 }

@@ -13,6 +13,9 @@
 //! * **Confusion matrix** ([`confusion_scenarios`]): random sheets of 6 × 4 parts (40 % aligned,
 //!   30 % tilted 8–30°, 15 % fallen, 15 % absent) under varied camera poses; truth from the
 //!   generator's ground truth (`state` of class `part`), one median of `frames` frames each.
+//!   Fallen and absent parts whose floor below the cut-out the sheet hides from the camera are
+//!   counted apart (`floor_hidden`): the sensor cannot tell them apart, so the four-state
+//!   accuracy is also given over the other parts (`observable_accuracy`).
 
 use super::analysis::{PartState, SheetAnalyzer, SheetConfig};
 use super::layout::Layout;
@@ -290,6 +293,14 @@ pub struct SheetEvaluation {
     pub parts: usize,
     /// Fallen or absent parts reported as pickable (must be 0).
     pub unsafe_picks: usize,
+    /// Fallen or absent parts whose floor below the cut-out the sheet hid from the camera
+    /// (`floor_points` below `min_points`): there a fallen part cannot be told from a picked one
+    /// ([`super::analysis`] step 6) and is reported `absent`.
+    pub floor_hidden: usize,
+    /// Of those, parts that truly fell (reported `absent`).
+    pub hidden_fallen: usize,
+    /// Diagonal fraction over the parts whose state the sensor can see (all but `floor_hidden`).
+    pub observable_accuracy: f64,
     /// Median time of the ROI crop and per-part stage per frame over the random sheets (after
     /// the median filter, all cores, in whatever profile the caller built), milliseconds.
     pub parts_stage_ms: f64,
@@ -400,6 +411,7 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
     // Confusion matrix over random sheets.
     let mut confusion = ConfusionMatrix::new();
     let mut unsafe_picks = 0;
+    let (mut floor_hidden, mut hidden_fallen, mut observable, mut observable_correct) = (0, 0, 0, 0);
     let (mut parts_ms, mut median_ms) = (Vec::new(), Vec::new());
     for scenario in confusion_scenarios(config.seed, config.sheets) {
         let shot = scenes.frames(&scenario, 0, frames_per_run)?;
@@ -423,6 +435,13 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
             if result.pickable && !truth.pickable() {
                 unsafe_picks += 1;
             }
+            if !truth.pickable() && !result.pickable && result.floor_points < cfg.min_points {
+                floor_hidden += 1;
+                hidden_fallen += usize::from(truth == PartState::Fallen);
+            } else {
+                observable += 1;
+                observable_correct += usize::from(truth == result.state);
+            }
         }
     }
     let max_tilt_error_deg = table.iter().map(|r| r.error_deg).fold(0.0, f64::max);
@@ -434,6 +453,9 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
         decision_accuracy: confusion.decision_accuracy(),
         parts: confusion.total(),
         unsafe_picks,
+        floor_hidden,
+        hidden_fallen,
+        observable_accuracy: observable_correct as f64 / observable.max(1) as f64,
         table,
         confusion,
         parts_stage_ms: median(&mut parts_ms),
@@ -486,6 +508,14 @@ pub fn format_evaluation(evaluation: &SheetEvaluation) -> String {
         }
         out.push('\n');
     }
+    out.push_str(&format!(
+        "fallen/absent parts whose floor below the cut-out the sheet hides: {} ({} of them fell, reported absent); \
+         four-state accuracy on the other {} parts {:.1} %\n",
+        evaluation.floor_hidden,
+        evaluation.hidden_fallen,
+        evaluation.parts - evaluation.floor_hidden,
+        100.0 * evaluation.observable_accuracy
+    ));
     out.push_str(&format!(
         "four-state accuracy {:.1} %, pick-decision accuracy {:.1} % (target 100 %), fallen/absent reported pickable: {}\nROI + per-part stage {:.2} ms per 24-part frame, median filter {:.2} ms\n",
         100.0 * evaluation.classification_accuracy,

@@ -430,6 +430,25 @@ impl Layout {
     }
 }
 
+/// Distance from `p` to the closed polygon's boundary, positive inside and negative outside
+/// (even–odd rule), in the polygon's units.
+pub fn signed_edge_distance(polygon: &[[f64; 2]], p: [f64; 2]) -> f64 {
+    let mut inside = false;
+    let mut best = f64::INFINITY;
+    for (i, a) in polygon.iter().enumerate() {
+        let b = polygon[(i + 1) % polygon.len()];
+        if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]) {
+            inside = !inside;
+        }
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len_sq = dx * dx + dy * dy;
+        let t = if len_sq > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len_sq).clamp(0.0, 1.0) } else { 0.0 };
+        let (ex, ey) = (a[0] + t * dx - p[0], a[1] + t * dy - p[1]);
+        best = best.min(ex * ex + ey * ey);
+    }
+    if inside { best.sqrt() } else { -best.sqrt() }
+}
+
 /// Centre and radius of the largest circle inside a simple polygon: the inside point farthest
 /// from every edge, on a 24 × 24 grid over the bounding box, refined three times on a finer grid
 /// around the best point. `None` for fewer than 3 vertices.
@@ -445,29 +464,6 @@ fn pole_of_inaccessibility(polygon: &[[f64; 2]]) -> Option<([f64; 2], f64)> {
             hi[k] = hi[k].max(p[k]);
         }
     }
-    let inside = |p: [f64; 2]| {
-        let mut inside = false;
-        for (i, a) in polygon.iter().enumerate() {
-            let b = polygon[(i + 1) % polygon.len()];
-            if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]) {
-                inside = !inside;
-            }
-        }
-        inside
-    };
-    let edge_distance = |p: [f64; 2]| {
-        let mut best = f64::INFINITY;
-        for (i, a) in polygon.iter().enumerate() {
-            let b = polygon[(i + 1) % polygon.len()];
-            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-            let len_sq = dx * dx + dy * dy;
-            let t =
-                if len_sq > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len_sq).clamp(0.0, 1.0) } else { 0.0 };
-            let (ex, ey) = (a[0] + t * dx - p[0], a[1] + t * dy - p[1]);
-            best = best.min((ex * ex + ey * ey).sqrt());
-        }
-        best
-    };
     const N: usize = 24;
     let mut best: Option<([f64; 2], f64)> = None;
     let (mut centre, mut half) =
@@ -479,10 +475,10 @@ fn pole_of_inaccessibility(polygon: &[[f64; 2]]) -> Option<([f64; 2], f64)> {
                     centre[0] - half[0] + 2.0 * half[0] * i as f64 / N as f64,
                     centre[1] - half[1] + 2.0 * half[1] * j as f64 / N as f64,
                 ];
-                if !inside(p) {
+                let d = signed_edge_distance(polygon, p);
+                if d <= 0.0 {
                     continue;
                 }
-                let d = edge_distance(p);
                 if best.is_none_or(|(_, r)| d > r) {
                     best = Some((p, d));
                 }

@@ -6,9 +6,10 @@
 //!    from the cutting job (CSV, JSON or DXF; [`layout`]).
 //! 2. **Pre-processing** ([`preprocess`]) — temporal median of `frames` (3) consecutive frames
 //!    where every frame is valid (Fig. 4), then the world-frame ROI crop (§3.2).
-//! 3. **Per part** ([`analysis`]) — circle in the depth map around the part's known position,
-//!    RANSAC + SVD plane, tilt against the sheet normal, `aligned` / `tilted` / `fallen` /
-//!    `absent` / `not_visible` with the numbers behind it (§3.3).
+//! 3. **Per part** ([`analysis`]) — the part's footprint from the layout mapped into the depth
+//!    map at its known position, RANSAC + SVD plane, tilt against the sheet normal; for an empty
+//!    cut-out the floor below it; `aligned` / `tilted` / `fallen` / `absent` / `not_visible` with
+//!    the numbers behind it (§3.3).
 //! 4. **Tool frame** — Eq. 4–5 at the part centre, and an approach pose along the normal.
 //! 5. **Outputs** — [`SheetReport`] (text table, JSON, the common [`Report`]), the Fig. 6b
 //!    picture ([`annotate_depth`]), the [`SheetLocator`] for transports, and the Table 1
@@ -129,6 +130,8 @@ fn part_target(p: &PartResult) -> TargetReport {
     put("circle_pixels", Some(p.circle_pixels as f64));
     put("valid_points", Some(p.valid_points as f64));
     put("inliers", Some(p.inliers as f64));
+    put("floor_points", Some(p.floor_points as f64));
+    put("floor_height_mm", p.floor_height_mm);
     let score = if p.circle_pixels > 0 { (p.inliers as f64 / p.circle_pixels as f64).min(1.0) } else { 0.0 };
     TargetReport {
         id: p.id,
