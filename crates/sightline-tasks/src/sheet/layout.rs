@@ -5,14 +5,16 @@
 //! * CSV with a header, columns `id,x_m,y_m,shape,width_m,height_m` (any order, extra columns
 //!   ignored) — the `layout.csv` that `sightline sim` writes (shapes `rect`, `disc`, `l`);
 //! * JSON, either an array of parts or `{"parts": [...]}`, each with the same fields;
-//! * DXF (the nesting drawing): every closed `LWPOLYLINE`/`POLYLINE` and every `CIRCLE` is a
-//!   contour; contours inside another contour are holes of that part and are skipped; when one
-//!   contour encloses all the others it is the sheet outline and is skipped too. A part's centre
-//!   is its contour's area centroid, its size the contour's bounding box, ids are 1, 2, … in file
-//!   order. Lengths are converted with the header's `$INSUNITS` (millimetres when unset, as
-//!   cutting jobs are). An open polyline is an error; polyline bulges (arcs) are approximated by
-//!   their chord; `LINE`/`ARC` chains are not assembled into contours (they are counted in
-//!   [`Layout::notes`]).
+//! * DXF (the nesting drawing): every closed `LWPOLYLINE`/`POLYLINE`, every `CIRCLE` and every
+//!   chain of `LINE`/`ARC` entities whose endpoints meet within [`CHAIN_TOLERANCE_M`] and close
+//!   into a loop is a contour; contours inside another contour are holes of that part and are
+//!   skipped; when one contour encloses all the others it is the sheet outline and is skipped
+//!   too. A part's centre is its contour's area centroid, its size the contour's bounding box,
+//!   ids are 1, 2, … in file order (polylines and circles, then the chains). Lengths are
+//!   converted with the header's `$INSUNITS` (millimetres when unset, as cutting jobs are). An
+//!   open polyline is an error, and so is a `LINE`/`ARC` chain that does not close (the error
+//!   names its first entity and the loose end); polyline bulges and `ARC`s are approximated by
+//!   chords (an arc by chords of at most [`ARC_CHORD_DEG`]); zero-length lines are skipped.
 //!
 //! Every error names the file and, for tables, the row (1-based, counting the header as row 1).
 
@@ -281,6 +283,7 @@ impl Layout {
             _ => 0.001,
         };
         let mut contours: Vec<Contour> = Vec::new();
+        let mut segments: Vec<Segment> = Vec::new();
         let mut notes = Vec::new();
         let (mut bulges, mut ignored) = (0usize, 0usize);
         for (index, entity) in drawing.entities().enumerate() {
@@ -324,14 +327,50 @@ impl Layout {
                         radius: r,
                     });
                 }
+                EntityType::Line(line) => {
+                    let points =
+                        vec![[line.p1.x * unit_m, line.p1.y * unit_m], [line.p2.x * unit_m, line.p2.y * unit_m]];
+                    if distance(points[0], points[1]) <= CHAIN_TOLERANCE_M {
+                        ignored += 1;
+                    } else {
+                        segments.push(Segment { points, what: what("LINE") });
+                    }
+                }
+                EntityType::Arc(arc) => {
+                    let r = arc.radius * unit_m;
+                    if r.is_nan() || r <= 0.0 {
+                        return Err(bad(source, format!("{} has radius {}", what("ARC"), arc.radius)));
+                    }
+                    let mut span = (arc.end_angle - arc.start_angle).rem_euclid(360.0);
+                    if span == 0.0 {
+                        span = 360.0;
+                    }
+                    let chords = (span / ARC_CHORD_DEG).ceil().max(1.0) as usize;
+                    let (cx, cy) = (arc.center.x * unit_m, arc.center.y * unit_m);
+                    let points = (0..=chords)
+                        .map(|k| {
+                            let a = (arc.start_angle + span * k as f64 / chords as f64).to_radians();
+                            [cx + r * a.cos(), cy + r * a.sin()]
+                        })
+                        .collect();
+                    segments.push(Segment { points, what: what("ARC") });
+                }
                 _ => ignored += 1,
             }
         }
+        let chained = segments.len();
+        let chains = chain_segments(segments, source)?;
+        if !chains.is_empty() {
+            notes.push(format!("{chained} LINE/ARC entities assembled into {} closed contours", chains.len()));
+        }
+        contours.extend(chains);
         if bulges > 0 {
             notes.push(format!("{bulges} polyline bulges (arcs) approximated by their chords"));
         }
         if ignored > 0 {
-            notes.push(format!("{ignored} entities that are not closed polylines or circles ignored"));
+            notes.push(format!(
+                "{ignored} entities that are not closed polylines, circles, lines or arcs (or are zero-length lines) ignored"
+            ));
         }
         // Contours inside another are holes; one that encloses all others is the sheet outline.
         let mut keep: Vec<bool> = vec![true; contours.len()];
@@ -428,6 +467,75 @@ impl Layout {
         }
         out
     }
+}
+
+/// Endpoints of DXF `LINE`/`ARC` entities closer than this join into one contour, metres.
+pub const CHAIN_TOLERANCE_M: f64 = 1e-5;
+
+/// Largest angle of one chord approximating a DXF `ARC`, degrees.
+pub const ARC_CHORD_DEG: f64 = 5.0;
+
+fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+/// One DXF `LINE` or `ARC` as a polyline (sheet frame, metres), to be chained.
+struct Segment {
+    points: Vec<[f64; 2]>,
+    what: String,
+}
+
+/// Joins segments end to end (either direction) into closed loops; a chain that cannot be
+/// continued before it closes is an error naming its first entity and its loose end.
+fn chain_segments(segments: Vec<Segment>, source: &str) -> Result<Vec<Contour>, TaskError> {
+    let mut used = vec![false; segments.len()];
+    let mut contours = Vec::new();
+    for first in 0..segments.len() {
+        if used[first] {
+            continue;
+        }
+        used[first] = true;
+        let mut points = segments[first].points.clone();
+        let mut count = 1;
+        while let (Some(&start), Some(&end)) = (points.first(), points.last()) {
+            if points.len() > 2 && distance(start, end) <= CHAIN_TOLERANCE_M {
+                points.pop();
+                break;
+            }
+            let next = (0..segments.len()).find_map(|i| {
+                let s = &segments[i].points;
+                match (used[i], s.first(), s.last()) {
+                    (false, Some(&a), _) if distance(a, end) <= CHAIN_TOLERANCE_M => Some((i, false)),
+                    (false, _, Some(&b)) if distance(b, end) <= CHAIN_TOLERANCE_M => Some((i, true)),
+                    _ => None,
+                }
+            });
+            let Some((i, reversed)) = next else {
+                return Err(bad(
+                    source,
+                    format!(
+                        "open chain of {count} LINE/ARC entities starting at {}: its end ({:.3}, {:.3}) mm meets no other \
+                         LINE or ARC within {} mm; parts must be closed contours",
+                        segments[first].what,
+                        1000.0 * end[0],
+                        1000.0 * end[1],
+                        1000.0 * CHAIN_TOLERANCE_M
+                    ),
+                ));
+            };
+            used[i] = true;
+            count += 1;
+            let s = &segments[i].points;
+            if reversed {
+                points.extend(s.iter().rev().skip(1));
+            } else {
+                points.extend(s.iter().skip(1));
+            }
+        }
+        let what = format!("the chain of {count} LINE/ARC entities starting at {}", segments[first].what);
+        contours.push(Contour::polygon(points, what, source)?);
+    }
+    Ok(contours)
 }
 
 /// Distance from `p` to the closed polygon's boundary, positive inside and negative outside
