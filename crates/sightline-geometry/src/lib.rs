@@ -25,7 +25,7 @@ pub use error::GeometryError;
 pub use kabsch::{KabschFit, kabsch};
 pub use plane::{Plane, PlaneEstimator, PlaneFit, Ray, fit_plane};
 pub use ransac::{Estimator, RansacConfig, RansacError, RansacFit, ransac};
-pub use registration::{DepthRegistration, NoDepth, NoDepthReason};
+pub use registration::{DepthRegistration, NoDepth, NoDepthReason, PixelWindow};
 pub use robot_pose::{PoseFormat, RobotPose};
 pub use tool_frame::tool_frame;
 pub use transform::RigidTransform;

@@ -25,7 +25,13 @@ pub enum NoDepthReason {
     InvalidDepth,
     /// The frame carries no depth image at all.
     NoDepthImage,
+    /// The pixel lies outside the window the depth was registered for
+    /// ([`DepthRegistration::with_projector_in`]).
+    OutsideRegisteredWindow,
 }
+
+/// A rectangle of color pixels `[x0, y0, x1, y1)`.
+pub type PixelWindow = [u32; 4];
 
 /// No depth for a pixel, and why.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, thiserror::Error)]
@@ -43,7 +49,10 @@ pub struct DepthRegistration {
     color_camera: PinholeCamera,
     depth_camera: PinholeCamera,
     depth_from_color: RigidTransform,
-    /// z in the color camera frame per color pixel, NaN where nothing landed.
+    /// The color pixels registered, `[x0, y0, x1, y1)`.
+    window: PixelWindow,
+    /// z in the color camera frame per color pixel of the window, row by row, NaN where
+    /// nothing landed.
     z_in_color: Vec<f32>,
 }
 
@@ -70,6 +79,21 @@ impl DepthRegistration {
         color_camera: &PinholeCamera,
         color_from_depth: &RigidTransform,
     ) -> Result<Self, GeometryError> {
+        let all = [0, 0, color_camera.width, color_camera.height];
+        Self::with_projector_in(depth, projector, color_camera, color_from_depth, all)
+    }
+
+    /// As [`DepthRegistration::with_projector`] for the color pixels of `window` only (clipped
+    /// to the image): when only a few regions are queried (the marks found in a frame) the
+    /// z-buffer is that much smaller. Queries outside give
+    /// [`NoDepthReason::OutsideRegisteredWindow`].
+    pub fn with_projector_in(
+        depth: &DepthImage,
+        projector: &BackProjector,
+        color_camera: &PinholeCamera,
+        color_from_depth: &RigidTransform,
+        window: PixelWindow,
+    ) -> Result<Self, GeometryError> {
         let depth_camera = projector.camera();
         depth_camera.validate()?;
         color_camera.validate()?;
@@ -82,18 +106,22 @@ impl DepthRegistration {
                 found: depth.as_slice().len(),
             });
         }
-        let (cw, ch) = (color_camera.width as usize, color_camera.height as usize);
-        let mut z_in_color = vec![f32::NAN; cw * ch];
+        let x1 = window[2].min(color_camera.width);
+        let y1 = window[3].min(color_camera.height);
+        let window = [window[0].min(x1), window[1].min(y1), x1, y1];
+        let (x0, y0) = (f64::from(window[0]), f64::from(window[1]));
+        let (ww, wh) = ((window[2] - window[0]) as usize, (window[3] - window[1]) as usize);
+        let mut z_in_color = vec![f32::NAN; ww * wh];
         let cloud = projector.project(depth)?;
         let m = color_from_depth.to_matrix().cast::<f32>();
         for p in cloud.valid_points() {
             let q = m.transform_point(p);
             let Some(px) = color_camera.project(&q.cast::<f64>()) else { continue };
-            let (u, v) = (px.x.round(), px.y.round());
-            if u < 0.0 || v < 0.0 || u >= cw as f64 || v >= ch as f64 {
+            let (u, v) = (px.x.round() - x0, px.y.round() - y0);
+            if u < 0.0 || v < 0.0 || u >= ww as f64 || v >= wh as f64 {
                 continue;
             }
-            let slot = &mut z_in_color[v as usize * cw + u as usize];
+            let slot = &mut z_in_color[v as usize * ww + u as usize];
             if slot.is_nan() || q.z < *slot {
                 *slot = q.z;
             }
@@ -102,6 +130,7 @@ impl DepthRegistration {
             color_camera: *color_camera,
             depth_camera: *depth_camera,
             depth_from_color: color_from_depth.inverse(),
+            window,
             z_in_color,
         })
     }
@@ -123,14 +152,18 @@ impl DepthRegistration {
         if !self.color_camera.contains(pixel) {
             return Err(NoDepth { pixel: *pixel, reason: NoDepthReason::OutsideColorImage });
         }
-        let r = radius.min(10) as i64;
-        let (w, h) = (self.color_camera.width as i64, self.color_camera.height as i64);
+        let [x0, y0, x1, y1] = self.window.map(i64::from);
         let (cu, cv) = (pixel.x.round() as i64, pixel.y.round() as i64);
+        if cu < x0 || cv < y0 || cu >= x1 || cv >= y1 {
+            return Err(NoDepth { pixel: *pixel, reason: NoDepthReason::OutsideRegisteredWindow });
+        }
+        let r = radius.min(10) as i64;
+        let w = x1 - x0;
         let mut samples = [0f32; 441];
         let mut count = 0;
-        for v in (cv - r).max(0)..=(cv + r).min(h - 1) {
-            for u in (cu - r).max(0)..=(cu + r).min(w - 1) {
-                let z = self.z_in_color[(v * w + u) as usize];
+        for v in (cv - r).max(y0)..=(cv + r).min(y1 - 1) {
+            for u in (cu - r).max(x0)..=(cu + r).min(x1 - 1) {
+                let z = self.z_in_color[((v - y0) * w + (u - x0)) as usize];
                 if !z.is_nan() {
                     samples[count] = z;
                     count += 1;

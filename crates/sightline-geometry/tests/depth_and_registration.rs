@@ -1,6 +1,7 @@
 //! Depth encodings (seed 003 Eq. 1, NYU, TUM, SUN), back-projection (Eq. 2) and color→depth
 //! registration, checked against closed-form values.
 
+use sightline_geometry::cloud::BackProjector;
 use sightline_geometry::depth::{DepthRange, KINECT_V1_INVALID};
 use sightline_geometry::{
     DepthEncoding, DepthImage, DepthRegistration, NoDepthReason, PinholeCamera, Pixel, Plane, Point3, Ray,
@@ -108,4 +109,29 @@ fn registration_finds_the_point_behind_a_color_pixel() {
     assert_eq!(hole.reason, NoDepthReason::InvalidDepth);
     let off_image = registration.point_at(&Pixel::new(-10.0, 5.0), 3).unwrap_err();
     assert_eq!(off_image.reason, NoDepthReason::OutsideColorImage);
+
+    // Registered for a window only: the same answers inside it (window edges included), a
+    // reason outside it.
+    let projector = BackProjector::new(&depth_camera);
+    let window = [600, 250, 1400, 850];
+    let part =
+        DepthRegistration::with_projector_in(&depth, &projector, &color_camera, &color_from_depth, window).unwrap();
+    for pixel in
+        [Pixel::new(960.0, 540.0), Pixel::new(700.0, 300.0), Pixel::new(1300.0, 800.0), Pixel::new(600.0, 250.0)]
+    {
+        assert_eq!(part.point_at(&pixel, 3).unwrap(), registration.point_at(&pixel, 3).unwrap(), "{pixel:?}");
+    }
+    assert_eq!(part.point_at(&hole_pixel, 3).unwrap_err().reason, NoDepthReason::InvalidDepth);
+    let beyond = part.point_at(&Pixel::new(1500.0, 540.0), 3).unwrap_err();
+    assert_eq!(beyond.reason, NoDepthReason::OutsideRegisteredWindow);
+    // A window past the image is clipped, not a panic.
+    let clipped = DepthRegistration::with_projector_in(
+        &depth,
+        &projector,
+        &color_camera,
+        &color_from_depth,
+        [1000, 700, 5000, 5000],
+    )
+    .unwrap();
+    assert!(clipped.point_at(&Pixel::new(1200.0, 1070.0), 1).is_ok());
 }

@@ -60,7 +60,7 @@ use detect::{Hit, MarkSearch, ReferencePool, point_in_polygon};
 use rectify::{DetectionSpace, TopView};
 use sightline_geometry::cloud::BackProjector;
 use sightline_geometry::{
-    DepthRegistration, NoDepth, NoDepthReason, PinholeCamera, Plane, Point3, RigidTransform, Vector3,
+    DepthRegistration, NoDepth, NoDepthReason, PinholeCamera, PixelWindow, Plane, Point3, RigidTransform, Vector3,
 };
 use sightline_scene::Frame;
 use sightline_sim::MarkKind;
@@ -363,12 +363,14 @@ impl Locator for LabwareLocator {
             match (&frame.depth, &frame.rig.depth) {
                 (Some(depth), Some(depth_camera)) => {
                     let projector = self.depth_rays(depth_camera)?;
+                    let window = self.depth_window(&detections, &marks, &space);
                     Some(
-                        DepthRegistration::with_projector(
+                        DepthRegistration::with_projector_in(
                             depth,
                             &projector,
                             &frame.rig.color,
                             &frame.rig.color_from_depth,
+                            window,
                         )
                         .map_err(TaskError::Geometry)?,
                     )
@@ -432,6 +434,28 @@ impl Locator for LabwareLocator {
         }
         timings.push(("total".to_string(), ms(start)));
         Ok(Report { task: "labware".to_string(), frame_index: frame.index, targets, timings_ms: timings })
+    }
+}
+
+impl LabwareLocator {
+    /// The colour pixels depth is needed for: the bounding box of every accepted detection,
+    /// plus the lookup window and a margin (the z-buffer is a fraction of the frame's).
+    fn depth_window(&self, detections: &[Detection], marks: &[&TaughtMark], space: &DetectionSpace) -> PixelWindow {
+        let margin = 2.0 * f64::from(self.config.depth.window_radius_px) + 8.0;
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for d in detections.iter().filter(|d| d.verdict.is_ok()) {
+            let (w, h) = marks[d.hit.mark].size_px_f64();
+            let Some(image) = localize::image_mark(&d.hit.homography, space, w, h) else { continue };
+            for p in image.corners {
+                lo = [lo[0].min(p.x), lo[1].min(p.y)];
+                hi = [hi[0].max(p.x), hi[1].max(p.y)];
+            }
+        }
+        if !(lo[0].is_finite() && hi[0].is_finite()) {
+            return [0, 0, 0, 0];
+        }
+        let clamp = |v: f64| v.max(0.0).min(f64::from(u32::MAX)) as u32;
+        [clamp(lo[0] - margin), clamp(lo[1] - margin), clamp(hi[0] + margin + 1.0), clamp(hi[1] + margin + 1.0)]
     }
 }
 
