@@ -8,7 +8,7 @@
 //! nothing), see BENCH_NOTES.md.
 
 use crate::VisionError;
-use crate::features::Descriptor;
+use crate::features::{Descriptor, KeyPoint};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -120,29 +120,42 @@ pub fn match_descriptors(
     Ok(matches)
 }
 
-/// Train descriptors grouped by keypoint orientation, so that a query is compared only with
-/// those whose orientation lies within a bound of its own. Under a known bound on the rotation
-/// between the two images (marks seen upright in a top view) this skips most of the scan, and
-/// the ratio test runs among the candidates that could be the same point.
+/// Which train descriptors a query may meet in [`match_by_orientation`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct KeypointBound {
+    /// Largest rotation between the images, radians.
+    pub max_rotation_rad: f32,
+    /// Only keypoints of the same pyramid level meet (the images have the same scale).
+    pub same_level: bool,
+}
+
+/// Train descriptors grouped by keypoint orientation (and pyramid level), so that a query is
+/// compared only with those whose orientation lies within a bound of its own. Under a known
+/// bound on the rotation between the two images (marks seen upright in a top view, at the
+/// scale they were taught) this skips most of the scan, and the ratio test runs among the
+/// candidates that could be the same point.
 #[derive(Debug, Clone)]
 pub struct OrientationIndex {
+    bound: KeypointBound,
+    /// Angle bins per level.
+    angle_bins: usize,
     /// Bin width, radians (at least the rotation bound).
     bin_width: f32,
     /// Train indices, bin by bin.
     order: Vec<usize>,
     /// `descriptors[order[i]]`, contiguous per bin.
     sorted: Vec<Descriptor>,
-    /// Bin `b` is `sorted[starts[b]..starts[b + 1]]`.
+    /// Bin `b` is `sorted[starts[b]..starts[b + 1]]`; bins are level-major.
     starts: Vec<usize>,
 }
 
 impl OrientationIndex {
-    /// Indexes `descriptors` by their keypoints' `angles` (radians) for rotations up to
-    /// `max_rotation_rad` between query and train.
+    /// Indexes `descriptors` by their `keypoints`' orientation (and level) for `bound`.
     ///
-    /// Errors: [`VisionError::InvalidParameter`] for a bound that is not positive and finite or
-    /// a length mismatch.
-    pub fn new(descriptors: &[Descriptor], angles: &[f32], max_rotation_rad: f32) -> Result<Self, VisionError> {
+    /// Errors: [`VisionError::InvalidParameter`] for a rotation bound that is not positive and
+    /// finite or a length mismatch.
+    pub fn new(descriptors: &[Descriptor], keypoints: &[KeyPoint], bound: KeypointBound) -> Result<Self, VisionError> {
+        let max_rotation_rad = bound.max_rotation_rad;
         if !(max_rotation_rad.is_finite() && max_rotation_rad > 0.0) {
             return Err(VisionError::InvalidParameter {
                 name: "max_rotation_rad",
@@ -150,44 +163,63 @@ impl OrientationIndex {
                 reason: "must be positive and finite",
             });
         }
-        if descriptors.len() != angles.len() {
+        if descriptors.len() != keypoints.len() {
             return Err(VisionError::InvalidParameter {
-                name: "angles",
-                value: angles.len() as f64,
-                reason: "need one angle per descriptor",
+                name: "keypoints",
+                value: keypoints.len() as f64,
+                reason: "need one keypoint per descriptor",
             });
         }
         // Fewer than three bins cannot exclude anything: one bin holding everything.
         let tau = std::f32::consts::TAU;
-        let bins = ((tau / max_rotation_rad).floor() as usize).max(1);
-        let bins = if bins < 3 { 1 } else { bins };
-        let bin_width = tau / bins as f32;
-        let bin_of = |a: f32| ((a.rem_euclid(tau) / bin_width) as usize).min(bins - 1);
-        let mut order: Vec<usize> = (0..descriptors.len()).collect();
-        order.sort_by_key(|&i| bin_of(angles[i]));
-        let mut starts = vec![0usize; bins + 1];
-        for &i in &order {
-            starts[bin_of(angles[i]) + 1] += 1;
+        let angle_bins = ((tau / max_rotation_rad).floor() as usize).max(1);
+        let angle_bins = if angle_bins < 3 { 1 } else { angle_bins };
+        let levels =
+            if bound.same_level { keypoints.iter().map(|k| usize::from(k.level) + 1).max().unwrap_or(1) } else { 1 };
+        let mut index = Self {
+            bound,
+            angle_bins,
+            bin_width: tau / angle_bins as f32,
+            order: (0..descriptors.len()).collect(),
+            sorted: Vec::new(),
+            starts: vec![0usize; levels * angle_bins + 1],
+        };
+        let bins: Vec<usize> = keypoints.iter().map(|k| index.bin_of(k)).collect();
+        index.order.sort_by_key(|&i| bins[i]);
+        for &b in &bins {
+            index.starts[b + 1] += 1;
         }
-        for b in 0..bins {
-            starts[b + 1] += starts[b];
+        for b in 0..levels * angle_bins {
+            index.starts[b + 1] += index.starts[b];
         }
-        let sorted = order.iter().map(|&i| descriptors[i]).collect();
-        Ok(Self { bin_width, order, sorted, starts })
+        index.sorted = index.order.iter().map(|&i| descriptors[i]).collect();
+        Ok(index)
     }
 
-    fn bins(&self) -> usize {
-        self.starts.len() - 1
+    fn angle_bin(&self, angle: f32) -> usize {
+        ((angle.rem_euclid(std::f32::consts::TAU) / self.bin_width) as usize).min(self.angle_bins - 1)
     }
 
-    /// Nearest and second-nearest train descriptor among those of orientation near `angle`:
-    /// `(train index, best, second)`.
-    fn best_two(&self, q: &Descriptor, angle: f32) -> (usize, u32, u32) {
-        let bins = self.bins();
-        let own = ((angle.rem_euclid(std::f32::consts::TAU) / self.bin_width) as usize).min(bins - 1);
-        let neighbours = if bins == 1 { vec![0] } else { vec![(own + bins - 1) % bins, own, (own + 1) % bins] };
+    fn level_base(&self, level: u8) -> Option<usize> {
+        if !self.bound.same_level {
+            return Some(0);
+        }
+        let base = usize::from(level) * self.angle_bins;
+        (base < self.starts.len() - 1).then_some(base)
+    }
+
+    fn bin_of(&self, k: &KeyPoint) -> usize {
+        self.level_base(k.level).unwrap_or(0) + self.angle_bin(k.angle)
+    }
+
+    /// Nearest and second-nearest train descriptor among those near keypoint `k`:
+    /// `(train index, best, second)`; `best` is `u32::MAX` when there is none.
+    fn best_two(&self, q: &Descriptor, k: &KeyPoint) -> (usize, u32, u32) {
         let (mut best_i, mut best, mut second) = (0usize, u32::MAX, u32::MAX);
-        for b in neighbours {
+        let Some(base) = self.level_base(k.level) else { return (0, best, second) };
+        let (n, own) = (self.angle_bins, self.angle_bin(k.angle));
+        let neighbours = if n == 1 { vec![0] } else { vec![(own + n - 1) % n, own, (own + 1) % n] };
+        for b in neighbours.into_iter().map(|a| base + a) {
             let (start, end) = (self.starts[b], self.starts[b + 1]);
             if start == end {
                 continue;
@@ -205,15 +237,15 @@ impl OrientationIndex {
     }
 }
 
-/// [`match_descriptors`] against an [`OrientationIndex`]: each query (with its keypoint's
-/// orientation in `query_angles`) meets only train descriptors of similar orientation.
+/// [`match_descriptors`] against an [`OrientationIndex`]: each query (with its keypoint in
+/// `query_keypoints`) meets only train descriptors within the index's bound.
 /// Cross-check is not offered here.
 ///
 /// Errors: as [`match_descriptors`]; [`VisionError::InvalidParameter`] for `cross_check` or a
 /// length mismatch.
 pub fn match_by_orientation(
     query: &[Descriptor],
-    query_angles: &[f32],
+    query_keypoints: &[KeyPoint],
     index: &OrientationIndex,
     config: &MatchConfig,
 ) -> Result<Vec<Match>, VisionError> {
@@ -223,11 +255,11 @@ pub fn match_by_orientation(
     if index.sorted.is_empty() {
         return Err(VisionError::EmptyFeatureSet { which: "train" });
     }
-    if query.len() != query_angles.len() {
+    if query.len() != query_keypoints.len() {
         return Err(VisionError::InvalidParameter {
-            name: "query_angles",
-            value: query_angles.len() as f64,
-            reason: "need one angle per query descriptor",
+            name: "query_keypoints",
+            value: query_keypoints.len() as f64,
+            reason: "need one keypoint per query descriptor",
         });
     }
     if config.cross_check {
@@ -240,10 +272,10 @@ pub fn match_by_orientation(
     check_ratio(config)?;
     Ok(query
         .par_iter()
-        .zip(query_angles.par_iter())
+        .zip(query_keypoints.par_iter())
         .enumerate()
-        .filter_map(|(qi, (q, &angle))| {
-            let (ti, best, second) = index.best_two(q, angle);
+        .filter_map(|(qi, (q, k))| {
+            let (ti, best, second) = index.best_two(q, k);
             accept(config, qi, ti, best, second)
         })
         .collect())
@@ -290,8 +322,11 @@ mod tests {
     #[test]
     fn orientation_index_agrees_with_brute_force_within_the_bound() {
         let train: Vec<Descriptor> = (0..400).map(desc).collect();
-        let angles: Vec<f32> = (0..400).map(|i| (i as f32 * 0.61).rem_euclid(6.2) - 3.1).collect();
-        let index = OrientationIndex::new(&train, &angles, 30f32.to_radians()).expect("index");
+        let keypoint = |angle: f32, level: u8| KeyPoint { x: 0.0, y: 0.0, angle, response: 1.0, level, size: 31.0 };
+        let train_keypoints: Vec<KeyPoint> =
+            (0..400).map(|i| keypoint((i as f32 * 0.61).rem_euclid(6.2) - 3.1, (i % 3) as u8)).collect();
+        let bound = KeypointBound { max_rotation_rad: 30f32.to_radians(), same_level: true };
+        let index = OrientationIndex::new(&train, &train_keypoints, bound).expect("index");
         // Queries: copies of train[k] with 12 bits flipped, seen rotated by up to ±25°.
         let query: Vec<Descriptor> = (0..100)
             .map(|k| {
@@ -302,22 +337,30 @@ mod tests {
                 d
             })
             .collect();
-        let query_angles: Vec<f32> =
-            (0..100).map(|k| angles[4 * k] + ((k as f32 / 99.0) * 50.0 - 25.0).to_radians()).collect();
+        let rotated = |k: usize, extra: f32| {
+            let t = train_keypoints[4 * k];
+            keypoint(t.angle + ((k as f32 / 99.0) * 50.0 - 25.0).to_radians() + extra, t.level)
+        };
+        let query_keypoints: Vec<KeyPoint> = (0..100).map(|k| rotated(k, 0.0)).collect();
         let config = MatchConfig::default();
-        let by_orientation = match_by_orientation(&query, &query_angles, &index, &config).expect("match");
+        let by_orientation = match_by_orientation(&query, &query_keypoints, &index, &config).expect("match");
         let brute = match_descriptors(&query, &train, &config).expect("match");
         assert_eq!(by_orientation.len(), 100);
         for (a, b) in by_orientation.iter().zip(&brute) {
             assert_eq!((a.query, a.train, a.distance), (b.query, b.train, b.distance));
             assert_eq!(a.train, 4 * a.query);
         }
-        // A query rotated by 180° finds nothing of its own.
-        let flipped: Vec<f32> = query_angles.iter().map(|a| a + std::f32::consts::PI).collect();
+        // Rotated by 180°, or on another pyramid level, a query finds nothing of its own.
+        let flipped: Vec<KeyPoint> = (0..100).map(|k| rotated(k, std::f32::consts::PI)).collect();
         let far = match_by_orientation(&query, &flipped, &index, &config).expect("match");
         assert!(far.iter().all(|m| m.train != 4 * m.query));
-        assert!(OrientationIndex::new(&train, &angles, 0.0).is_err());
-        assert!(match_by_orientation(&query, &query_angles[..3], &index, &config).is_err());
+        let other_level: Vec<KeyPoint> =
+            query_keypoints.iter().map(|k| KeyPoint { level: (k.level + 1) % 3, ..*k }).collect();
+        let off = match_by_orientation(&query, &other_level, &index, &config).expect("match");
+        assert!(off.iter().all(|m| m.train != 4 * m.query));
+        let zero = KeypointBound { max_rotation_rad: 0.0, same_level: false };
+        assert!(OrientationIndex::new(&train, &train_keypoints, zero).is_err());
+        assert!(match_by_orientation(&query, &query_keypoints[..3], &index, &config).is_err());
     }
 
     #[test]

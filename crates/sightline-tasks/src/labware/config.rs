@@ -201,7 +201,9 @@ pub struct LabwareConfig {
     /// Largest rotation of a mark against its reference, degrees: a scene keypoint is compared
     /// only with reference keypoints of similar orientation (a quarter of the scan at 30°).
     /// The top view shows the marks upright (racks sit in holders; ±2° yaw in the simulator),
-    /// and keypoint orientations scatter by ±10–20° on blurred texture. `None` compares all.
+    /// and keypoint orientations scatter by ±10–20° on blurred texture. With the top view
+    /// (marks at the scale they were taught) only keypoints of the same pyramid level meet as
+    /// well. `None` compares all.
     pub max_rotation_deg: Option<f64>,
     /// Homography RANSAC (`inlier_threshold` in detection-image pixels; seeded).
     pub ransac: RansacConfig,

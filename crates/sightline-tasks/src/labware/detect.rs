@@ -12,7 +12,9 @@ use sightline_vision::VisionError;
 use sightline_vision::features::Descriptor;
 use sightline_vision::features::Features;
 use sightline_vision::homography::{Correspondence, Homography, QuadCheck, estimate_homography};
-use sightline_vision::matching::{Match, MatchConfig, OrientationIndex, match_by_orientation, match_descriptors};
+use sightline_vision::matching::{
+    KeypointBound, Match, MatchConfig, OrientationIndex, match_by_orientation, match_descriptors,
+};
 use std::fmt;
 
 /// Why a candidate is not a detection. Every variant carries the numbers that decided.
@@ -194,26 +196,21 @@ pub(crate) struct ReferencePool {
 }
 
 impl ReferencePool {
-    pub fn new(marks: &[TaughtMark], max_rotation_deg: Option<f64>) -> Result<Self, VisionError> {
-        let (mut descriptors, mut owner, mut offsets, mut angles) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    pub fn new(marks: &[TaughtMark], bound: Option<KeypointBound>) -> Result<Self, VisionError> {
+        let (mut descriptors, mut owner, mut offsets, mut keypoints) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for (m, mark) in marks.iter().enumerate() {
             offsets.push(descriptors.len());
             descriptors.extend_from_slice(&mark.descriptors);
             owner.extend(std::iter::repeat_n(m, mark.descriptors.len()));
-            angles.extend(mark.keypoints.iter().map(|k| k.angle));
+            keypoints.extend_from_slice(&mark.keypoints);
         }
-        let by_orientation = max_rotation_deg
-            .map(|deg| OrientationIndex::new(&descriptors, &angles, deg.to_radians() as f32))
-            .transpose()?;
+        let by_orientation = bound.map(|b| OrientationIndex::new(&descriptors, &keypoints, b)).transpose()?;
         Ok(Self { descriptors, owner, offsets, by_orientation })
     }
 
     fn matches(&self, scene: &Features, config: &MatchConfig) -> Result<Vec<Match>, VisionError> {
         match &self.by_orientation {
-            Some(index) => {
-                let angles: Vec<f32> = scene.keypoints.iter().map(|k| k.angle).collect();
-                match_by_orientation(&scene.descriptors, &angles, index, config)
-            }
+            Some(index) => match_by_orientation(&scene.descriptors, &scene.keypoints, index, config),
             None => match_descriptors(&scene.descriptors, &self.descriptors, config),
         }
     }

@@ -149,7 +149,11 @@ impl LabwareLocator {
                 ),
             });
         }
-        let references = ReferencePool::new(catalog.marks(), config.max_rotation_deg)
+        let bound = config.max_rotation_deg.map(|deg| sightline_vision::matching::KeypointBound {
+            max_rotation_rad: deg.to_radians() as f32,
+            same_level: config.rectify.is_some(),
+        });
+        let references = ReferencePool::new(catalog.marks(), bound)
             .map_err(|e| TaskError::BadInput { source_name: "labware config".into(), message: e.to_string() })?;
         Ok(Self { catalog, config, references, top_view: Mutex::new(None), depth_rays: Mutex::new(None) })
     }
