@@ -9,6 +9,7 @@
 
 use crate::Shared;
 use crate::engine::{FrameEntry, LatestReport};
+use crate::exchange::Sent;
 use axum::Router;
 use axum::extract::{Request, State};
 use axum::http::{StatusCode, header};
@@ -19,7 +20,6 @@ use axum::routing::get;
 use futures_util::Stream;
 use serde_json::json;
 use std::convert::Infallible;
-use std::net::SocketAddr;
 use std::sync::{Arc, Mutex, PoisonError};
 use tokio::sync::broadcast::error::RecvError;
 
@@ -47,28 +47,22 @@ fn publish(shared: &Shared, event: serde_json::Value, keep: bool) {
 }
 
 /// Records one request and its reply for the page.
-pub(crate) fn exchange(
-    shared: &Shared,
-    client: u64,
-    peer: &SocketAddr,
-    request: &str,
-    reply: &str,
-    code: &str,
-    latency_ms: f64,
-) {
-    if let Some(info) = shared.clients.lock().unwrap_or_else(PoisonError::into_inner).get_mut(&client) {
+pub(crate) fn exchange(shared: &Shared, sent: &Sent<'_>, code: &str) {
+    if let Some(client) = sent.client
+        && let Some(info) = shared.clients.lock().unwrap_or_else(PoisonError::into_inner).get_mut(&client)
+    {
         info.requests += 1;
-        info.last = clip(request);
+        info.last = clip(sent.request);
     }
     let event = json!({
         "type": "exchange",
         "t_ms": shared.started.elapsed().as_secs_f64() * 1000.0,
-        "client": client,
-        "peer": peer.to_string(),
-        "request": clip(request),
-        "reply": clip(reply),
+        "client": sent.client,
+        "peer": sent.peer,
+        "request": clip(sent.request),
+        "reply": clip(sent.reply),
         "code": code,
-        "latency_ms": latency_ms,
+        "latency_ms": sent.latency_ms,
     });
     publish(shared, event, true);
 }
@@ -113,7 +107,7 @@ fn report_json(latest: &LatestReport, overlay: bool) -> serde_json::Value {
 
 /// Forwards every new report to the page.
 pub(crate) async fn forward_reports(shared: Arc<Shared>) -> Result<(), crate::ServerError> {
-    let mut reports = shared.engine.subscribe_reports();
+    let mut reports = shared.engine.subscribe_latest();
     let mut shutdown = shared.shutdown.clone();
     loop {
         tokio::select! {
@@ -173,7 +167,7 @@ async fn state(State(dash): State<Arc<Dash>>) -> Response {
         .iter()
         .filter_map(|text| serde_json::from_str(text).ok())
         .collect();
-    let latest = shared.engine.subscribe_reports().borrow().clone();
+    let latest = shared.engine.subscribe_latest().borrow().clone();
     let body = json!({
         "tcp_addr": shared.tcp_addr.to_string(),
         "http_addr": shared.http_addr.map(|a| a.to_string()),
@@ -219,7 +213,7 @@ async fn events(State(dash): State<Arc<Dash>>) -> Sse<impl Stream<Item = Result<
 
 async fn picture(State(dash): State<Arc<Dash>>) -> Response {
     let shared = &dash.shared;
-    let latest = shared.engine.subscribe_reports().borrow().clone();
+    let latest = shared.engine.subscribe_latest().borrow().clone();
     let frame = shared.engine.latest_frame();
     let (key, job): (String, Box<dyn FnOnce() -> image::RgbImage + Send>) = match (latest, &shared.annotate) {
         (Some(latest), Some(annotate)) => {

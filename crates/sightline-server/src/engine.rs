@@ -1,5 +1,7 @@
-//! The newest frame, the locator behind a bounded blocking pool, and the per-(frame, query)
-//! report cache: 64 clients asking the same thing on the same frame cost one locate.
+//! The newest frame, the locator behind a bounded blocking pool, the per-(frame, query) report
+//! cache, and the background locate of every new frame: each frame is located once, for every
+//! target, as soon as it arrives, and requests are answered from the newest completed report,
+//! so clients on a live source do not wait for a locate (`NEXT` still waits for the next one).
 
 use crate::protocol::ErrorCode;
 use crate::source::{FrameSource, SourcePoll};
@@ -9,10 +11,15 @@ use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
+#[cfg(feature = "zenoh")]
+use tokio::sync::broadcast;
 use tokio::sync::{OnceCell, Semaphore, watch};
 
-/// Most distinct queries cached per frame; further ones are computed without caching.
+/// Most (frame, query) reports cached; further ones are computed without caching.
 const MAX_CACHED_QUERIES: usize = 256;
+/// Reports queued for a slow subscriber (the Zenoh publisher) before it skips some.
+#[cfg(feature = "zenoh")]
+const REPORT_QUEUE: usize = 64;
 
 /// A frame as received from the source. `generation` counts frames received (from 1), so a
 /// looping replay's frames stay distinct in the cache although their indices repeat.
@@ -44,7 +51,7 @@ pub(crate) struct Answer {
     pub cached: bool,
 }
 
-/// The newest report, for the dashboard; `serial` increases with every locator run.
+/// A report as it was made; `serial` increases with every locator run.
 #[derive(Debug)]
 pub(crate) struct LatestReport {
     pub serial: u64,
@@ -52,10 +59,18 @@ pub(crate) struct LatestReport {
     pub computed: Arc<Computed>,
 }
 
+/// The background locate of every target on one frame.
+struct Prefetched {
+    entry: Arc<FrameEntry>,
+    result: LocateResult,
+}
+
+/// Reports by (frame generation, query). Entries of frames older than the newest completed
+/// background locate are dropped: no request is answered from those frames any more.
 #[derive(Default)]
 struct Cache {
-    generation: u64,
-    entries: HashMap<String, Arc<OnceCell<LocateResult>>>,
+    floor: u64,
+    entries: HashMap<(u64, String), Arc<OnceCell<LocateResult>>>,
 }
 
 /// Source health, for `STATUS` and the dashboard.
@@ -69,11 +84,17 @@ pub(crate) struct Engine {
     locator: Arc<dyn Locator>,
     frames: watch::Receiver<Option<Arc<FrameEntry>>>,
     cache: Mutex<Cache>,
+    completed: Mutex<Option<Arc<Prefetched>>>,
     permits: Arc<Semaphore>,
     wait_timeout: Duration,
     pub locates: AtomicU64,
     pub health: Arc<SourceHealth>,
-    reports: watch::Sender<Option<Arc<LatestReport>>>,
+    serial: AtomicU64,
+    /// The newest report, for the dashboard.
+    latest: watch::Sender<Option<Arc<LatestReport>>>,
+    /// Every report, for the Zenoh publisher.
+    #[cfg(feature = "zenoh")]
+    reports: broadcast::Sender<Arc<LatestReport>>,
 }
 
 fn ms(d: Duration) -> f64 {
@@ -109,11 +130,15 @@ impl Engine {
             locator,
             frames,
             cache: Mutex::new(Cache::default()),
+            completed: Mutex::new(None),
             permits: Arc::new(Semaphore::new(workers.max(1))),
             wait_timeout,
             locates: AtomicU64::new(0),
             health,
-            reports: watch::Sender::new(None),
+            serial: AtomicU64::new(0),
+            latest: watch::Sender::new(None),
+            #[cfg(feature = "zenoh")]
+            reports: broadcast::channel(REPORT_QUEUE).0,
         }
     }
 
@@ -125,7 +150,14 @@ impl Engine {
         self.frames.borrow().clone()
     }
 
-    pub fn subscribe_reports(&self) -> watch::Receiver<Option<Arc<LatestReport>>> {
+    /// The newest report (for the dashboard).
+    pub fn subscribe_latest(&self) -> watch::Receiver<Option<Arc<LatestReport>>> {
+        self.latest.subscribe()
+    }
+
+    /// Every report from now on (for the Zenoh publisher).
+    #[cfg(feature = "zenoh")]
+    pub fn subscribe_reports(&self) -> broadcast::Receiver<Arc<LatestReport>> {
         self.reports.subscribe()
     }
 
@@ -145,25 +177,58 @@ impl Engine {
         }
     }
 
-    /// Locates `query` on the newest (or next) frame, through the cache.
+    fn completed(&self) -> Option<Arc<Prefetched>> {
+        self.completed.lock().unwrap_or_else(PoisonError::into_inner).clone()
+    }
+
+    /// Locates `query`: without `next` from the newest completed report of every target (or,
+    /// before the first one, the one being made); with `next` from the report of the first
+    /// frame newer than the newest at call time. A query that report does not answer (an
+    /// unknown kind or id, a failed locate) gets its own locate on the same frame, whose error
+    /// is the application's own.
     pub async fn locate(&self, query: TargetQuery, next: bool) -> Result<Answer, Failure> {
-        let entry = self.frame(next).await?;
-        let cell = {
-            let mut cache = self.cache.lock().unwrap_or_else(PoisonError::into_inner);
-            if entry.generation > cache.generation {
-                cache.generation = entry.generation;
-                cache.entries.clear();
-            }
-            let key = query_key(&query);
-            match cache.entries.get(&key) {
-                Some(cell) if entry.generation == cache.generation => cell.clone(),
-                _ if entry.generation == cache.generation && cache.entries.len() < MAX_CACHED_QUERIES => {
-                    cache.entries.entry(key).or_default().clone()
-                }
-                // An older frame than the cache's, or a full cache: not shared.
-                _ => Arc::new(OnceCell::new()),
+        let (entry, (all, ran)) = match self.completed().filter(|_| !next) {
+            Some(done) => (done.entry.clone(), (done.result.clone(), false)),
+            None => {
+                let entry = self.frame(next).await?;
+                let all = self.cached(&entry, &TargetQuery::All).await;
+                (entry, all)
             }
         };
+        let covered = all.as_ref().ok().and_then(|c| covered(&c.report, &query).map(|t| (c.clone(), t)));
+        if let Some((computed, targets)) = covered {
+            return Ok(Answer { entry, computed, targets, cached: !ran });
+        }
+        if query == TargetQuery::All {
+            // `all` is the error of this very query.
+            return Err(all.err().unwrap_or((ErrorCode::Internal, "report vanished".to_string())));
+        }
+        let (result, ran) = self.cached(&entry, &query).await;
+        let computed = result?;
+        let targets = select_targets(&computed.report, &query)?;
+        Ok(Answer { entry, computed, targets, cached: !ran })
+    }
+
+    /// The shared cell of (frame, query), or a private one for a frame no longer cached or a
+    /// full cache.
+    fn cell(&self, generation: u64, query: &TargetQuery) -> Arc<OnceCell<LocateResult>> {
+        let mut cache = self.cache.lock().unwrap_or_else(PoisonError::into_inner);
+        let key = (generation, query_key(query));
+        if generation < cache.floor {
+            return Arc::new(OnceCell::new());
+        }
+        if let Some(cell) = cache.entries.get(&key) {
+            return cell.clone();
+        }
+        if cache.entries.len() >= MAX_CACHED_QUERIES {
+            return Arc::new(OnceCell::new());
+        }
+        cache.entries.entry(key).or_default().clone()
+    }
+
+    /// The report of `query` on `entry` through the cache, and whether this call ran it.
+    async fn cached(&self, entry: &Arc<FrameEntry>, query: &TargetQuery) -> (LocateResult, bool) {
+        let cell = self.cell(entry.generation, query);
         let mut ran = false;
         let result = cell
             .get_or_init(|| {
@@ -172,9 +237,36 @@ impl Engine {
             })
             .await
             .clone();
-        let computed = result?;
-        let targets = select_targets(&computed.report, &query)?;
-        Ok(Answer { entry, computed, targets, cached: !ran })
+        (result, ran)
+    }
+
+    /// Locates every target of each new frame as soon as it arrives (frames that come while a
+    /// locate runs are skipped but the newest) and keeps the newest completed report, until
+    /// `shutdown` turns true.
+    pub async fn prefetch(&self, mut shutdown: watch::Receiver<bool>) {
+        let mut frames = self.frames.clone();
+        let mut done = 0u64;
+        loop {
+            let newer = tokio::select! {
+                _ = shutdown.wait_for(|&stop| stop) => return,
+                newer = frames.wait_for(|f| f.as_ref().is_some_and(|e| e.generation > done)) => {
+                    newer.map(|f| f.clone())
+                }
+            };
+            let Ok(Some(entry)) = newer else { return };
+            done = entry.generation;
+            let result = tokio::select! {
+                _ = shutdown.wait_for(|&stop| stop) => return,
+                (result, _) = self.cached(&entry, &TargetQuery::All) => result,
+            };
+            {
+                let mut cache = self.cache.lock().unwrap_or_else(PoisonError::into_inner);
+                cache.floor = entry.generation;
+                cache.entries.retain(|(generation, _), _| *generation >= entry.generation);
+            }
+            *self.completed.lock().unwrap_or_else(PoisonError::into_inner) =
+                Some(Arc::new(Prefetched { entry, result }));
+        }
     }
 
     async fn compute(&self, entry: Arc<FrameEntry>, query: TargetQuery) -> LocateResult {
@@ -200,12 +292,32 @@ impl Engine {
         })?;
         self.locates.fetch_add(1, Ordering::Relaxed);
         let computed = Arc::new(Computed { report: result.map_err(|e| task_failure(&e))?, recognition_ms: ms(took) });
-        let computed_for_dashboard = computed.clone();
-        self.reports.send_modify(|latest| {
-            let serial = latest.as_ref().map_or(1, |l| l.serial + 1);
-            *latest = Some(Arc::new(LatestReport { serial, entry, computed: computed_for_dashboard }));
+        let serial = self.serial.fetch_add(1, Ordering::Relaxed) + 1;
+        let made = Arc::new(LatestReport { serial, entry, computed: computed.clone() });
+        self.latest.send_if_modified(|latest| {
+            // Reports of an older frame finishing late do not replace a newer one.
+            let newer = latest.as_ref().is_none_or(|l| l.entry.generation <= made.entry.generation);
+            if newer {
+                *latest = Some(made.clone());
+            }
+            newer
         });
+        // No subscriber is fine.
+        #[cfg(feature = "zenoh")]
+        let _ = self.reports.send(made);
         Ok(computed)
+    }
+}
+
+/// The targets of `report` that answer `query`, if it has them.
+fn covered(report: &Report, query: &TargetQuery) -> Option<Vec<TargetReport>> {
+    match query {
+        TargetQuery::All => Some(report.targets.clone()),
+        TargetQuery::Kind(kind) => {
+            let targets: Vec<TargetReport> = report.targets.iter().filter(|t| &t.kind == kind).cloned().collect();
+            (!targets.is_empty()).then_some(targets)
+        }
+        TargetQuery::One { kind, id } => report.target(kind, *id).map(|t| vec![t.clone()]),
     }
 }
 

@@ -23,6 +23,23 @@ pub enum ServerError {
         /// The address.
         addr: SocketAddr,
     },
+    /// A Zenoh listen endpoint off loopback without `allow_open`: Zenoh queries carry no token.
+    #[error(
+        "refusing to listen for Zenoh on {endpoint}: Zenoh queries carry no token; listen on loopback and connect to \
+         a router, or allow_open"
+    )]
+    OpenZenoh {
+        /// The endpoint.
+        endpoint: String,
+    },
+    /// Zenoh failed: opening the session, declaring a key, closing.
+    #[error("zenoh: {what}: {message}")]
+    Zenoh {
+        /// What was being done.
+        what: &'static str,
+        /// Zenoh's error.
+        message: String,
+    },
     /// A configuration value that cannot work.
     #[error("server configuration: {0}")]
     Config(String),

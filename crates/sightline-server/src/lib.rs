@@ -3,9 +3,10 @@
 //!
 //! The server is given a [`FrameSource`] (a replayed or watched scene folder, the simulator
 //! behind an [`FnSource`]), an application as an `Arc<dyn Locator>` and, optionally, a function
-//! that draws a report on its frame. It keeps the newest frame, answers each request from it
-//! (or from the next one, with `NEXT`), runs the application on a bounded blocking pool and
-//! caches the report per (frame, query). `docs/PROTOCOL.md` is the protocol reference.
+//! that draws a report on its frame. It keeps the newest frame, locates every target on each
+//! new frame in the background as soon as it arrives, answers each request from the newest
+//! completed report (or from the next frame's, with `NEXT`), runs the application on a
+//! bounded blocking pool and caches reports per (frame, query). `docs/PROTOCOL.md` is the protocol reference.
 //!
 //! ```no_run
 //! # async fn demo(locator: std::sync::Arc<dyn sightline_tasks::Locator>) -> Result<(), sightline_server::ServerError> {
@@ -24,14 +25,19 @@ pub mod bench;
 mod dashboard;
 mod engine;
 mod error;
+mod exchange;
 pub mod protocol;
 pub mod source;
 mod tcp;
+#[cfg(feature = "zenoh")]
+mod zenoh_transport;
 
 pub use bench::{BenchResult, bench_clients};
 pub use error::ServerError;
 pub use protocol::{ErrorCode, Mode, ProtocolError, Reply, Request, format_reply, parse_request};
 pub use source::{DirectoryWatch, FnSource, FrameSource, SceneReplay, SourceError, SourcePoll};
+#[cfg(feature = "zenoh")]
+pub use zenoh_transport::{DEFAULT_ZENOH_PORT, ZenohConfig};
 
 use audit::{AuditLog, AuditRecord};
 use engine::{Engine, SourceHealth};
@@ -93,6 +99,9 @@ pub struct ServerConfig {
     pub place_kind: String,
     /// Locator runs at once (0 = one per core).
     pub workers: usize,
+    /// Join a Zenoh network: the locate queryable and the detections publisher.
+    #[cfg(feature = "zenoh")]
+    pub zenoh: Option<ZenohConfig>,
 }
 
 impl Default for ServerConfig {
@@ -114,6 +123,8 @@ impl Default for ServerConfig {
             grasp_kind: "labware".to_string(),
             place_kind: "holder".to_string(),
             workers: 0,
+            #[cfg(feature = "zenoh")]
+            zenoh: None,
         }
     }
 }
@@ -140,6 +151,10 @@ impl ServerConfig {
         }
         if let Some(port) = self.http_port.filter(|_| open(self.http_bind)) {
             return Err(ServerError::InsecureBind { addr: SocketAddr::new(self.http_bind, port) });
+        }
+        #[cfg(feature = "zenoh")]
+        if let Some(zenoh) = &self.zenoh {
+            zenoh.check(self.allow_open)?;
         }
         Ok(())
     }
@@ -222,6 +237,11 @@ impl Server {
             None => None,
         };
         let http_addr = http.as_ref().map(|(_, addr)| *addr);
+        #[cfg(feature = "zenoh")]
+        let zenoh = match &config.zenoh {
+            Some(zenoh) => Some(zenoh_transport::open(zenoh).await?),
+            None => None,
+        };
         let audit = match &config.audit {
             Some(path) => AuditLog::open(path).map_err(|source| ServerError::Audit { path: path.clone(), source })?,
             None => AuditLog::disabled(),
@@ -266,6 +286,15 @@ impl Server {
                 Ok(())
             }),
         ));
+        let prefetch_shared = shared.clone();
+        let prefetch_shutdown = shared.shutdown.clone();
+        tasks.push((
+            "prefetch",
+            tokio::spawn(async move {
+                prefetch_shared.engine.prefetch(prefetch_shutdown).await;
+                Ok(())
+            }),
+        ));
         let tcp_shared = shared.clone();
         tasks.push((
             "tcp",
@@ -274,6 +303,10 @@ impl Server {
                 Ok(())
             }),
         ));
+        #[cfg(feature = "zenoh")]
+        if let Some(zenoh) = zenoh {
+            tasks.push(("zenoh", tokio::spawn(zenoh_transport::serve(zenoh, shared.clone()))));
+        }
         if let Some((listener, _)) = http {
             tasks.push(("dashboard", tokio::spawn(dashboard::serve(listener, shared.clone()))));
             tasks.push(("dashboard reports", tokio::spawn(dashboard::forward_reports(shared.clone()))));

@@ -470,9 +470,12 @@ pub struct Located {
     pub task: Task,
     /// Index of the frame it was computed on.
     pub frame_index: usize,
+    /// Age of that frame when the reply was made, ms: time since the server received it.
+    pub frame_age_ms: f64,
     /// Wall time of the application on that frame, ms (the same for every client it served).
     pub recognition_ms: f64,
-    /// True when the report came from the cache (another request on the same frame ran it).
+    /// True when this request did not run the application itself: the report came from the
+    /// background locate of the frame or from another request on the same frame.
     pub cached: bool,
     /// The targets asked for (exactly one for a text request).
     pub targets: Vec<TargetReport>,
@@ -584,7 +587,8 @@ fn format_text(seq: Option<u32>, reply: &Reply, format: PoseFormat) -> String {
     out
 }
 
-/// `TASK kind id state actionable score format v1..vn recognition_ms frame_index reason…`
+/// `TASK kind id state actionable score format v1..vn recognition_ms frame_index frame_age_ms
+/// reason…`
 fn push_target_text(out: &mut String, located: &Located, target: &TargetReport, format: PoseFormat) {
     let _ = write!(
         out,
@@ -602,7 +606,13 @@ fn push_target_text(out: &mut String, located: &Located, target: &TargetReport, 
         }
         None => (0..format.value_count()).for_each(|_| out.push_str(" -")),
     }
-    let _ = write!(out, " {:.1} {}", finite_or_zero(located.recognition_ms), located.frame_index);
+    let _ = write!(
+        out,
+        " {:.1} {} {:.0}",
+        finite_or_zero(located.recognition_ms),
+        located.frame_index,
+        finite_or_zero(located.frame_age_ms)
+    );
     push_free_text(out, &target.reason);
 }
 
@@ -685,6 +695,7 @@ fn format_json(seq: Option<u32>, reply: &Reply, format: PoseFormat) -> String {
                 "ok": true,
                 "cmd": located.task.name().to_ascii_lowercase(),
                 "frame_index": located.frame_index,
+                "frame_age_ms": finite_or_zero(located.frame_age_ms),
                 "recognition_ms": located.recognition_ms,
                 "cached": located.cached,
                 "format": format,

@@ -1,12 +1,10 @@
 //! The TCP side: accepting connections, `\n` framing with a line limit, one task per
-//! connection answering its requests in order, the audit record written before each reply.
+//! connection answering its requests in order (through [`crate::exchange`]).
 
-use crate::audit::{AuditRecord, show_bytes};
-use crate::protocol::{
-    Command, ErrorCode, Located, Mode, ProtocolError, Reply, StatusInfo, Task, format_reply, parse_request_limited,
-};
+use crate::audit::AuditRecord;
+use crate::exchange::{self, Sent, Session};
+use crate::protocol::{ErrorCode, Mode, ProtocolError, Reply, format_reply, parse_request_limited};
 use crate::{ClientInfo, Shared};
-use sightline_geometry::PoseFormat;
 use std::io;
 use std::net::SocketAddr;
 use std::sync::atomic::Ordering;
@@ -106,41 +104,29 @@ async fn send(write: &mut OwnedWriteHalf, line: &str, timeout: Duration) -> bool
     matches!(tokio::time::timeout(timeout, write.write_all(&bytes)).await, Ok(Ok(())))
 }
 
-/// The per-connection state a request may change.
-struct Session {
-    format: PoseFormat,
-    authed: bool,
-}
-
-/// What handling one line produced.
-struct Outcome {
-    reply: String,
-    seq: Option<u32>,
-    code: &'static str,
-    close: bool,
-    frame_index: Option<usize>,
-    pose: Option<Vec<f64>>,
-    /// The request carried the token.
-    secret: bool,
-}
-
 async fn connection(stream: TcpStream, peer: SocketAddr, id: u64, shared: Arc<Shared>) {
     let _ = stream.set_nodelay(true);
     let config = &shared.config;
+    let peer_text = peer.to_string();
     let (read, mut write) = stream.into_split();
     let admitted = {
         let mut clients = shared.clients.lock().unwrap_or_else(PoisonError::into_inner);
         let admitted = clients.len() < config.max_clients;
         if admitted {
-            let info =
-                ClientInfo { id, peer: peer.to_string(), connected_unix: unix_now(), requests: 0, last: String::new() };
+            let info = ClientInfo {
+                id,
+                peer: peer_text.clone(),
+                connected_unix: unix_now(),
+                requests: 0,
+                last: String::new(),
+            };
             clients.insert(id, info);
         }
         admitted
     };
     let mut record = AuditRecord::now("connect");
     record.client = Some(id);
-    record.peer = Some(peer.to_string());
+    record.peer = Some(peer_text.clone());
     if !admitted {
         let reply = format_reply(
             None,
@@ -157,7 +143,7 @@ async fn connection(stream: TcpStream, peer: SocketAddr, id: u64, shared: Arc<Sh
     crate::dashboard::clients_changed(&shared);
 
     let mut lines = LineReader::new(read, config.max_line);
-    let mut session = Session { format: config.default_format, authed: config.token.is_none() };
+    let mut session = Session::new(config);
     let mut shutdown = shared.shutdown.clone();
     let why = loop {
         let read = tokio::select! {
@@ -183,32 +169,23 @@ async fn connection(stream: TcpStream, peer: SocketAddr, id: u64, shared: Arc<Sh
             Ok(Ok(Some(line))) => line,
         };
         let started = Instant::now();
-        let outcome = handle(&line, &mut session, &shared).await;
-        let latency_ms = started.elapsed().as_secs_f64() * 1000.0;
-        let request_text = match &line {
-            // The token is not written to the log or shown on the dashboard.
-            RawLine::Complete(_) if outcome.secret => {
-                outcome.seq.map_or("AUTH ***".to_string(), |seq| format!("{seq} AUTH ***"))
-            }
-            RawLine::Complete(bytes) => show_bytes(bytes, config.max_line),
+        let outcome = exchange::answer(parse(&line, config.max_line), &mut session, &shared).await;
+        let reply = outcome.line(outcome.mode, session.format);
+        let request = match &line {
+            RawLine::Complete(bytes) => outcome.shown_request(bytes, config.max_line),
             RawLine::TooLong { len, .. } => format!("({len} bytes, over the limit)"),
         };
-        let mut record = AuditRecord::now("exchange");
-        record.client = Some(id);
-        record.peer = Some(peer.to_string());
-        record.seq = outcome.seq;
-        record.request = Some(request_text.clone());
-        record.reply = Some(outcome.reply.clone());
-        record.code = Some(outcome.code);
-        record.frame_index = outcome.frame_index;
-        record.format = Some(session.format.name());
-        record.pose = outcome.pose.clone();
-        record.latency_ms = Some(latency_ms);
-        // Written before the reply goes out: a pose a robot received is always in the log.
-        shared.audit.write(&record).await;
-        shared.requests.fetch_add(1, Ordering::Relaxed);
-        crate::dashboard::exchange(&shared, id, &peer, &request_text, &outcome.reply, outcome.code, latency_ms);
-        if !send(&mut write, &outcome.reply, config.write_timeout).await {
+        let sent = Sent {
+            client: Some(id),
+            peer: &peer_text,
+            request: &request,
+            reply: &reply,
+            mode: outcome.mode,
+            format: session.format,
+            latency_ms: started.elapsed().as_secs_f64() * 1000.0,
+        };
+        exchange::record(&shared, &outcome, sent).await;
+        if !send(&mut write, &reply, config.write_timeout).await {
             break "client gone before its reply";
         }
         if outcome.close {
@@ -222,122 +199,26 @@ async fn connection(stream: TcpStream, peer: SocketAddr, id: u64, shared: Arc<Sh
     shared.clients.lock().unwrap_or_else(PoisonError::into_inner).remove(&id);
     let mut record = AuditRecord::now("disconnect");
     record.client = Some(id);
-    record.peer = Some(peer.to_string());
+    record.peer = Some(peer_text);
     record.note = Some(why.to_string());
     shared.audit.write_later(&record);
     crate::dashboard::clients_changed(&shared);
 }
 
-/// Compares without stopping at the first difference.
-fn same_token(a: &str, b: &str) -> bool {
-    a.len() == b.len() && a.bytes().zip(b.bytes()).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
-}
-
-async fn handle(line: &RawLine, session: &mut Session, shared: &Shared) -> Outcome {
-    let config = &shared.config;
-    let parsed = match line {
-        RawLine::Complete(bytes) => parse_request_limited(bytes, config.max_line),
+/// The request of one framed line.
+fn parse(line: &RawLine, max_line: usize) -> Result<crate::Request, ProtocolError> {
+    match line {
+        RawLine::Complete(bytes) => parse_request_limited(bytes, max_line),
         RawLine::TooLong { len, ended } => Err(ProtocolError {
             seq: None,
             mode: Mode::Text,
             code: ErrorCode::LineTooLong,
             message: if *ended {
-                format!("line of {len} bytes, limit {}", config.max_line)
+                format!("line of {len} bytes, limit {max_line}")
             } else {
                 format!("over {len} bytes without a newline, closing")
             },
         }),
-    };
-    let request = match parsed {
-        Ok(request) => request,
-        Err(e) => return outcome(e.seq, e.mode, e.reply(), session.format, false),
-    };
-    let (seq, mode) = (request.seq, request.mode);
-    let error = |code, message: String| Reply::Error { code, message };
-    if !session.authed && !matches!(request.command, Command::Auth(_) | Command::Quit) {
-        let reply = error(ErrorCode::AuthRequired, "send AUTH <token> first".into());
-        return outcome(seq, mode, reply, session.format, false);
-    }
-    let secret = matches!(request.command, Command::Auth(_));
-    let (reply, close) = match request.command {
-        Command::Ping => (Reply::Pong, false),
-        Command::Help => (Reply::Help, false),
-        Command::Quit => (Reply::Bye, true),
-        Command::Format(format) => {
-            session.format = format;
-            (Reply::Format(format), false)
-        }
-        Command::Auth(token) => match &config.token {
-            Some(expected) if !same_token(&token, expected) => {
-                (error(ErrorCode::AuthFailed, "wrong token, closing".into()), true)
-            }
-            _ => {
-                session.authed = true;
-                (Reply::Auth, false)
-            }
-        },
-        Command::Status => (Reply::Status(status(shared, session.format)), false),
-        Command::Locate { task, target, next } => {
-            let default_kind = if task == Task::Place { &config.place_kind } else { &config.grasp_kind };
-            let query = target.resolve(default_kind);
-            match shared.engine.locate(query, next).await {
-                Err((code, message)) => (error(code, message), false),
-                Ok(answer) => {
-                    let frame_index = Some(answer.entry.frame.index);
-                    let blocked =
-                        (task != Task::Locate).then(|| answer.targets.iter().find(|t| !t.actionable)).flatten();
-                    let reply = match blocked {
-                        Some(t) => {
-                            error(ErrorCode::NotActionable, format!("{} {} {}: {}", t.kind, t.id, t.state, t.reason))
-                        }
-                        None => Reply::Located(Located {
-                            task,
-                            frame_index: answer.entry.frame.index,
-                            recognition_ms: answer.computed.recognition_ms,
-                            cached: answer.cached,
-                            targets: answer.targets,
-                            timings_ms: answer.computed.report.timings_ms.clone(),
-                        }),
-                    };
-                    let mut out = outcome(seq, mode, reply, session.format, false);
-                    out.frame_index = frame_index;
-                    return out;
-                }
-            }
-        }
-    };
-    Outcome { secret, ..outcome(seq, mode, reply, session.format, close) }
-}
-
-fn outcome(seq: Option<u32>, mode: Mode, reply: Reply, format: PoseFormat, close: bool) -> Outcome {
-    let pose = match &reply {
-        Reply::Located(located) => match located.targets.as_slice() {
-            // The values as sent: rounded as printed on a text line, in full in JSON.
-            [target] => target.pose.as_ref().map(|p| match mode {
-                Mode::Json => format.encode(p).values,
-                Mode::Text => format.encode(p).to_string().split(' ').filter_map(|v| v.parse().ok()).collect(),
-            }),
-            _ => None,
-        },
-        _ => None,
-    };
-    let reply_line = format_reply(seq, mode, &reply, format);
-    Outcome { reply: reply_line, seq, code: reply.code(), close, frame_index: None, pose, secret: false }
-}
-
-fn status(shared: &Shared, format: PoseFormat) -> StatusInfo {
-    let latest = shared.engine.latest_frame();
-    StatusInfo {
-        task: shared.engine.task_name().to_string(),
-        source: shared.source_name.clone(),
-        frame_index: latest.as_ref().map(|e| e.frame.index),
-        frame_age_ms: latest.as_ref().map(|e| e.received.elapsed().as_secs_f64() * 1000.0),
-        frames: shared.engine.health.frames.load(Ordering::Relaxed),
-        clients: shared.clients.lock().unwrap_or_else(PoisonError::into_inner).len(),
-        requests: shared.requests.load(Ordering::Relaxed),
-        locates: shared.engine.locates.load(Ordering::Relaxed),
-        format,
-        source_error: shared.engine.health.last_error.lock().unwrap_or_else(PoisonError::into_inner).clone(),
     }
 }
 
@@ -373,12 +254,5 @@ mod tests {
         );
         let endless = vec![b'y'; 10 * DISCARD_FACTOR + 5];
         assert!(matches!(frame_all(&endless, 10).await.as_slice(), [RawLine::TooLong { ended: false, .. }]));
-    }
-
-    #[test]
-    fn tokens_compare_exactly() {
-        assert!(same_token("abc", "abc"));
-        assert!(!same_token("abc", "abd"));
-        assert!(!same_token("abc", "abcd"));
     }
 }

@@ -211,7 +211,11 @@ async fn faults_are_answered_and_the_server_keeps_serving() {
     wait_for_frame(&mut c).await;
     let reply = c.ask("1 LOCATE labware 2").await;
     assert!(reply.starts_with("1 OK LOCATE labware 2 no_depth 0 0.900 abb - - - - - - - "), "{reply}");
-    assert!(reply.ends_with(" 3 frame 3 has no depth image"), "{reply}");
+    let fields: Vec<&str> = reply.split(' ').collect();
+    // ... recognition_ms frame_index frame_age_ms reason
+    assert_eq!(fields[17], "3", "frame index: {reply}");
+    assert!(fields[18].parse::<u64>().is_ok(), "frame age in ms: {reply}");
+    assert!(reply.ends_with(" frame 3 has no depth image"), "{reply}");
     assert!(c.ask("2 GRASP 2").await.starts_with("2 ERR NOT_ACTIONABLE labware 2 no_depth"));
     assert!(c.ask("3 LOCATE strict 1").await.starts_with("3 ERR BAD_FRAME frame 3: no depth image"));
     // The application panicking is an error reply, not a dead server.

@@ -139,6 +139,7 @@ fn located(pose: Option<RigidTransform>) -> Reply {
     Reply::Located(Located {
         task: Task::Locate,
         frame_index: 42,
+        frame_age_ms: 130.6,
         recognition_ms: 12.34,
         cached: false,
         targets: vec![target(pose)],
@@ -179,21 +180,21 @@ fn replies_format_as_documented() {
             Some(17),
             located(Some(pose)),
             PoseFormat::Abb,
-            "17 OK LOCATE labware 8 found 1 0.971 abb 412.30 -83.10 120.00 1.000000 0.000000 0.000000 0.000000 12.3 42 \
+            "17 OK LOCATE labware 8 found 1 0.971 abb 412.30 -83.10 120.00 1.000000 0.000000 0.000000 0.000000 12.3 42 131 \
              mark matched: 41 inliers, tilt 1.2?",
         ),
         (
             Some(17),
             located(Some(pose)),
             PoseFormat::Ur,
-            "17 OK LOCATE labware 8 found 1 0.971 ur 0.41230 -0.08310 0.12000 0.000000 0.000000 0.000000 12.3 42 \
+            "17 OK LOCATE labware 8 found 1 0.971 ur 0.41230 -0.08310 0.12000 0.000000 0.000000 0.000000 12.3 42 131 \
              mark matched: 41 inliers, tilt 1.2?",
         ),
         (
             Some(18),
             located(None),
             PoseFormat::Kuka,
-            "18 OK LOCATE labware 8 found 0 0.971 kuka - - - - - - 12.3 42 mark matched: 41 inliers, tilt 1.2?",
+            "18 OK LOCATE labware 8 found 0 0.971 kuka - - - - - - 12.3 42 131 mark matched: 41 inliers, tilt 1.2?",
         ),
         (
             Some(9),
@@ -218,6 +219,7 @@ fn json_replies_carry_seq_pose_and_stay_ascii() {
     assert_eq!(value["ok"], true);
     assert_eq!(value["cmd"], "locate");
     assert_eq!(value["frame_index"], 42);
+    assert_eq!(value["frame_age_ms"], 130.6);
     assert_eq!(value["format"], "ros");
     let t = &value["targets"][0];
     assert_eq!(t["id"], 8);

@@ -55,6 +55,39 @@ pub struct Args {
     /// Simulator knobs (with --sim), e.g. `--set lighting=N_L`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
+    /// Also serve over Zenoh: the queryable `sightline/<cell>/locate` and the publisher
+    /// `sightline/<cell>/detections`.
+    #[cfg(feature = "zenoh")]
+    #[arg(long)]
+    zenoh: bool,
+    /// The cell name in the Zenoh keys.
+    #[cfg(feature = "zenoh")]
+    #[arg(long, default_value = "default", requires = "zenoh")]
+    zenoh_cell: String,
+    /// Zenoh endpoint to connect to (a router or peer), e.g. `tcp/192.168.1.5:7447`; repeatable.
+    #[cfg(feature = "zenoh")]
+    #[arg(long, value_name = "ENDPOINT", requires = "zenoh")]
+    zenoh_connect: Vec<String>,
+    /// Zenoh endpoint to listen on (default `tcp/127.0.0.1:7447`; loopback only); repeatable.
+    #[cfg(feature = "zenoh")]
+    #[arg(long, value_name = "ENDPOINT", requires = "zenoh")]
+    zenoh_listen: Vec<String>,
+    /// Find Zenoh peers by UDP multicast scouting (off by default).
+    #[cfg(feature = "zenoh")]
+    #[arg(long, requires = "zenoh")]
+    zenoh_scout: bool,
+}
+
+/// The Zenoh settings the arguments name, if `--zenoh`.
+#[cfg(feature = "zenoh")]
+fn zenoh_config(args: &Args) -> Option<sightline_server::ZenohConfig> {
+    let default = sightline_server::ZenohConfig::default();
+    args.zenoh.then(|| sightline_server::ZenohConfig {
+        cell: args.zenoh_cell.clone(),
+        connect: args.zenoh_connect.clone(),
+        listen: if args.zenoh_listen.is_empty() { default.listen.clone() } else { args.zenoh_listen.clone() },
+        multicast_scouting: args.zenoh_scout,
+    })
 }
 
 /// The frame source the arguments name.
@@ -93,6 +126,8 @@ pub fn run(args: Args) -> Result<()> {
         http_port: (args.http_port != 0).then_some(args.http_port),
         audit: args.audit.clone(),
         token: args.token.clone(),
+        #[cfg(feature = "zenoh")]
+        zenoh: zenoh_config(&args),
         ..ServerConfig::default()
     };
     let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
@@ -101,6 +136,15 @@ pub fn run(args: Args) -> Result<()> {
         println!("sightline serve: TCP line protocol on {}", server.tcp_addr());
         if let Some(http) = server.http_addr() {
             println!("dashboard: http://{http}/");
+        }
+        #[cfg(feature = "zenoh")]
+        if let Some(zenoh) = zenoh_config(&args) {
+            println!(
+                "zenoh: queryable {} (e.g. {}?kind=labware;id=1), detections on {}",
+                zenoh.locate_key(),
+                zenoh.locate_key(),
+                zenoh.detections_key()
+            );
         }
         println!(
             "try: printf '1 PING\\n2 LOCATE labware 1\\n' | nc {} {}",

@@ -1,0 +1,198 @@
+//! One request to one reply, whatever carried it (a TCP line, a Zenoh query): authentication,
+//! the commands, the engine, and the audit and dashboard record of the exchange. The
+//! transports only frame bytes and send the reply.
+
+use crate::audit::{AuditRecord, show_bytes};
+use crate::protocol::{Command, ErrorCode, Located, Mode, ProtocolError, Reply, StatusInfo, Task, format_reply};
+use crate::{ServerConfig, Shared};
+use sightline_geometry::PoseFormat;
+use std::sync::PoisonError;
+use std::sync::atomic::Ordering;
+
+/// The state a request may change: per connection on TCP, per query on Zenoh.
+pub(crate) struct Session {
+    pub format: PoseFormat,
+    pub authed: bool,
+}
+
+impl Session {
+    /// A new connection's state: the default format, authenticated when there is no token.
+    pub fn new(config: &ServerConfig) -> Self {
+        Self { format: config.default_format, authed: config.token.is_none() }
+    }
+}
+
+/// What answering one request produced.
+pub(crate) struct Outcome {
+    pub seq: Option<u32>,
+    /// How the request was written.
+    pub mode: Mode,
+    pub reply: Reply,
+    /// The transport ends the connection after the reply.
+    pub close: bool,
+    pub frame_index: Option<usize>,
+    /// The request carried the token.
+    pub secret: bool,
+}
+
+impl Outcome {
+    fn new(seq: Option<u32>, mode: Mode, reply: Reply) -> Self {
+        Self { seq, mode, reply, close: false, frame_index: None, secret: false }
+    }
+
+    /// The reply written in `mode` with poses in `format`.
+    pub fn line(&self, mode: Mode, format: PoseFormat) -> String {
+        format_reply(self.seq, mode, &self.reply, format)
+    }
+
+    /// The request as logged and shown: the token masked.
+    pub fn shown_request(&self, bytes: &[u8], max: usize) -> String {
+        match self.seq {
+            _ if !self.secret => show_bytes(bytes, max),
+            Some(seq) => format!("{seq} AUTH ***"),
+            None => "AUTH ***".to_string(),
+        }
+    }
+
+    /// The pose values a one-target reply in `mode` carries: rounded as printed on a text
+    /// line, in full in JSON.
+    fn pose(&self, mode: Mode, format: PoseFormat) -> Option<Vec<f64>> {
+        let Reply::Located(located) = &self.reply else { return None };
+        let [target] = located.targets.as_slice() else { return None };
+        target.pose.as_ref().map(|p| match mode {
+            Mode::Json => format.encode(p).values,
+            Mode::Text => format.encode(p).to_string().split(' ').filter_map(|v| v.parse().ok()).collect(),
+        })
+    }
+}
+
+/// Compares without stopping at the first difference.
+fn same_token(a: &str, b: &str) -> bool {
+    a.len() == b.len() && a.bytes().zip(b.bytes()).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+}
+
+/// Answers one parsed (or unparsable) request.
+pub(crate) async fn answer(
+    parsed: Result<crate::Request, ProtocolError>,
+    session: &mut Session,
+    shared: &Shared,
+) -> Outcome {
+    let config = &shared.config;
+    let request = match parsed {
+        Ok(request) => request,
+        Err(e) => return Outcome::new(e.seq, e.mode, e.reply()),
+    };
+    let (seq, mode) = (request.seq, request.mode);
+    let error = |code, message: String| Reply::Error { code, message };
+    if !session.authed && !matches!(request.command, Command::Auth(_) | Command::Quit) {
+        return Outcome::new(seq, mode, error(ErrorCode::AuthRequired, "send AUTH <token> first".into()));
+    }
+    let secret = matches!(request.command, Command::Auth(_));
+    let (reply, close, frame_index) = match request.command {
+        Command::Ping => (Reply::Pong, false, None),
+        Command::Help => (Reply::Help, false, None),
+        Command::Quit => (Reply::Bye, true, None),
+        Command::Format(format) => {
+            session.format = format;
+            (Reply::Format(format), false, None)
+        }
+        Command::Auth(token) => match &config.token {
+            Some(expected) if !same_token(&token, expected) => {
+                (error(ErrorCode::AuthFailed, "wrong token, closing".into()), true, None)
+            }
+            _ => {
+                session.authed = true;
+                (Reply::Auth, false, None)
+            }
+        },
+        Command::Status => (Reply::Status(status(shared, session.format)), false, None),
+        Command::Locate { task, target, next } => {
+            let default_kind = if task == Task::Place { &config.place_kind } else { &config.grasp_kind };
+            match shared.engine.locate(target.resolve(default_kind), next).await {
+                Err((code, message)) => (error(code, message), false, None),
+                Ok(answer) => {
+                    let blocked =
+                        (task != Task::Locate).then(|| answer.targets.iter().find(|t| !t.actionable)).flatten();
+                    let reply = match blocked {
+                        Some(t) => {
+                            error(ErrorCode::NotActionable, format!("{} {} {}: {}", t.kind, t.id, t.state, t.reason))
+                        }
+                        None => Reply::Located(Located {
+                            task,
+                            frame_index: answer.entry.frame.index,
+                            frame_age_ms: answer.entry.received.elapsed().as_secs_f64() * 1000.0,
+                            recognition_ms: answer.computed.recognition_ms,
+                            cached: answer.cached,
+                            targets: answer.targets,
+                            timings_ms: answer.computed.report.timings_ms.clone(),
+                        }),
+                    };
+                    (reply, false, Some(answer.entry.frame.index))
+                }
+            }
+        }
+    };
+    Outcome { close, frame_index, secret, ..Outcome::new(seq, mode, reply) }
+}
+
+/// One exchange as it went over the wire, for the record.
+pub(crate) struct Sent<'a> {
+    /// The TCP connection number; `None` for a Zenoh query.
+    pub client: Option<u64>,
+    pub peer: &'a str,
+    /// The request as logged ([`Outcome::shown_request`]).
+    pub request: &'a str,
+    pub reply: &'a str,
+    /// How the reply was written, and its pose format.
+    pub mode: Mode,
+    pub format: PoseFormat,
+    /// From the end of the request to the reply.
+    pub latency_ms: f64,
+}
+
+/// Writes the audit record of one exchange (before the reply goes out: a pose a robot received
+/// is always in the log), counts it and shows it on the dashboard.
+pub(crate) async fn record(shared: &Shared, outcome: &Outcome, sent: Sent<'_>) {
+    let mut record = AuditRecord::now("exchange");
+    record.client = sent.client;
+    record.peer = Some(sent.peer.to_string());
+    record.seq = outcome.seq;
+    record.request = Some(sent.request.to_string());
+    record.reply = Some(sent.reply.to_string());
+    record.code = Some(outcome.reply.code());
+    record.frame_index = outcome.frame_index;
+    record.format = Some(sent.format.name());
+    record.pose = outcome.pose(sent.mode, sent.format);
+    record.latency_ms = Some(sent.latency_ms);
+    shared.audit.write(&record).await;
+    shared.requests.fetch_add(1, Ordering::Relaxed);
+    crate::dashboard::exchange(shared, &sent, outcome.reply.code());
+}
+
+fn status(shared: &Shared, format: PoseFormat) -> StatusInfo {
+    let latest = shared.engine.latest_frame();
+    StatusInfo {
+        task: shared.engine.task_name().to_string(),
+        source: shared.source_name.clone(),
+        frame_index: latest.as_ref().map(|e| e.frame.index),
+        frame_age_ms: latest.as_ref().map(|e| e.received.elapsed().as_secs_f64() * 1000.0),
+        frames: shared.engine.health.frames.load(Ordering::Relaxed),
+        clients: shared.clients.lock().unwrap_or_else(PoisonError::into_inner).len(),
+        requests: shared.requests.load(Ordering::Relaxed),
+        locates: shared.engine.locates.load(Ordering::Relaxed),
+        format,
+        source_error: shared.engine.health.last_error.lock().unwrap_or_else(PoisonError::into_inner).clone(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tokens_compare_exactly() {
+        assert!(same_token("abc", "abc"));
+        assert!(!same_token("abc", "abd"));
+        assert!(!same_token("abc", "abcd"));
+    }
+}
