@@ -195,6 +195,37 @@ async fn one_locate_serves_every_client_on_the_same_frame() {
 }
 
 #[tokio::test]
+async fn one_background_locate_answers_every_target_of_a_frame() {
+    let locator = FakeLocator::new(Duration::from_millis(50));
+    let server = start(config(), Box::new(OneFrame(Some(tiny_frame(4, true)))), locator.clone()).await;
+    let addr = server.tcp_addr();
+    let mut c = Client::connect(addr).await;
+    wait_for_frame(&mut c).await;
+    let mut tasks = tokio::task::JoinSet::new();
+    let targets = KINDS.iter().flat_map(|&kind| (1..=8u32).map(move |id| (kind, id)));
+    for (seq, (kind, id)) in targets.enumerate() {
+        tasks.spawn(async move {
+            let mut c = Client::connect(addr).await;
+            let request = format!(r#"{{"seq":{seq},"cmd":"locate","kind":"{kind}","id":{id}}}"#);
+            (kind, id, c.ask(&request).await)
+        });
+    }
+    let mut ran_itself = 0;
+    while let Some(done) = tasks.join_next().await {
+        let (kind, id, reply) = done.expect("client task");
+        let v: serde_json::Value = serde_json::from_str(&reply).expect("JSON reply");
+        assert_eq!((v["targets"][0]["kind"].as_str(), v["targets"][0]["id"].as_u64()), (Some(kind), Some(id.into())));
+        assert_eq!(v["frame_index"], 4, "{v}");
+        assert!(v["frame_age_ms"].as_f64().is_some_and(|age| age >= 0.0), "{v}");
+        ran_itself += usize::from(v["cached"] == false);
+    }
+    // 16 different targets on one frame: one locate of every target, not 16 of one each.
+    assert_eq!(locator.calls(), 1);
+    assert!(ran_itself <= 1, "only a request that started the frame's locate ran it: {ran_itself}");
+    server.shutdown().await.expect("clean shutdown");
+}
+
+#[tokio::test]
 async fn faults_are_answered_and_the_server_keeps_serving() {
     // No frame yet.
     let server = start(config(), Box::new(NoFrames), FakeLocator::new(Duration::ZERO)).await;
