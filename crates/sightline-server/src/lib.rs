@@ -6,7 +6,9 @@
 //! that draws a report on its frame. It keeps the newest frame, locates every target on each
 //! new frame in the background as soon as it arrives, answers each request from the newest
 //! completed report (or from the next frame's, with `NEXT`), runs the application on a
-//! bounded blocking pool and caches reports per (frame, query). `docs/PROTOCOL.md` is the protocol reference.
+//! bounded blocking pool and caches reports per (frame, query). With the cargo feature `zenoh`
+//! it also answers the same requests over Zenoh and publishes every report.
+//! `docs/PROTOCOL.md` is the protocol reference.
 //!
 //! ```no_run
 //! # async fn demo(locator: std::sync::Arc<dyn sightline_tasks::Locator>) -> Result<(), sightline_server::ServerError> {

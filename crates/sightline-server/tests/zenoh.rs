@@ -23,6 +23,8 @@ async fn start_with_zenoh(cell: &str, cost: Duration) -> (Server, zenoh::Session
         ZenohConfig { cell: cell.to_string(), listen: vec![format!("tcp/127.0.0.1:{port}")], ..ZenohConfig::default() };
     let config = sightline_server::ServerConfig { http_port: None, zenoh: Some(zenoh), ..config() };
     let server = start(config, stream_source(Duration::from_millis(20)), FakeLocator::new(cost)).await;
+    // Queries before the first frame would be answered NO_FRAME.
+    wait_for_frame(&mut Client::connect(server.tcp_addr()).await).await;
     let mut peer = zenoh::Config::default();
     for (key, value) in [
         ("mode", "\"peer\"".to_string()),

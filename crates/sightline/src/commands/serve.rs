@@ -140,7 +140,8 @@ pub fn run(args: Args) -> Result<()> {
         #[cfg(feature = "zenoh")]
         if let Some(zenoh) = zenoh_config(&args) {
             println!(
-                "zenoh: queryable {} (e.g. {}?kind=labware;id=1), detections on {}",
+                "zenoh: listening on {}, queryable {} (e.g. {}?kind=labware;id=1), detections on {}",
+                zenoh.listen.join(", "),
                 zenoh.locate_key(),
                 zenoh.locate_key(),
                 zenoh.detections_key()
