@@ -224,9 +224,12 @@ impl Default for LabwareConfig {
             rectify: Some(RectifyConfig::default()),
             roi_band_px: None,
             // Many features, little spreading: the marks are the high-contrast texture of the
-            // view and must keep their corners (spreading feeds the plain bench instead).
+            // view and must keep their corners (spreading feeds the plain bench instead). 10 000
+            // and not 5000: an equalized band turns the floor's grain into the strongest
+            // texture, which took the budget from the dark lid marks (GS_HE 41 % → 85 %, every
+            // other condition at 100 % for lid and holder marks; +10 ms per frame).
             orb: OrbConfig {
-                n_features: 5000,
+                n_features: 10000,
                 scale_factor: 1.25,
                 n_levels: 3,
                 fast_threshold: 12,
