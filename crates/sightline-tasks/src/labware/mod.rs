@@ -60,7 +60,7 @@ use detect::{Hit, MarkSearch, ReferencePool, point_in_polygon};
 use rectify::{DetectionSpace, TopView};
 use sightline_geometry::cloud::BackProjector;
 use sightline_geometry::{
-    DepthRegistration, NoDepth, NoDepthReason, PinholeCamera, PixelWindow, Plane, Point3, RigidTransform, Vector3,
+    DepthRegistration, NoDepth, NoDepthReason, PinholeCamera, PixelWindow, Point3, RigidTransform, Vector3,
 };
 use sightline_scene::Frame;
 use sightline_sim::MarkKind;
@@ -513,52 +513,22 @@ impl LabwareLocator {
         };
         let gates = &self.config.gates;
         let cells = verify::compare_cells(mark, &hit.homography, scene, gates.appearance_grid, gates.min_cell_ncc);
-        let agreeing = cells.iter().filter(|c| c.verdict == verify::CellVerdict::Agree).count();
-        // Contradicting cells at the edge of a covered area straddle the cover: excused.
-        let covered: Vec<&verify::Cell> = cells.iter().filter(|c| c.verdict == verify::CellVerdict::Covered).collect();
-        let contradicting: Vec<&verify::Cell> = cells
-            .iter()
-            .filter(|c| c.verdict == verify::CellVerdict::Contradict && !covered.iter().any(|k| k.borders(c)))
-            .collect();
-        // A cell contradicting because something stands in front of the mark is excused.
-        let hidden = |plane: &Plane| {
-            contradicting
-                .iter()
-                .filter(|c| {
-                    localize::mark_to_color(&hit.homography, space, c.centre.x, c.centre.y)
-                        .and_then(|px| registration?.point_at(&px, 2).ok())
-                        .is_some_and(|p| plane.signed_distance(&p) > gates.occluder_margin_m)
-                })
-                .count()
+        let judged = |hidden: &dyn Fn(&verify::Cell) -> bool| {
+            verify::judge(&cells, hidden, gates.max_contradicting).map(|a| {
+                let mut d = details.clone();
+                d.insert("cells_agreeing".to_string(), a.agreeing as f64);
+                d.insert("cells_contradicting".to_string(), a.contradicting as f64);
+                d.insert("cells_covered".to_string(), a.covered as f64);
+                d.insert("cells_hidden".to_string(), a.hidden as f64);
+                if let Some(ncc) = a.mean_ncc {
+                    d.insert("appearance_ncc".to_string(), ncc);
+                }
+                d
+            })
         };
-        let appearance_gate = |hidden: usize| {
-            let counted = contradicting.len() - hidden;
-            let with_evidence = agreeing + counted;
-            if with_evidence == 0 || counted as f64 > gates.max_contradicting * with_evidence as f64 {
-                Err(detect::Rejection::Appearance {
-                    agreeing,
-                    contradicting: counted,
-                    hidden,
-                    max_fraction: gates.max_contradicting,
-                })
-            } else {
-                Ok(())
-            }
-        };
-        details.insert("cells_agreeing".to_string(), agreeing as f64);
-        details.insert("cells_contradicting".to_string(), contradicting.len() as f64);
-        details.insert("cells_covered".to_string(), covered.len() as f64);
-        let evidence: Vec<f64> = cells
-            .iter()
-            .filter(|c| matches!(c.verdict, verify::CellVerdict::Agree | verify::CellVerdict::Contradict))
-            .map(|c| c.ncc)
-            .collect();
-        if !evidence.is_empty() {
-            details.insert("appearance_ncc".to_string(), evidence.iter().sum::<f64>() / evidence.len() as f64);
-        }
         let gates_text = format!("{} inliers of {} matches, gates passed", hit.inliers, hit.tentative);
         let Some(registration) = registration else {
-            appearance_gate(0)?;
+            let details = judged(&|_| false)?;
             let why = NoDepth { pixel: image.centre, reason: NoDepthReason::NoDepthImage };
             return Ok(base("no_depth", false, format!("{gates_text}; {why}"), details));
         };
@@ -575,13 +545,16 @@ impl LabwareLocator {
         ) {
             Ok(s) => s,
             Err(why) => {
-                appearance_gate(0)?;
+                let details = judged(&|_| false)?;
                 return Ok(base("no_depth", false, format!("{gates_text}; {why}"), details));
             }
         };
-        let hidden_cells = hidden(&space_mark.plane);
-        appearance_gate(hidden_cells)?;
-        details.insert("cells_hidden".to_string(), hidden_cells as f64);
+        // A cell contradicting because something stands in front of the mark is excused.
+        let mut details = judged(&|c: &verify::Cell| {
+            localize::mark_to_color(&hit.homography, space, c.centre.x, c.centre.y)
+                .and_then(|px| registration.point_at(&px, 2).ok())
+                .is_some_and(|p| space_mark.plane.signed_distance(&p) > gates.occluder_margin_m)
+        })?;
         let (w_m, h_m) = space_mark.size_m();
         let (w_mm, h_mm) = (w_m * 1000.0, h_m * 1000.0);
         let [ew, eh] = mark.size_mm;

@@ -12,6 +12,7 @@
 //! Fig. 17's half-hidden mark); see `LabwareLocator::localize`.
 
 use super::catalog::TaughtMark;
+use super::detect::Rejection;
 use image::GrayImage;
 use nalgebra::Point2;
 use sightline_vision::homography::Homography;
@@ -46,6 +47,64 @@ impl Cell {
     pub fn borders(&self, other: &Cell) -> bool {
         self.grid[0].abs_diff(other.grid[0]) + self.grid[1].abs_diff(other.grid[1]) == 1
     }
+}
+
+/// The counts behind an appearance verdict.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Appearance {
+    pub agreeing: usize,
+    /// Contradicting cells not excused.
+    pub contradicting: usize,
+    pub covered: usize,
+    /// Contradicting cells excused because something nearer stands there.
+    pub hidden: usize,
+    /// Mean correlation of the cells with evidence.
+    pub mean_ncc: Option<f64>,
+}
+
+/// Judges the cells: a contradicting cell beside a covered one, or one for which `hidden` says
+/// something stands in front of the mark, is excused; more than `max_contradicting` of the
+/// cells with evidence contradicting rejects the hit.
+pub(crate) fn judge(
+    cells: &[Cell],
+    hidden: impl Fn(&Cell) -> bool,
+    max_contradicting: f64,
+) -> Result<Appearance, Rejection> {
+    let count = |v: CellVerdict| cells.iter().filter(|c| c.verdict == v).count();
+    let covered: Vec<&Cell> = cells.iter().filter(|c| c.verdict == CellVerdict::Covered).collect();
+    let (mut contradicting, mut hidden_cells) = (0, 0);
+    for c in cells.iter().filter(|c| c.verdict == CellVerdict::Contradict) {
+        if covered.iter().any(|k| k.borders(c)) {
+            continue;
+        }
+        if hidden(c) {
+            hidden_cells += 1;
+        } else {
+            contradicting += 1;
+        }
+    }
+    let evidence: Vec<f64> = cells
+        .iter()
+        .filter(|c| matches!(c.verdict, CellVerdict::Agree | CellVerdict::Contradict))
+        .map(|c| c.ncc)
+        .collect();
+    let appearance = Appearance {
+        agreeing: count(CellVerdict::Agree),
+        contradicting,
+        covered: covered.len(),
+        hidden: hidden_cells,
+        mean_ncc: (!evidence.is_empty()).then(|| evidence.iter().sum::<f64>() / evidence.len() as f64),
+    };
+    let with_evidence = appearance.agreeing + contradicting;
+    if with_evidence == 0 || contradicting as f64 > max_contradicting * with_evidence as f64 {
+        return Err(Rejection::Appearance {
+            agreeing: appearance.agreeing,
+            contradicting,
+            hidden: hidden_cells,
+            max_fraction: max_contradicting,
+        });
+    }
+    Ok(appearance)
 }
 
 /// Standard deviation below which a cell is flat, grey levels.
