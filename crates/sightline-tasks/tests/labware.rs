@@ -1,12 +1,13 @@
 //! The labware application on simulated Kinect V2 cells (seed 000): marks at P1–P8 located
 //! against ground truth, no false positives on scenes without marks or with look-alike decoys,
-//! a half-hidden mark (Fig. 17), and bad input.
+//! a half-hidden mark (Fig. 17), the red-white marks through the HSV red path (Fig. 16), and
+//! bad input.
 
 use sightline_geometry::Vector3;
 use sightline_scene::{Frame, GtObject};
 use sightline_sim::{CellKind, render_cell};
 use sightline_tasks::labware::{
-    Catalog, CatalogError, LabwareConfig, LabwareLocator, MarkClass, annotate, default_catalog,
+    Catalog, CatalogError, LabwareConfig, LabwareLocator, MarkClass, annotate, default_catalog, paper_chain,
 };
 use sightline_tasks::{Locator, Report, TargetQuery, TaskError};
 use std::sync::OnceLock;
@@ -94,6 +95,23 @@ fn no_marks_and_decoys_give_no_detection() {
     assert_eq!(gt.iter().filter(|g| g.class == "decoy_mark").count(), 8);
     let report = locator().locate(&frame, &TargetQuery::All).expect("locate");
     assert!(found(&report).is_empty(), "detections on look-alike decoys: {:?}", found(&report));
+}
+
+#[test]
+fn red_white_marks_are_found_through_the_hsv_red_path() {
+    // Table 5's condition: red-white marks, the ceiling lamp, the filters' darker exposure.
+    let (frame, gt) = render(&[("mark_style", "red_white"), ("lighting", "N_L"), ("exposure", "0.72")]);
+    let config = LabwareConfig { preprocess: paper_chain("red").expect("red chain"), ..LabwareConfig::default() };
+    let locator = LabwareLocator::new(default_catalog(&config, true).expect("red catalog"), config).expect("locator");
+    let report = locator.locate(&frame, &TargetQuery::Kind("labware".into())).expect("locate");
+    let lids: Vec<&GtObject> = gt.iter().filter(|g| g.class == "labware_mark").collect();
+    assert_eq!(lids.len(), 8);
+    for g in &lids {
+        let err = error_mm(&report, "labware", g)
+            .unwrap_or_else(|| panic!("red mark {} not located: {:?}", g.obj_id, report.target("labware", g.obj_id)));
+        assert!(err <= TOLERANCE_MM, "red mark {}: error {err:.2} mm", g.obj_id);
+    }
+    assert_eq!(found(&report).len(), 8, "only the eight marks present are reported");
 }
 
 #[test]
