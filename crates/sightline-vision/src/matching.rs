@@ -218,8 +218,10 @@ impl OrientationIndex {
         let (mut best_i, mut best, mut second) = (0usize, u32::MAX, u32::MAX);
         let Some(base) = self.level_base(k.level) else { return (0, best, second) };
         let (n, own) = (self.angle_bins, self.angle_bin(k.angle));
-        let neighbours = if n == 1 { vec![0] } else { vec![(own + n - 1) % n, own, (own + 1) % n] };
-        for b in neighbours.into_iter().map(|a| base + a) {
+        // The own bin and its two neighbours (one bin when there is only one), no allocation:
+        // this runs once per scene keypoint.
+        let neighbours = [(own + n - 1) % n, own, (own + 1) % n];
+        for b in neighbours[..if n == 1 { 1 } else { 3 }].iter().map(|a| base + a) {
             let (start, end) = (self.starts[b], self.starts[b + 1]);
             if start == end {
                 continue;

@@ -109,7 +109,9 @@ pub struct GateConfig {
     /// Largest deviation of a projected corner angle from 90°, degrees.
     pub max_skew_deg: f64,
     /// The inliers' bounding box must cover at least this fraction of the reference's width
-    /// and of its height (a cluster in one corner is no evidence for the whole mark).
+    /// and of its height (a cluster in one corner is no evidence for the whole mark). Low
+    /// (0.2, a half-hidden mark's inliers span little of it) since the appearance check judges
+    /// the whole mark.
     pub min_inlier_extent: f64,
     /// Largest relative error of the mark's physical width and height measured at its depth
     /// (corner rays cut with the plane fitted to the depth) against the catalog size.

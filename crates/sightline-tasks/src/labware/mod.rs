@@ -114,6 +114,8 @@ pub struct LabwareLocator {
     config: LabwareConfig,
     /// Every reference descriptor, indexed once.
     references: ReferencePool,
+    /// Each catalog mark's smoothed appearance, in catalog order.
+    appearances: Vec<verify::SmoothedReference>,
     top_view: Mutex<Option<Arc<TopView>>>,
     /// The depth camera's rays, kept between frames of the same sensor.
     depth_rays: Mutex<Option<Arc<BackProjector>>>,
@@ -155,7 +157,8 @@ impl LabwareLocator {
         });
         let references = ReferencePool::new(catalog.marks(), bound)
             .map_err(|e| TaskError::BadInput { source_name: "labware config".into(), message: e.to_string() })?;
-        Ok(Self { catalog, config, references, top_view: Mutex::new(None), depth_rays: Mutex::new(None) })
+        let appearances = catalog.marks().iter().map(verify::SmoothedReference::new).collect();
+        Ok(Self { catalog, config, references, appearances, top_view: Mutex::new(None), depth_rays: Mutex::new(None) })
     }
 
     /// The depth camera's rays, computed once per camera.
@@ -314,20 +317,18 @@ impl Locator for LabwareLocator {
         };
         timings.push(("features".to_string(), ms(t)));
         let t = Instant::now();
+        // Catalog index of each mark searched (`marks[k]` is `catalog.marks()[searched[k]]`).
+        let pool = self.catalog.marks();
+        let searched: Vec<usize> = marks.iter().filter_map(|m| pool.iter().position(|p| std::ptr::eq(p, *m))).collect();
         let mut searches: Vec<MarkSearch> = match &feature_error {
-            None => {
-                let pool = self.catalog.marks();
-                let searched: Vec<usize> =
-                    marks.iter().filter_map(|m| pool.iter().position(|p| std::ptr::eq(p, *m))).collect();
-                detect::search(
-                    pool,
-                    &self.references,
-                    &searched,
-                    &features,
-                    &self.config,
-                    self.config.rectify.is_some(),
-                )
-            }
+            None => detect::search(
+                pool,
+                &self.references,
+                &searched,
+                &features,
+                &self.config,
+                self.config.rectify.is_some(),
+            ),
             Some(message) => marks
                 .iter()
                 .map(|_| MarkSearch {
@@ -396,12 +397,11 @@ impl Locator for LabwareLocator {
         let mut found: Vec<TargetReport> = Vec::new();
         let mut late_rejections: BTreeMap<usize, (detect::Rejection, usize)> = BTreeMap::new();
         for d in &detections {
-            let mark = marks[d.hit.mark];
             if let Err(r) = &d.verdict {
                 late_rejections.entry(d.hit.mark).or_insert((r.clone(), d.hit.inliers));
                 continue;
             }
-            match self.localize(frame, mark, &d.hit, &space, &gray, registration.as_ref()) {
+            match self.localize(frame, searched[d.hit.mark], &d.hit, &space, &gray, registration.as_ref()) {
                 Ok(report) => found.push(report),
                 Err(r) => {
                     late_rejections.entry(d.hit.mark).or_insert((r, d.hit.inliers));
@@ -473,12 +473,13 @@ impl LabwareLocator {
     fn localize(
         &self,
         frame: &Frame,
-        mark: &TaughtMark,
+        catalog_index: usize,
         hit: &Hit,
         space: &DetectionSpace,
         scene: &image::GrayImage,
         registration: Option<&DepthRegistration>,
     ) -> Result<TargetReport, detect::Rejection> {
+        let mark = &self.catalog.marks()[catalog_index];
         let size_px = mark.size_px_f64();
         let image =
             localize::image_mark(&hit.homography, space, size_px.0, size_px.1).ok_or(detect::Rejection::NotConvex)?;
@@ -512,7 +513,9 @@ impl LabwareLocator {
             details,
         };
         let gates = &self.config.gates;
-        let cells = verify::compare_cells(mark, &hit.homography, scene, gates.appearance_grid, gates.min_cell_ncc);
+        let appearance = &self.appearances[catalog_index];
+        let cells =
+            verify::compare_cells(appearance, &hit.homography, scene, gates.appearance_grid, gates.min_cell_ncc);
         let judged = |hidden: &dyn Fn(&verify::Cell) -> bool| {
             verify::judge(&cells, hidden, gates.max_contradicting).map(|a| {
                 let mut d = details.clone();

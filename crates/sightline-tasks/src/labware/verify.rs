@@ -110,19 +110,33 @@ pub(crate) fn judge(
 /// Standard deviation below which a cell is flat, grey levels.
 const MIN_TEXTURE_STD: f64 = 6.0;
 
+/// A mark's taught appearance, smoothed once per locator: both sides of the comparison are
+/// smoothed over ~3×3 px, so a sub-pixel misregistration of thin strokes (the binary red-mark
+/// images) does not read as disagreement.
+#[derive(Debug, Clone)]
+pub(crate) struct SmoothedReference {
+    size_px: [u32; 2],
+    values: Vec<f64>,
+}
+
+impl SmoothedReference {
+    pub fn new(mark: &TaughtMark) -> Self {
+        let [w, h] = mark.size_px;
+        Self { size_px: mark.size_px, values: box3(&mark.appearance, w as usize, h as usize) }
+    }
+}
+
 /// Compares the reference with `scene` (the preprocessed detection image) on a `grid` of cells.
 pub(crate) fn compare_cells(
-    mark: &TaughtMark,
+    reference: &SmoothedReference,
     homography: &Homography,
     scene: &GrayImage,
     grid: [u32; 2],
     min_ncc: f64,
 ) -> Vec<Cell> {
-    let [w, h] = mark.size_px;
+    let [w, h] = reference.size_px;
     let [gx, gy] = grid.map(|g| g.max(1));
-    // Both sides smoothed over ~3x3 px, so a sub-pixel misregistration of thin strokes (the
-    // binary red-mark images) does not read as disagreement.
-    let reference = box3(&mark.appearance, w as usize, h as usize);
+    let reference = &reference.values;
     let mut cells = Vec::with_capacity((gx * gy) as usize);
     for cy in 0..gy {
         for cx in 0..gx {
