@@ -12,6 +12,7 @@ pub mod depth;
 mod error;
 pub mod kabsch;
 pub mod plane;
+pub mod polygon;
 pub mod ransac;
 pub mod registration;
 pub mod robot_pose;

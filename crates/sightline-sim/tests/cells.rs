@@ -153,6 +153,32 @@ fn sheet_parts_follow_the_given_states_and_tilts() {
     let z_plane = -eye.z / ray.z; // depth (along the optical axis, z = 1 per unit) where the ray meets z = 0
     assert!((z_px - z_plane).abs() < 1e-5, "depth {z_px} vs plane {z_plane}");
     assert!((1.0..1.8).contains(&z_px), "part at {z_px} m");
+    // What the depth camera could know of the empty cut-outs, only there.
+    let seen = |g: &sightline_scene::GtObject, key: &str| g.attributes.get(key).and_then(|v| v.as_f64());
+    assert!(seen(&gt[0], "seen_landing_zone").is_none() && seen(&gt[1], "seen_top").is_none());
+    assert!(seen(&gt[2], "seen_top").is_some() && seen(&gt[3], "seen_top").is_none());
+
+    // Straight below an overhead camera (1.35 m above the sheet) the sheet hides most of the
+    // landing zone's 30 mm ring around a 100 mm square cut-out: what shows is the 101 mm hole
+    // magnified by the perspective down to the tray, (1.35 + 0.203) / (1.35 + 0.003) = 1.148, so
+    // at most 0.1159² / 0.0248 m² = 0.541 of the zone, less what the slats (2 mm plates, 150 mm
+    // tall, every 50 mm) cut from rays a few degrees off vertical.
+    let dir = tempfile::tempdir().unwrap();
+    let layout = dir.path().join("layout.csv");
+    std::fs::write(&layout, "id,x_m,y_m,shape,width_m,height_m\n1,0.6,0.4,rect,0.1,0.1\n2,0.3,0.4,rect,0.1,0.1\n")
+        .unwrap();
+    let overhead = [
+        o("layout", layout.to_str().unwrap()),
+        o("states", "absent,fallen"),
+        o("elevation_deg", "90"),
+        o("depth_model", "ideal"),
+        o("noise", "false"),
+    ];
+    let (_, gt) = render_cell(CellKind::Sheet, 3, 0, &overhead).unwrap();
+    let zone = seen(&gt[0], "seen_landing_zone").unwrap();
+    assert!((0.35..=0.542).contains(&zone), "absent part's landing zone seen {zone}");
+    let top = seen(&gt[1], "seen_top").unwrap();
+    assert!((0.0..=1.0).contains(&top), "fallen part's top seen {top}");
 }
 
 fn rgb_at(img: &image::RgbImage, px: [f64; 2]) -> [f64; 3] {

@@ -1,6 +1,7 @@
 //! The sheet application on sightline-sim's `sheet` cell (Kinect v1 model, seeded).
 
 use sightline_geometry::DepthImage;
+use sightline_tasks::sheet::eval::hedge_allowed;
 use sightline_tasks::sheet::simulated::{sim_shot, sim_shot_with};
 use sightline_tasks::sheet::{
     Layout, Part, PartResult, PartShape, PartState, SheetAnalyzer, SheetConfig, SheetEvalConfig, SheetScenario,
@@ -77,7 +78,7 @@ fn fallen_and_absent_parts_are_never_pickable() {
     for result in &report.parts {
         let truth = truth_state(&shot, result.id);
         assert_eq!(result.pickable, truth.pickable(), "part {} ({truth:?}): {}", result.id, result.reason);
-        assert_four_way(result, truth, 30);
+        assert_four_way(result, shot.truth.iter().find(|g| g.obj_id == result.id).unwrap(), truth);
         if !result.pickable {
             assert!(result.pose.is_none());
         }
@@ -99,13 +100,12 @@ fn fallen_and_absent_parts_are_never_pickable() {
     assert!(has(sightline_tasks::annotate::RED));
 }
 
-/// The four-state verdict against the truth: exact, except for a fallen part whose floor below the
-/// cut-out the sheet hides (fewer than `min_points` floor points), which is reported `absent` and
-/// says why.
-fn assert_four_way(result: &PartResult, truth: PartState, min_points: usize) {
-    if truth == PartState::Fallen && result.floor_points < min_points {
-        assert_eq!(result.state, PartState::Absent, "part {}: {}", result.id, result.reason);
-        assert!(result.reason.contains("hides the floor"), "part {}: {}", result.id, result.reason);
+/// The verdict against the truth: exact, or `fallen_or_absent` (saying why) for a part that fell
+/// or was picked where the ground truth says the depth camera could not tell.
+fn assert_four_way(result: &PartResult, gt: &sightline_scene::GtObject, truth: PartState) {
+    if result.state == PartState::FallenOrAbsent {
+        assert!(hedge_allowed(gt, truth, &SheetConfig::default()), "part {} ({truth:?}): {}", result.id, result.reason);
+        assert!(result.reason.contains("hide where it would have fallen"), "part {}: {}", result.id, result.reason);
     } else {
         assert_eq!(result.state, truth, "part {}: {}", result.id, result.reason);
     }
@@ -173,13 +173,12 @@ fn evaluation_meets_the_targets_on_a_small_run() {
     assert!(evaluation.max_tilt_error_deg <= 1.0, "{text}");
     assert!(evaluation.max_sigma_deg <= 0.5, "{text}");
     assert_eq!(evaluation.decision_accuracy, 1.0, "{text}");
-    // Four states: every part the sensor can see has its true state; off the diagonal only fallen
-    // parts whose floor the sheet hides, reported absent.
-    assert_eq!(evaluation.observable_accuracy, 1.0, "{text}");
+    // Every part has its true state, or `fallen_or_absent` where the camera could not tell.
+    assert_eq!(evaluation.classification_accuracy, 1.0, "{text}");
+    assert_eq!(evaluation.needless_hedges, 0, "{text}");
     let c = &evaluation.confusion;
     let diagonal: usize = (0..c.counts.len()).map(|i| c.counts[i][i]).sum();
-    assert_eq!(diagonal + evaluation.hidden_fallen, evaluation.parts, "{text}");
-    assert_eq!(c.counts[2][3], evaluation.hidden_fallen, "fallen reported absent: {text}");
+    assert_eq!(diagonal + evaluation.hedges, evaluation.parts, "{text}");
     assert_eq!(evaluation.unsafe_picks, 0, "{text}");
     assert_eq!(evaluation.parts, 24);
     let json = serde_json::to_value(&evaluation).unwrap();

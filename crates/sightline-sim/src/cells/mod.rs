@@ -103,11 +103,14 @@ pub(crate) struct GtItem {
     /// For marks: the object index of the printed quad and its corners (tl, tr, br, bl), to
     /// measure the occluded fraction by ray casting from the color camera.
     pub surface: Option<(usize, [Point3; 4])>,
+    /// Named sets of world points whose fraction seen by the depth camera is written as the
+    /// attribute `seen_<name>` ([`seen_fraction`]).
+    pub depth_samples: BTreeMap<String, Vec<Point3>>,
 }
 
 impl GtItem {
     pub fn new(gt: GtObject) -> Self {
-        Self { gt, corners: Vec::new(), points: BTreeMap::new(), surface: None }
+        Self { gt, corners: Vec::new(), points: BTreeMap::new(), surface: None, depth_samples: BTreeMap::new() }
     }
 }
 
@@ -156,6 +159,12 @@ impl CellScene {
                 gt.attributes
                     .insert("occluded_fraction".into(), serde_json::json!((occluded * 1000.0).round() / 1000.0));
                 gt.attributes.insert("visible".into(), serde_json::json!(occluded < 1.0));
+            }
+            if let Some(depth) = &self.depth {
+                for (name, samples) in &item.depth_samples {
+                    let seen = seen_fraction(&scene, &depth.camera, samples);
+                    gt.attributes.insert(format!("seen_{name}"), serde_json::json!((seen * 1000.0).round() / 1000.0));
+                }
             }
             gts.push(gt);
         }
@@ -225,6 +234,30 @@ fn occluded_fraction(
         }
     }
     hidden as f64 / (nu * nv) as f64
+}
+
+/// Fraction of `samples` (world points) the camera sees: inside its image and with the first
+/// surface along the ray within 5 mm of the point (so a floor point under a 3 mm part lying on it
+/// counts as seen, one under the sheet or behind a slat does not). 0 for no samples.
+fn seen_fraction(scene: &CompiledScene, camera: &CameraDesc, samples: &[Point3]) -> f64 {
+    const NEAR_M: f64 = 0.005;
+    let camera_from_world = camera.world_from_camera.inverse();
+    let eye = camera.world_from_camera.transform_point(&Point3::origin());
+    let seen = samples
+        .iter()
+        .filter(|p| {
+            let inside = camera
+                .intrinsics
+                .project(&camera_from_world.transform_point(p))
+                .is_some_and(|px| camera.intrinsics.contains(&px));
+            let to = *p - eye;
+            let dist = to.norm();
+            inside
+                && dist > NEAR_M
+                && scene.tracer.intersect(&eye, &(to / dist), dist + NEAR_M).is_none_or(|h| h.t >= dist - NEAR_M)
+        })
+        .count();
+    if samples.is_empty() { 0.0 } else { seen as f64 / samples.len() as f64 }
 }
 
 /// Kinect V2: 1920×1080 color (84.1°×53.8°) and 512×424 ToF depth (70.6°×60°), the depth camera

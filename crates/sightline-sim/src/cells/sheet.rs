@@ -27,6 +27,7 @@ use nalgebra::{Matrix3, Unit, UnitQuaternion};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use sightline_geometry::polygon::signed_edge_distance;
 use sightline_geometry::{Point3, RigidTransform, Vector3};
 use sightline_scene::GtObject;
 use std::path::PathBuf;
@@ -156,6 +157,25 @@ impl LayoutPart {
 }
 
 const KERF: f64 = 0.0005;
+
+/// A fallen part lands up to this far from straight below its cut-out along x and y, metres.
+const FALL_SLIDE_M: f64 = 0.03;
+
+/// Points of a 5 mm grid inside `outline` or within `reach` metres of it (part coordinates).
+fn floor_grid(outline: &[[f64; 2]], reach: f64) -> impl Iterator<Item = [f64; 2]> + '_ {
+    const STEP_M: f64 = 0.005;
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for q in outline {
+        for k in 0..2 {
+            lo[k] = lo[k].min(q[k] - reach);
+            hi[k] = hi[k].max(q[k] + reach);
+        }
+    }
+    let (nx, ny) = (((hi[0] - lo[0]) / STEP_M) as usize, ((hi[1] - lo[1]) / STEP_M) as usize);
+    (0..=ny)
+        .flat_map(move |j| (0..=nx).map(move |i| [lo[0] + i as f64 * STEP_M, lo[1] + j as f64 * STEP_M]))
+        .filter(move |p| -signed_edge_distance(outline, *p) <= reach)
+}
 
 impl SheetConfig {
     /// The defaults with `key=value` overrides applied and checked.
@@ -344,8 +364,11 @@ impl SheetConfig {
             };
             let random_tilt: f64 = rng.random_range(self.tilt_min_deg..=self.tilt_max_deg);
             let random_axis: f64 = rng.random_range(0.0..180.0);
-            let fall: (f64, f64, f64) =
-                (rng.random_range(-0.03..0.03), rng.random_range(-0.03..0.03), rng.random_range(0.0..360.0));
+            let fall: (f64, f64, f64) = (
+                rng.random_range(-FALL_SLIDE_M..FALL_SLIDE_M),
+                rng.random_range(-FALL_SLIDE_M..FALL_SLIDE_M),
+                rng.random_range(0.0..360.0),
+            );
             let tilt_deg = match (self.tilts_deg.get(k), self.tilt_deg) {
                 (Some(v), _) if *v > 0.0 => *v,
                 (_, v) if v > 0.0 => v,
@@ -389,6 +412,20 @@ impl SheetConfig {
             let nominal = Point3::new(part.x_m, part.y_m, 0.0);
             gt.attributes.insert("layout_centre".into(), serde_json::json!([nominal.x, nominal.y, nominal.z]));
             let mut item = GtItem::new(gt);
+            if matches!(state, "fallen" | "absent") {
+                // What the depth camera could know: the floor where a falling part lands, and
+                // the top of the part lying there.
+                let zone = part.outline(0.0);
+                let landing = floor_grid(&zone, FALL_SLIDE_M)
+                    .map(|[x, y]| Point3::new(part.x_m + x, part.y_m + y, tray_z))
+                    .collect();
+                item.depth_samples.insert("landing_zone".into(), landing);
+                if state == "fallen" {
+                    let top =
+                        floor_grid(&zone, 0.0).map(|[x, y]| base_from_part.transform_point(&Point3::new(x, y, 0.0)));
+                    item.depth_samples.insert("top".into(), top.collect());
+                }
+            }
             if state != "absent" {
                 item.points.insert("part_centre".into(), base_from_part.transform_point(&Point3::origin()));
                 let (hw, hh) = (part.width_m / 2.0, part.height_m / 2.0);

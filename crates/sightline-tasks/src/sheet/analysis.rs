@@ -33,28 +33,32 @@
 //!    `max_centre_offset_m` of the sheet plus what sliding in the cut-out allows (else it is the
 //!    slats' tooth flanks or the floor). Then `aligned` below `aligned_max_deg` (the paper: 5°)
 //!    and `tilted` above.
-//! 6. **Empty cut-out: fallen or absent.** Otherwise the cut-out is empty and the part fell onto
-//!    the floor (`floor_depth_m` below the sheet) or is gone. A part that fell lies on the floor
-//!    straight below its cut-out, its top `thickness_m` above the floor: the depth pixels whose
-//!    ray meets that plane inside the footprint are the floor below the part; their points within
-//!    the Kinect v1 threshold of it give a mean height above the floor. `fallen` when it is at
-//!    least half the thickness, `absent` when below. *Limit:* seen obliquely through the sheet
-//!    (elevation 50–70°, 0.2 m drop) the floor straight below a cut-out is usually hidden by the
-//!    sheet around it — the camera looks through the cut-out at the floor 75–170 mm farther on.
-//!    Then nothing tells a fallen part from a picked one; the verdict is `absent` ("nothing seen")
-//!    and the reason says the floor is hidden. Both are red in Fig. 6b and never pickable, which
-//!    is the paper's decision.
+//! 6. **Empty cut-out: fallen, absent, or fallen or absent.** Otherwise the cut-out is empty and
+//!    the part fell onto the floor (`floor_depth_m` below the sheet) or is gone. A part that fell
+//!    lies on the floor below its cut-out, its top `thickness_m` above the floor: the depth
+//!    pixels whose ray meets that plane inside the footprint are the floor below the part; their
+//!    points within the Kinect v1 threshold of it give a mean height above the floor. `fallen`
+//!    when it is at least half the thickness. Saying `absent` (picked) needs more: a falling part
+//!    lands up to `fall_slide_m` away, so at least `min_landing_seen` of that landing zone (the
+//!    footprint grown by `fall_slide_m`) must be seen as bare floor. Seen obliquely through the
+//!    sheet (elevation 50–70°, 0.2 m drop) most of the floor below a cut-out is hidden by the
+//!    sheet and the slats — the camera looks through the cut-out at the floor 75–170 mm farther
+//!    on — and then the verdict is `fallen_or_absent`, with the fraction seen: the sensor cannot
+//!    tell a part that fell out of sight from a picked one, and says so rather than guess. All
+//!    three are red in Fig. 6b and never pickable, which is the paper's decision ("absent or
+//!    fallen piece").
 //! 7. **Tool frame** (Eq. 4–5): `y_n = z_n × x_w`, `x_n = y_n × z_n`, at the point of the fitted
 //!    plane above the part's centre; for a tilted part also an approach pose `approach_distance_m`
 //!    out along `z_n`. The tool z axis is the part's outward normal (pointing up).
 
-use super::layout::{Layout, Part, signed_edge_distance};
+use super::layout::{Layout, Part};
 use super::preprocess::{Roi, crop_to_roi_into};
 use crate::TaskError;
 use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sightline_geometry::cloud::{BackProjector, OrganizedCloud};
+use sightline_geometry::polygon::signed_edge_distance;
 use sightline_geometry::{
     DepthImage, PinholeCamera, Pixel, PlaneEstimator, RansacConfig, RigidTransform, ransac, tool_frame,
 };
@@ -111,6 +115,12 @@ pub struct SheetConfig {
     /// Depth of the floor (the tray a part falls onto) below the sheet's top surface, metres;
     /// sightline-sim's sheet cell: 3 mm sheet on 150 mm slats, tray 50 mm below them.
     pub floor_depth_m: f64,
+    /// A falling part lands up to this far from straight below its cut-out, metres: the landing
+    /// zone is the footprint grown by it.
+    pub fall_slide_m: f64,
+    /// Fewest fraction of the landing zone seen as bare floor to call an empty cut-out `absent`;
+    /// less is `fallen_or_absent`.
+    pub min_landing_seen: f64,
     /// Distance of the approach pose from the part along its normal, metres.
     pub approach_distance_m: f64,
     /// The world axis `x_w` of Eq. 4.
@@ -140,6 +150,8 @@ impl Default for SheetConfig {
             sheet_z_m: 0.0,
             thickness_m: 0.003,
             floor_depth_m: 0.203,
+            fall_slide_m: 0.03,
+            min_landing_seen: 0.8,
             approach_distance_m: 0.10,
             reference_x: [1.0, 0.0, 0.0],
             min_visible_fraction: 0.5,
@@ -185,8 +197,14 @@ impl SheetConfig {
                 self.aligned_max_deg, self.max_tilt_deg
             )));
         }
-        if !(0.0..=1.0).contains(&self.min_coverage) || !(0.0..=1.0).contains(&self.min_visible_fraction) {
-            return Err(bad("min_coverage and min_visible_fraction must lie in 0..=1".into()));
+        if ![self.min_coverage, self.min_visible_fraction, self.min_landing_seen]
+            .iter()
+            .all(|f| (0.0..=1.0).contains(f))
+        {
+            return Err(bad("min_coverage, min_visible_fraction and min_landing_seen must lie in 0..=1".into()));
+        }
+        if !(0.0..1.0).contains(&self.fall_slide_m) {
+            return Err(bad(format!("fall_slide_m = {} (expected 0 ≤ s < 1)", self.fall_slide_m)));
         }
         if Vector3::from(self.reference_x).norm() < 1e-9 {
             return Err(bad("reference_x has zero length".into()));
@@ -205,16 +223,19 @@ pub enum PartState {
     Tilted,
     /// Fell through its cut-out and seen lying on the floor below it: never picked.
     Fallen,
-    /// Empty cut-out and no part seen on the floor below it (picked, or hidden by the sheet):
-    /// never picked.
+    /// Empty cut-out and the floor where it would have landed seen bare: picked. Never picked.
     Absent,
+    /// Empty cut-out and too little of the landing zone seen to tell a fallen part from a picked
+    /// one: never picked.
+    FallenOrAbsent,
     /// Outside the camera's view.
     NotVisible,
 }
 
 impl PartState {
     /// All states, in table order.
-    pub const ALL: [PartState; 5] = [Self::Aligned, Self::Tilted, Self::Fallen, Self::Absent, Self::NotVisible];
+    pub const ALL: [PartState; 6] =
+        [Self::Aligned, Self::Tilted, Self::Fallen, Self::Absent, Self::FallenOrAbsent, Self::NotVisible];
 
     /// snake_case name (`aligned`, `not_visible`…).
     pub fn name(&self) -> &'static str {
@@ -223,6 +244,7 @@ impl PartState {
             Self::Tilted => "tilted",
             Self::Fallen => "fallen",
             Self::Absent => "absent",
+            Self::FallenOrAbsent => "fallen_or_absent",
             Self::NotVisible => "not_visible",
         }
     }
@@ -278,6 +300,8 @@ pub struct PartResult {
     /// Empty cut-out: their mean height above the floor, millimetres (a part lying there: its
     /// thickness).
     pub floor_height_mm: Option<f64>,
+    /// Empty cut-out, no part seen: the fraction of the landing zone seen as floor.
+    pub landing_seen: Option<f64>,
     /// `base_from_tool` at the part centre (Eq. 4–5).
     pub pose: Option<RigidTransform>,
     /// Approach pose along the normal (tilted parts).
@@ -305,6 +329,7 @@ impl PartResult {
             rms_mm: None,
             floor_points: 0,
             floor_height_mm: None,
+            landing_seen: None,
             pose: None,
             approach_pose: None,
         }
@@ -347,8 +372,11 @@ struct PartMask {
     pixels: Vec<u32>,
     /// Footprint pixels outside the image.
     outside: usize,
-    /// Pixels whose ray meets the top of a part lying on the floor within the floor region.
+    /// Pixels whose ray meets the top of a part lying on the floor below the footprint.
     floor_pixels: Vec<u32>,
+    /// Pixels whose ray meets the floor in the landing zone (the footprint grown by
+    /// `fall_slide_m`).
+    landing_pixels: Vec<u32>,
     /// Radius of the measured region around the part centre, metres.
     reach_m: f64,
     /// Why the part cannot be seen at all, when so.
@@ -661,15 +689,64 @@ impl SheetAnalyzer {
     /// The verdict for an empty cut-out (`why`), step 6 of the module doc: the points seen on the
     /// floor straight below the cut-out (within the Kinect v1 threshold at each point's depth of
     /// the height of a part lying there). A part there raises the floor by its thickness:
-    /// `fallen` when their mean height above the floor is at least half the thickness, `absent`
-    /// when lower or when the sheet hides that floor from the camera.
+    /// `fallen` when their mean height above the floor is at least half the thickness. Else
+    /// `absent` when at least `min_landing_seen` of the landing zone is seen as floor, and
+    /// `fallen_or_absent` when less.
     fn empty_cut_out(&self, cloud: &OrganizedCloud, mask: &PartMask, why: &str, result: &mut PartResult) {
+        let cfg = &self.config;
+        let (count, sum) = self.floor_level_points(cloud, &mask.floor_pixels);
+        result.floor_points = count;
+        result.pose = None;
+        result.approach_pose = None;
+        result.pickable = false;
+        let mut below = format!("{count} floor points below the cut-out");
+        if count >= cfg.min_points {
+            let mean = sum / count as f64;
+            result.floor_height_mm = Some(1000.0 * mean);
+            below = format!(
+                "{below}, {:.1} mm above the floor on average (a {:.0} mm part lying there: {:.1} mm)",
+                1000.0 * mean,
+                1000.0 * cfg.thickness_m,
+                1000.0 * cfg.thickness_m
+            );
+            if mean >= 0.5 * cfg.thickness_m {
+                result.state = PartState::Fallen;
+                result.reason = format!("fell through: {below}; empty cut-out ({why})");
+                return;
+            }
+        }
+        let (seen, _) = self.floor_level_points(cloud, &mask.landing_pixels);
+        let fraction = seen as f64 / mask.landing_pixels.len().max(1) as f64;
+        result.landing_seen = Some(fraction);
+        let landing = format!(
+            "{:.0} % of the landing zone (footprint + {:.0} mm) seen as floor, need {:.0} %",
+            100.0 * fraction,
+            1000.0 * cfg.fall_slide_m,
+            100.0 * cfg.min_landing_seen
+        );
+        if fraction >= cfg.min_landing_seen {
+            result.state = PartState::Absent;
+            result.reason =
+                format!("absent, no part where it would have fallen: {landing}; {below}; empty cut-out ({why})");
+        } else {
+            result.state = PartState::FallenOrAbsent;
+            result.reason = format!(
+                "fallen or absent, the sheet and the slats hide where it would have fallen: {landing}; {below}; empty \
+                 cut-out ({why})"
+            );
+        }
+    }
+
+    /// Valid points of `pixels` at floor level (within the Kinect v1 threshold at their depth of
+    /// half a part thickness above the floor): their count and the sum of their heights above the
+    /// floor, metres.
+    fn floor_level_points(&self, cloud: &OrganizedCloud, pixels: &[u32]) -> (usize, f64) {
         let cfg = &self.config;
         let (r, o) = (&self.rotation, &self.translation);
         let floor_z = cfg.sheet_z_m - cfg.floor_depth_m;
         let middle = floor_z + 0.5 * cfg.thickness_m;
         let (mut count, mut sum) = (0usize, 0.0);
-        for &i in &mask.floor_pixels {
+        for &i in pixels {
             let i = i as usize;
             if !cloud.valid[i] {
                 continue;
@@ -681,34 +758,7 @@ impl SheetAnalyzer {
                 sum += z - floor_z;
             }
         }
-        result.floor_points = count;
-        result.pose = None;
-        result.approach_pose = None;
-        result.pickable = false;
-        if count < cfg.min_points {
-            result.state = PartState::Absent;
-            result.reason = format!(
-                "empty cut-out ({why}); the sheet hides the floor under it ({count} floor points, need {}), so a \
-                 part that fell cannot be seen",
-                cfg.min_points
-            );
-            return;
-        }
-        let mean = sum / count as f64;
-        result.floor_height_mm = Some(1000.0 * mean);
-        let numbers = format!(
-            "{count} floor points {:.1} mm above the floor on average (a {:.0} mm part lying there: {:.1} mm)",
-            1000.0 * mean,
-            1000.0 * cfg.thickness_m,
-            1000.0 * cfg.thickness_m
-        );
-        if mean >= 0.5 * cfg.thickness_m {
-            result.state = PartState::Fallen;
-            result.reason = format!("fell through: {numbers}; empty cut-out ({why})");
-        } else {
-            result.state = PartState::Absent;
-            result.reason = format!("absent, the floor under it is bare: {numbers}; empty cut-out ({why})");
-        }
+        (count, sum)
     }
 }
 
@@ -767,6 +817,7 @@ fn part_mask(
         pixels: Vec::new(),
         outside: 0,
         floor_pixels: Vec::new(),
+        landing_pixels: Vec::new(),
         reach_m,
         not_visible: None,
     };
@@ -798,11 +849,20 @@ fn part_mask(
         within: None,
     };
     mask.floor_pixels = floor.pixels(camera, base_from_camera, camera_from_base).map(|(p, _)| p).unwrap_or_default();
+    let landing = Footprint {
+        outline: &outline,
+        plane_z: cfg.sheet_z_m - cfg.floor_depth_m,
+        inset_m: -cfg.fall_slide_m,
+        within: None,
+    };
+    mask.landing_pixels =
+        landing.pixels(camera, base_from_camera, camera_from_base).map(|(p, _)| p).unwrap_or_default();
     mask
 }
 
-/// A region of a horizontal plane: the points at least `inset_m` (≥ 0) inside `outline` at height
-/// `plane_z`, and within the disc `within` (centre, radius) when given.
+/// A region of a horizontal plane: the points at least `inset_m` inside `outline` (negative: up to
+/// `−inset_m` outside it) at height `plane_z`, and within the disc `within` (centre, radius) when
+/// given.
 struct Footprint<'a> {
     outline: &'a [[f64; 2]],
     plane_z: f64,
@@ -820,12 +880,13 @@ impl Footprint<'_> {
         base_from_camera: &RigidTransform,
         camera_from_base: &RigidTransform,
     ) -> Option<(Vec<u32>, usize)> {
-        // Image bounding box: the corners of the outline's box.
+        // Image bounding box: the corners of the (grown) outline's box.
+        let grow = (-self.inset_m).max(0.0);
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for q in self.outline {
             for k in 0..2 {
-                lo[k] = lo[k].min(q[k]);
-                hi[k] = hi[k].max(q[k]);
+                lo[k] = lo[k].min(q[k] - grow);
+                hi[k] = hi[k].max(q[k] + grow);
             }
         }
         let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);

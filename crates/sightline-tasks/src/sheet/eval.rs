@@ -13,9 +13,13 @@
 //! * **Confusion matrix** ([`confusion_scenarios`]): random sheets of 6 × 4 parts (40 % aligned,
 //!   30 % tilted 8–30°, 15 % fallen, 15 % absent) under varied camera poses; truth from the
 //!   generator's ground truth (`state` of class `part`), one median of `frames` frames each.
-//!   Fallen and absent parts whose floor below the cut-out the sheet hides from the camera are
-//!   counted apart (`floor_hidden`): the sensor cannot tell them apart, so the four-state
-//!   accuracy is also given over the other parts (`observable_accuracy`).
+//!   An answer is correct when it is the true state, or when it is `fallen_or_absent` for a part
+//!   that fell or was picked and the ground truth says the depth camera could not have told
+//!   which: for a fallen part, less than [`HEDGE_MAX_TOP_SEEN`] of its top in view
+//!   (sightline-sim's `seen_top`, ray cast from the depth camera); for a picked one, less than
+//!   `min_landing_seen` of its landing zone (`seen_landing_zone`) — the analyzer's own bar for
+//!   saying `absent`. A hedge where the camera could see is an error (`needless_hedges`), and so
+//!   is a hedge on a frame without those attributes.
 
 use super::analysis::{PartState, SheetAnalyzer, SheetConfig};
 use super::layout::Layout;
@@ -26,6 +30,11 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sightline_scene::{Frame, GtObject};
 use std::time::Instant;
+
+/// A fallen part of whose top less than this fraction is in the depth camera's view may be
+/// answered `fallen_or_absent` (the detected fallen parts of the default evaluation show 5 % and
+/// more of their top).
+pub const HEDGE_MAX_TOP_SEEN: f64 = 0.1;
 
 /// Seed 003 Table 1 as published: measured tilt, three fits, μ, μ − M, σ.
 pub const PAPER_TABLE1: [(f64, [f64; 3], f64, f64, f64); 4] = [
@@ -133,8 +142,8 @@ pub fn table1_scenario(seed: u64) -> SheetScenario {
 
 /// `count` random 1.0 × 0.7 m sheets of 6 × 4 parts (24 each, 0.1–0.12 m) for the confusion
 /// matrix, deterministic for a seed: states 40 % aligned, 30 % tilted (8–30°), 15 % fallen, 15 %
-/// absent; camera 1.4–1.6 m from the sheet centre at 50–70° elevation, azimuth ±15° (the whole
-/// sheet in view, parts 1.1–1.9 m away); tilt axis 0–180°.
+/// absent; camera 1.4–1.6 m from the sheet centre at 50–70° elevation (every third sheet 80–88°),
+/// azimuth ±15° (the whole sheet in view, parts 1.1–1.9 m away); tilt axis 0–180°.
 pub fn confusion_scenarios(seed: u64, count: usize) -> Vec<SheetScenario> {
     (0..count)
         .map(|k| {
@@ -156,13 +165,17 @@ pub fn confusion_scenarios(seed: u64, count: usize) -> Vec<SheetScenario> {
                 states.push(state);
                 tilts.push((rng.random_range(8.0..30.0f64) * 10.0).round() / 10.0);
             }
+            let distance_m = (rng.random_range(1.4..1.6f64) * 100.0).round() / 100.0;
+            // Every third sheet seen from nearly overhead (80–88°), where the floor below a
+            // cut-out is in view and `absent` can be told from `fallen`.
+            let oblique = rng.random_range(50.0..70.0f64);
             SheetScenario {
                 name: format!("random sheet {k}"),
                 seed: seed.wrapping_add(1000 + k as u64),
                 sheet_size_m: [1.0, 0.7],
                 grid: [6, 4],
-                distance_m: (rng.random_range(1.4..1.6f64) * 100.0).round() / 100.0,
-                elevation_deg: rng.random_range(50.0..70.0f64).round(),
+                distance_m,
+                elevation_deg: if k % 3 == 2 { 80.0 + 0.4 * (oblique - 50.0) } else { oblique }.round(),
                 azimuth_deg: rng.random_range(-15.0..15.0f64).round(),
                 states,
                 tilts_deg: tilts,
@@ -257,7 +270,7 @@ impl ConfusionMatrix {
     /// (pick with the tilted tool frame), fallen or absent (leave; red in Fig. 6b), not visible.
     pub fn decision_accuracy(&self) -> f64 {
         let group = |s: PartState| match s {
-            PartState::Fallen | PartState::Absent => 2,
+            PartState::Fallen | PartState::Absent | PartState::FallenOrAbsent => 2,
             PartState::Aligned => 0,
             PartState::Tilted => 1,
             PartState::NotVisible => 3,
@@ -285,22 +298,23 @@ pub struct SheetEvaluation {
     pub max_tilt_error_deg: f64,
     /// Largest σ over the Table 1 rows, degrees.
     pub max_sigma_deg: f64,
-    /// Diagonal fraction of the confusion matrix (four states).
+    /// Fraction of correct answers: the diagonal plus the `fallen_or_absent` answers the ground
+    /// truth allows (module doc).
     pub classification_accuracy: f64,
+    /// Diagonal fraction of the confusion matrix (no hedge counted).
+    pub strict_accuracy: f64,
     /// Fraction with the right pick decision ([`ConfusionMatrix::decision_accuracy`]).
     pub decision_accuracy: f64,
     /// Parts in the confusion matrix.
     pub parts: usize,
     /// Fallen or absent parts reported as pickable (must be 0).
     pub unsafe_picks: usize,
-    /// Fallen or absent parts whose floor below the cut-out the sheet hid from the camera
-    /// (`floor_points` below `min_points`): there a fallen part cannot be told from a picked one
-    /// ([`super::analysis`] step 6) and is reported `absent`.
-    pub floor_hidden: usize,
-    /// Of those, parts that truly fell (reported `absent`).
-    pub hidden_fallen: usize,
-    /// Diagonal fraction over the parts whose state the sensor can see (all but `floor_hidden`).
-    pub observable_accuracy: f64,
+    /// `fallen_or_absent` answers where the camera could not tell (counted correct).
+    pub hedges: usize,
+    /// Of those, parts that truly fell.
+    pub hedged_fallen: usize,
+    /// `fallen_or_absent` answers where the camera could have told (counted wrong).
+    pub needless_hedges: usize,
     /// Median time of the ROI crop and per-part stage per frame over the random sheets (after
     /// the median filter, all cores, in whatever profile the caller built), milliseconds.
     pub parts_stage_ms: f64,
@@ -325,6 +339,18 @@ fn median(values: &mut [f64]) -> f64 {
     }
     values.sort_by(f64::total_cmp);
     values[values.len() / 2]
+}
+
+/// True when `fallen_or_absent` is a right answer for a part whose true state is `truth`: the
+/// ground truth's `seen_top` / `seen_landing_zone` say the depth camera could not tell (module
+/// doc). `false` without those attributes.
+pub fn hedge_allowed(gt: &GtObject, truth: PartState, cfg: &SheetConfig) -> bool {
+    let seen = |name: &str| gt.attributes.get(name).and_then(serde_json::Value::as_f64);
+    match truth {
+        PartState::Fallen => seen("seen_top").is_some_and(|f| f < HEDGE_MAX_TOP_SEEN),
+        PartState::Absent => seen("seen_landing_zone").is_some_and(|f| f < cfg.min_landing_seen),
+        _ => false,
+    }
 }
 
 fn truth_state(gt: &GtObject) -> Result<PartState, TaskError> {
@@ -411,7 +437,7 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
     // Confusion matrix over random sheets.
     let mut confusion = ConfusionMatrix::new();
     let mut unsafe_picks = 0;
-    let (mut floor_hidden, mut hidden_fallen, mut observable, mut observable_correct) = (0, 0, 0, 0);
+    let (mut hedges, mut hedged_fallen, mut needless_hedges) = (0, 0, 0);
     let (mut parts_ms, mut median_ms) = (Vec::new(), Vec::new());
     for scenario in confusion_scenarios(config.seed, config.sheets) {
         let shot = scenes.frames(&scenario, 0, frames_per_run)?;
@@ -430,17 +456,19 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
         let results = analyzer.analyze(&filtered)?;
         parts_ms.push(start.elapsed().as_secs_f64() * 1000.0);
         for result in &results {
-            let truth = truth_state(truth_for(&shot.truth, result.id)?)?;
+            let gt = truth_for(&shot.truth, result.id)?;
+            let truth = truth_state(gt)?;
             confusion.add(truth, result.state);
             if result.pickable && !truth.pickable() {
                 unsafe_picks += 1;
             }
-            if !truth.pickable() && !result.pickable && result.floor_points < cfg.min_points {
-                floor_hidden += 1;
-                hidden_fallen += usize::from(truth == PartState::Fallen);
-            } else {
-                observable += 1;
-                observable_correct += usize::from(truth == result.state);
+            if result.state == PartState::FallenOrAbsent {
+                if hedge_allowed(gt, truth, cfg) {
+                    hedges += 1;
+                    hedged_fallen += usize::from(truth == PartState::Fallen);
+                } else {
+                    needless_hedges += 1;
+                }
             }
         }
     }
@@ -449,13 +477,15 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
     Ok(SheetEvaluation {
         max_tilt_error_deg,
         max_sigma_deg,
-        classification_accuracy: confusion.accuracy(),
+        classification_accuracy: (confusion.accuracy() * confusion.total() as f64 + hedges as f64)
+            / confusion.total().max(1) as f64,
+        strict_accuracy: confusion.accuracy(),
         decision_accuracy: confusion.decision_accuracy(),
         parts: confusion.total(),
         unsafe_picks,
-        floor_hidden,
-        hidden_fallen,
-        observable_accuracy: observable_correct as f64 / observable.max(1) as f64,
+        hedges,
+        hedged_fallen,
+        needless_hedges,
         table,
         confusion,
         parts_stage_ms: median(&mut parts_ms),
@@ -496,29 +526,26 @@ pub fn format_evaluation(evaluation: &SheetEvaluation) -> String {
     ));
     let c = &evaluation.confusion;
     out.push_str(&format!("Confusion matrix over {} parts (rows: truth, columns: predicted)\n", c.total()));
-    out.push_str(&format!("{:>12}", ""));
+    out.push_str(&format!("{:>16}", ""));
     for l in &c.labels {
-        out.push_str(&format!(" {l:>11}"));
+        out.push_str(&format!(" {l:>16}"));
     }
     out.push('\n');
     for (label, row) in c.labels.iter().zip(&c.counts) {
-        out.push_str(&format!("{label:>12}"));
+        out.push_str(&format!("{label:>16}"));
         for n in row {
-            out.push_str(&format!(" {n:>11}"));
+            out.push_str(&format!(" {n:>16}"));
         }
         out.push('\n');
     }
     out.push_str(&format!(
-        "fallen/absent parts whose floor below the cut-out the sheet hides: {} ({} of them fell, reported absent); \
-         four-state accuracy on the other {} parts {:.1} %\n",
-        evaluation.floor_hidden,
-        evaluation.hidden_fallen,
-        evaluation.parts - evaluation.floor_hidden,
-        100.0 * evaluation.observable_accuracy
+        "fallen_or_absent where the depth camera could not tell: {} ({} of them fell); where it could: {}\n",
+        evaluation.hedges, evaluation.hedged_fallen, evaluation.needless_hedges
     ));
     out.push_str(&format!(
-        "four-state accuracy {:.1} %, pick-decision accuracy {:.1} % (target 100 %), fallen/absent reported pickable: {}\nROI + per-part stage {:.2} ms per 24-part frame, median filter {:.2} ms\n",
+        "classification accuracy {:.1} % (target 100 %; {:.1} % counting no hedge as right), pick-decision accuracy {:.1} % (target 100 %), fallen/absent reported pickable: {}\nROI + per-part stage {:.2} ms per 24-part frame, median filter {:.2} ms\n",
         100.0 * evaluation.classification_accuracy,
+        100.0 * evaluation.strict_accuracy,
         100.0 * evaluation.decision_accuracy,
         evaluation.unsafe_picks,
         evaluation.parts_stage_ms,

@@ -20,6 +20,7 @@
 
 use crate::TaskError;
 use serde::{Deserialize, Serialize};
+use sightline_geometry::polygon::signed_edge_distance;
 use std::path::Path;
 
 /// Outline kind of a part.
@@ -536,25 +537,6 @@ fn chain_segments(segments: Vec<Segment>, source: &str) -> Result<Vec<Contour>, 
         contours.push(Contour::polygon(points, what, source)?);
     }
     Ok(contours)
-}
-
-/// Distance from `p` to the closed polygon's boundary, positive inside and negative outside
-/// (even–odd rule), in the polygon's units.
-pub fn signed_edge_distance(polygon: &[[f64; 2]], p: [f64; 2]) -> f64 {
-    let mut inside = false;
-    let mut best = f64::INFINITY;
-    for (i, a) in polygon.iter().enumerate() {
-        let b = polygon[(i + 1) % polygon.len()];
-        if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]) {
-            inside = !inside;
-        }
-        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-        let len_sq = dx * dx + dy * dy;
-        let t = if len_sq > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len_sq).clamp(0.0, 1.0) } else { 0.0 };
-        let (ex, ey) = (a[0] + t * dx - p[0], a[1] + t * dy - p[1]);
-        best = best.min(ex * ex + ey * ey);
-    }
-    if inside { best.sqrt() } else { -best.sqrt() }
 }
 
 /// Centre and radius of the largest circle inside a simple polygon: the inside point farthest

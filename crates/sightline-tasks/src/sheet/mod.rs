@@ -132,6 +132,7 @@ fn part_target(p: &PartResult) -> TargetReport {
     put("inliers", Some(p.inliers as f64));
     put("floor_points", Some(p.floor_points as f64));
     put("floor_height_mm", p.floor_height_mm);
+    put("landing_seen", p.landing_seen);
     let score = if p.circle_pixels > 0 { (p.inliers as f64 / p.circle_pixels as f64).min(1.0) } else { 0.0 };
     TargetReport {
         id: p.id,
@@ -237,7 +238,7 @@ pub fn annotate_depth(report: &SheetReport, base_from_camera: &RigidTransform) -
         let color = match p.state {
             PartState::Aligned => annotate::GREEN,
             PartState::Tilted => annotate::ORANGE,
-            PartState::Fallen | PartState::Absent => annotate::RED,
+            PartState::Fallen | PartState::Absent | PartState::FallenOrAbsent => annotate::RED,
             PartState::NotVisible => annotate::BLUE,
         };
         let r = p.radius_px.unwrap_or(5.0).max(3.0);
