@@ -6,8 +6,17 @@
 //! support is a row of vertical sawtooth slats (the "vertical triangles" of Fig. 1a) every
 //! `slat_pitch_m` under the sheet. Each part of the layout is cut out of the sheet (0.5 mm kerf)
 //! and is `aligned` (flush), `tilted` (rotated by `tilt_deg` about a horizontal axis through its
-//! centre, the axis at a random or given azimuth), `fallen` (lying on the tray under the support)
-//! or `absent` (already picked).
+//! centre, the axis at a random or given azimuth), `fallen` (lying on the tray under the support,
+//! up to 30 mm off and turned) or `absent` (already picked).
+//!
+//! A tilted part lies on the slats: where its underside dips below a tooth, the tooth is cut down
+//! to 1 mm under it (slats burnt and worn where parts tip are what makes them tip, seed 003 §1),
+//! so no tooth passes through a part. Before, the teeth showed through tilted parts up to 16 mm
+//! above and below their surface and pulled every Table 1 reading low by up to 1.2°.
+//!
+//! Ground truth of an empty cut-out (fallen or absent part) carries what the depth camera could
+//! know, ray-cast on the 5 mm grids of the landing zone (the footprint grown by 30 mm, on the
+//! tray) and of a fallen part's top: `seen_landing_zone` and `seen_top`, fractions in 0..=1.
 //!
 //! Layout: built-in grid (`grid_cols` × `grid_rows`, shapes cycling rect, disc, L) or a CSV file
 //! `id,x_m,y_m,shape,width_m,height_m` (`shape` = rect | disc | l; a disc's diameter is its
@@ -161,6 +170,71 @@ const KERF: f64 = 0.0005;
 /// A fallen part lands up to this far from straight below its cut-out along x and y, metres.
 const FALL_SLIDE_M: f64 = 0.03;
 
+/// Where one part of the layout ended up.
+struct Placement {
+    /// `aligned`, `tilted`, `fallen` or `absent`.
+    state: &'static str,
+    /// Tilt for a tilted part, degrees.
+    tilt_deg: f64,
+    /// Horizontal tilt axis (unit).
+    axis: Vector3,
+    /// Pose of the centre of its top surface.
+    base_from_part: RigidTransform,
+}
+
+/// A slat's outline in its own plane (u along the slat = base y, v up from its bottom): `teeth`
+/// teeth of pitch `tooth` (a multiple of 4 mm), tips at `height` and valleys 20 mm lower, each
+/// point no higher than `cap(u)` where that is given (under a tilted part, at least 5 mm left).
+/// Sampled at the tips and valleys and every 2 mm near a cut.
+fn slat_outline(teeth: usize, tooth: f64, height: f64, cap: impl Fn(f64) -> Option<f64>) -> Vec<[f64; 2]> {
+    const STEP_M: f64 = 0.002;
+    let half_tooth = (0.5 * tooth / STEP_M).round() as usize;
+    let mut outline = vec![[0.0, 0.0]];
+    let samples = teeth * 2 * half_tooth;
+    let length = samples as f64 * STEP_M;
+    let mut previous_cut = false;
+    for k in 0..=samples {
+        let u = k as f64 * STEP_M;
+        let phase = (k % (2 * half_tooth)) as f64 / (2 * half_tooth) as f64;
+        let sawtooth = height - 0.02 * (2.0 * (phase - 0.5)).abs();
+        let v = cap(u).map_or(sawtooth, |c| sawtooth.min(c).max(0.005));
+        let cut = v < sawtooth - 1e-9;
+        if cut || previous_cut || k % half_tooth == 0 {
+            outline.push([u, v]);
+        }
+        previous_cut = cut;
+    }
+    outline.push([length, 0.0]);
+    outline
+}
+
+/// Height (base z) of a placed part's underside above the point (x, `y`) for x at either face
+/// `xs` of a slat, the lower one; `None` where neither meets the part (its outline grown by 2 mm).
+fn underside_z(
+    part: &LayoutPart,
+    base_from_part: &RigidTransform,
+    thickness: f64,
+    xs: [f64; 2],
+    y: f64,
+) -> Option<f64> {
+    let r = base_from_part.rotation_matrix();
+    let (e1, e2) = (r.column(0), r.column(1));
+    let origin = base_from_part.transform_point(&Point3::new(0.0, 0.0, -thickness));
+    let det = e1.x * e2.y - e2.x * e1.y;
+    if det.abs() < 1e-9 {
+        return None;
+    }
+    let outline = part.outline(0.002);
+    xs.iter()
+        .filter_map(|&x| {
+            let (dx, dy) = (x - origin.x, y - origin.y);
+            let u = (dx * e2.y - e2.x * dy) / det;
+            let v = (e1.x * dy - dx * e1.y) / det;
+            (signed_edge_distance(&outline, [u, v]) >= 0.0).then(|| origin.z + u * e1.z + v * e2.z)
+        })
+        .reduce(f64::min)
+}
+
 /// Points of a 5 mm grid inside `outline` or within `reach` metres of it (part coordinates).
 fn floor_grid(outline: &[[f64; 2]], reach: f64) -> impl Iterator<Item = [f64; 2]> + '_ {
     const STEP_M: f64 = 0.005;
@@ -298,6 +372,59 @@ impl SheetConfig {
         Ok(out)
     }
 
+    /// The state and pose of part `k` (the arrangement's random draws, in layout order).
+    fn place(&self, k: usize, part: &LayoutPart, tray_z: f64, rng: &mut ChaCha8Rng) -> Placement {
+        let t = self.thickness_m;
+        let state = if self.states.is_empty() {
+            let r: f64 = rng.random();
+            if r < self.p_absent {
+                "absent"
+            } else if r < self.p_absent + self.p_fallen {
+                "fallen"
+            } else if r < self.p_absent + self.p_fallen + self.p_tilted {
+                "tilted"
+            } else {
+                "aligned"
+            }
+        } else {
+            match self.states[k].as_str() {
+                "tilted" => "tilted",
+                "fallen" => "fallen",
+                "absent" => "absent",
+                _ => "aligned",
+            }
+        };
+        let random_tilt: f64 = rng.random_range(self.tilt_min_deg..=self.tilt_max_deg);
+        let random_axis: f64 = rng.random_range(0.0..180.0);
+        let fall: (f64, f64, f64) = (
+            rng.random_range(-FALL_SLIDE_M..FALL_SLIDE_M),
+            rng.random_range(-FALL_SLIDE_M..FALL_SLIDE_M),
+            rng.random_range(0.0..360.0),
+        );
+        let tilt_deg = match (self.tilts_deg.get(k), self.tilt_deg) {
+            (Some(v), _) if *v > 0.0 => *v,
+            (_, v) if v > 0.0 => v,
+            _ => random_tilt,
+        };
+        let axis_deg = if self.tilt_axis_deg >= 0.0 { self.tilt_axis_deg } else { random_axis };
+        let axis = Vector3::new(axis_deg.to_radians().cos(), axis_deg.to_radians().sin(), 0.0);
+        // Part frame: origin at the centre of its top surface.
+        let base_from_part = match state {
+            "tilted" => {
+                let r = UnitQuaternion::from_axis_angle(&Unit::new_normalize(axis), tilt_deg.to_radians());
+                RigidTransform::from_translation(Vector3::new(part.x_m, part.y_m, -t / 2.0))
+                    * RigidTransform::from_parts(r, Vector3::zeros())
+                    * RigidTransform::from_translation(Vector3::new(0.0, 0.0, t / 2.0))
+            }
+            "fallen" => RigidTransform::from_parts(
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), fall.2.to_radians()),
+                Vector3::new(part.x_m + fall.0, part.y_m + fall.1, tray_z + t),
+            ),
+            _ => RigidTransform::from_translation(Vector3::new(part.x_m, part.y_m, 0.0)),
+        };
+        Placement { state, tilt_deg, axis, base_from_part }
+    }
+
     pub(crate) fn scene(&self, seed: u64, frame_index: usize) -> Result<CellScene, SimError> {
         let fseed = frame_seed(seed, CellKind::Sheet, frame_index);
         let arrangement_frame = if self.static_scene { 0 } else { frame_index };
@@ -318,78 +445,50 @@ impl SheetConfig {
             steel,
             RigidTransform::from_translation(Vector3::new(0.0, 0.0, -t)),
         );
-        // Sawtooth slats along y, tips touching the sheet's underside.
         let slat_h = 0.15;
+        let tray_z = -t - slat_h - 0.05;
+        let placed: Vec<Placement> =
+            parts.iter().enumerate().map(|(k, part)| self.place(k, part, tray_z, &mut rng)).collect();
+
+        // Sawtooth slats along y, tips touching the sheet's underside, cut down where a tilted
+        // part dips into them.
         let tooth = 0.04;
+        let slat_t = 0.002;
         let slat_rot = RigidTransform::from_matrix_parts(
             Matrix3::from_columns(&[Vector3::y(), Vector3::z(), Vector3::x()]),
             Vector3::zeros(),
         )?;
-        let mut outline = vec![[0.0, 0.0]];
         let teeth = (h / tooth).ceil() as usize;
-        for k in 0..teeth {
-            outline.push([k as f64 * tooth, slat_h - 0.02]);
-            outline.push([(k as f64 + 0.5) * tooth, slat_h]);
-        }
-        outline.push([teeth as f64 * tooth, slat_h - 0.02]);
-        outline.push([teeth as f64 * tooth, 0.0]);
+        let tilted: Vec<(&LayoutPart, &RigidTransform)> = parts
+            .iter()
+            .zip(&placed)
+            .filter(|(_, p)| p.state == "tilted")
+            .map(|(part, p)| (part, &p.base_from_part))
+            .collect();
         let mut x = self.slat_pitch_m / 2.0;
         while x < w {
+            // A tooth ends 1 mm under a tilted part's underside (in the slat's frame, bottom at 0).
+            let outline = slat_outline(teeth, tooth, slat_h, |y| {
+                tilted
+                    .iter()
+                    .filter_map(|(part, pose)| underside_z(part, pose, t, [x, x + slat_t], y))
+                    .reduce(f64::min)
+                    .map(|z| z - 0.001 + t + slat_h)
+            });
             d.add(
-                Shape::Prism { outline: outline.clone(), holes: vec![], thickness: 0.002 },
+                Shape::Prism { outline, holes: vec![], thickness: slat_t },
                 slat_mat,
                 RigidTransform::from_translation(Vector3::new(x, 0.0, -t - slat_h)) * slat_rot,
             );
             x += self.slat_pitch_m;
         }
-        let tray_z = -t - slat_h - 0.05;
         d.add(Shape::Plane, tray, RigidTransform::from_translation(Vector3::new(0.0, 0.0, tray_z)));
 
         // Parts.
         let mut items = Vec::new();
-        for (k, part) in parts.iter().enumerate() {
-            let state = if self.states.is_empty() {
-                let r: f64 = rng.random();
-                if r < self.p_absent {
-                    "absent"
-                } else if r < self.p_absent + self.p_fallen {
-                    "fallen"
-                } else if r < self.p_absent + self.p_fallen + self.p_tilted {
-                    "tilted"
-                } else {
-                    "aligned"
-                }
-            } else {
-                self.states[k].as_str()
-            };
-            let random_tilt: f64 = rng.random_range(self.tilt_min_deg..=self.tilt_max_deg);
-            let random_axis: f64 = rng.random_range(0.0..180.0);
-            let fall: (f64, f64, f64) = (
-                rng.random_range(-FALL_SLIDE_M..FALL_SLIDE_M),
-                rng.random_range(-FALL_SLIDE_M..FALL_SLIDE_M),
-                rng.random_range(0.0..360.0),
-            );
-            let tilt_deg = match (self.tilts_deg.get(k), self.tilt_deg) {
-                (Some(v), _) if *v > 0.0 => *v,
-                (_, v) if v > 0.0 => v,
-                _ => random_tilt,
-            };
-            let axis_deg = if self.tilt_axis_deg >= 0.0 { self.tilt_axis_deg } else { random_axis };
-            let axis = Vector3::new(axis_deg.to_radians().cos(), axis_deg.to_radians().sin(), 0.0);
-            // Part frame: origin at the centre of its top surface.
-            let base_from_part = match state {
-                "tilted" => {
-                    let r = UnitQuaternion::from_axis_angle(&Unit::new_normalize(axis), tilt_deg.to_radians());
-                    RigidTransform::from_translation(Vector3::new(part.x_m, part.y_m, -t / 2.0))
-                        * RigidTransform::from_parts(r, Vector3::zeros())
-                        * RigidTransform::from_translation(Vector3::new(0.0, 0.0, t / 2.0))
-                }
-                "fallen" => RigidTransform::from_parts(
-                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), fall.2.to_radians()),
-                    Vector3::new(part.x_m + fall.0, part.y_m + fall.1, tray_z + t),
-                ),
-                _ => RigidTransform::from_translation(Vector3::new(part.x_m, part.y_m, 0.0)),
-            };
+        for (part, placement) in parts.iter().zip(&placed) {
+            let Placement { state, tilt_deg, axis, base_from_part } = placement;
+            let (state, base_from_part) = (*state, *base_from_part);
             if state != "absent" {
                 d.add_tagged(
                     Shape::Prism { outline: part.outline(0.0), holes: vec![], thickness: t },
@@ -401,7 +500,7 @@ impl SheetConfig {
             let mut gt = GtObject::new(part.id, "part", base_from_part);
             gt.state = Some(state.to_string());
             gt.tilt_deg = match state {
-                "tilted" => Some(tilt_deg),
+                "tilted" => Some(*tilt_deg),
                 "aligned" => Some(0.0),
                 _ => None,
             };
