@@ -4,6 +4,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use sightline_sim::{CellKind, render_cell};
+use sightline_tasks::sheet::eval::hedge_allowed;
 use sightline_tasks::sheet::{Layout, PartState, SheetAnalyzer, SheetConfig, empty_cloud, temporal_median};
 use std::hint::black_box;
 
@@ -44,15 +45,21 @@ fn bench(c: &mut Criterion) {
     analyzer.crop(&median, &mut cloud).expect("crop");
     let results = analyzer.analyze_cloud_sequential(&cloud).expect("parts");
     let truth = &shots[2].1;
-    let mut wrong = 0;
+    let (mut wrong, mut hedges) = (0, 0);
     for r in &results {
-        let gt = truth.iter().find(|g| g.obj_id == r.id).and_then(|g| g.state.as_deref()).and_then(PartState::parse);
-        if gt != Some(r.state) {
+        let gt = truth.iter().find(|g| g.obj_id == r.id).expect("ground truth of every part");
+        let state = gt.state.as_deref().and_then(PartState::parse).expect("a part state");
+        if r.state == PartState::FallenOrAbsent && hedge_allowed(gt, state, &config) {
+            hedges += 1;
+        } else if r.state != state {
             wrong += 1;
-            eprintln!("part {:>3} {:?} -> {}: {}", r.id, gt, r.state.name(), r.reason);
+            eprintln!("part {:>3} {} -> {}: {}", r.id, state.name(), r.state.name(), r.reason);
         }
     }
-    eprintln!("100-part bench frame: {wrong} of {} not as the ground truth", results.len());
+    eprintln!(
+        "100-part bench frame: {wrong} of {} wrong, {hedges} fallen_or_absent where the camera could not tell",
+        results.len()
+    );
     c.bench_function("sheet/100 parts, 640x480, one core (after median: crop + parts)", |b| {
         b.iter(|| {
             one_core.install(|| {
