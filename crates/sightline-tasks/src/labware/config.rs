@@ -318,7 +318,7 @@ pub(crate) fn check_photometric(chain: &PreprocessChain) -> Result<(), String> {
 
 /// The paper's preprocessing conditions as chains (seed 000 §4.1): `N` (none), `Br_Co`
 /// (brightness and contrast), `GS_HE` (grayscale + histogram equalization) and `red` (brightness,
-/// HSV red segmentation to a binary image, Fig. 16).
+/// HSV red segmentation to a binary image, Fig. 16); and ours, `GS_CLAHE` (grayscale + CLAHE).
 ///
 /// The red chain departs from the paper in two measured ways. The paper equalizes before the
 /// HSV step "to increase the color saturation"; an equalization of the value channel keeps
@@ -328,11 +328,17 @@ pub(crate) fn check_photometric(chain: &PreprocessChain) -> Result<(), String> {
 /// where the white lid stays below 0.05, so the band is S ≥ 0.12 and hue 0–15° ∪ 330–360°
 /// (a crisp red needs 0.4: [`HsvSegmentation::red`]).
 pub fn paper_chain(name: &str) -> Option<PreprocessChain> {
-    use sightline_vision::preprocess::{HsvSegmentation, HueBand};
+    use sightline_vision::preprocess::{ClaheConfig, HsvSegmentation, HueBand};
     let steps = match name {
         "N" | "none" => vec![],
         "Br_Co" => vec![PreprocessStep::BrightnessContrast { alpha: 1.25, beta: -15.0 }],
         "GS_HE" => vec![PreprocessStep::Grayscale, PreprocessStep::Equalize],
+        // Not in the paper: equalization per tile, so a dark mark keeps its contrast in a band
+        // that bright lids and a lamp's glare dominate (global equalization squashes it).
+        "GS_CLAHE" => vec![
+            PreprocessStep::Grayscale,
+            PreprocessStep::Clahe(ClaheConfig { tiles_x: 4, tiles_y: 1, clip_limit: 2.0 }),
+        ],
         "red" | "HSV" => vec![
             PreprocessStep::BrightnessContrast { alpha: 1.1, beta: 0.0 },
             PreprocessStep::HsvSegment(HsvSegmentation {

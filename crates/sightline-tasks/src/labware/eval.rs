@@ -8,6 +8,7 @@
 //! | `N`, `N_L` | room / + glossy ceiling lamp | none | Table 3 |
 //! | `Br_Co`, `Br_Co_L` | as above | brightness + contrast | Table 3 |
 //! | `GS_HE`, `GS_HE_L` | as above | grayscale + equalization | Table 3 |
+//! | `GS_CLAHE`, `GS_CLAHE_L` | as above | grayscale + CLAHE (4 × 1 tiles per strip, clip 2) | (ours) |
 //! | `N_F`, `N_L_F` | as above, with "filters" (exposure × 0.6: the intensity filter; the sim has no polarizer) | none | Table 4 |
 //! | `red_F` | red-white marks, lamp, filters | brightness + equalize + HSV red → binary | Table 5 |
 //! | `decoys` | room, 3 look-alike decoy marks per frame | none | (false positives) |
@@ -152,7 +153,7 @@ struct Condition {
     lids: bool,
 }
 
-const CONDITIONS: [Condition; 11] = [
+const CONDITIONS: [Condition; 13] = [
     Condition { name: "N", lighting: "N", chain: "N", mark_style: "dark", exposure_factor: 1.0, decoys: 0, lids: true },
     Condition {
         name: "N_L",
@@ -194,6 +195,24 @@ const CONDITIONS: [Condition; 11] = [
         name: "GS_HE_L",
         lighting: "N_L",
         chain: "GS_HE",
+        mark_style: "dark",
+        exposure_factor: 1.0,
+        decoys: 0,
+        lids: true,
+    },
+    Condition {
+        name: "GS_CLAHE",
+        lighting: "N",
+        chain: "GS_CLAHE",
+        mark_style: "dark",
+        exposure_factor: 1.0,
+        decoys: 0,
+        lids: true,
+    },
+    Condition {
+        name: "GS_CLAHE_L",
+        lighting: "N_L",
+        chain: "GS_CLAHE",
         mark_style: "dark",
         exposure_factor: 1.0,
         decoys: 0,
@@ -617,7 +636,11 @@ pub fn format_evaluation(e: &LabwareEvaluation) -> String {
     };
     let groups: [(&str, &[&str], &str); 5] = [
         ("Table 2 - 6-tube rack without lid (Fig. 11); FP column: ours count / paper %", &["no_lid"], "rack"),
-        ("Table 3 - lid mark 8 and others (Fig. 14)", &["N", "N_L", "Br_Co", "Br_Co_L", "GS_HE", "GS_HE_L"], "labware"),
+        (
+            "Table 3 - lid mark 8 and others (Fig. 14); GS_CLAHE rows are ours",
+            &["N", "N_L", "Br_Co", "Br_Co_L", "GS_HE", "GS_HE_L", "GS_CLAHE", "GS_CLAHE_L"],
+            "labware",
+        ),
         ("Table 4 - lid marks with filters", &["N_F", "N_L_F"], "labware"),
         ("Table 5 - red-white marks, HSV red filter", &["red_F"], "labware"),
         ("False positives - look-alike decoys (not in the paper)", &["decoys"], "labware"),
