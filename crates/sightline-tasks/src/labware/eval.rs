@@ -153,116 +153,32 @@ struct Condition {
     lids: bool,
 }
 
+impl Condition {
+    /// Dark lid marks at the default exposure, no decoys, under `lighting` through `chain`.
+    const fn lids(name: &'static str, lighting: &'static str, chain: &'static str) -> Self {
+        Self { name, lighting, chain, mark_style: "dark", exposure_factor: 1.0, decoys: 0, lids: true }
+    }
+
+    /// With the "filters": exposure × 0.6 (the intensity filter; the sim has no polarizer).
+    const fn filtered(self) -> Self {
+        Self { exposure_factor: 0.6, ..self }
+    }
+}
+
 const CONDITIONS: [Condition; 13] = [
-    Condition { name: "N", lighting: "N", chain: "N", mark_style: "dark", exposure_factor: 1.0, decoys: 0, lids: true },
-    Condition {
-        name: "N_L",
-        lighting: "N_L",
-        chain: "N",
-        mark_style: "dark",
-        exposure_factor: 1.0,
-        decoys: 0,
-        lids: true,
-    },
-    Condition {
-        name: "Br_Co",
-        lighting: "N",
-        chain: "Br_Co",
-        mark_style: "dark",
-        exposure_factor: 1.0,
-        decoys: 0,
-        lids: true,
-    },
-    Condition {
-        name: "Br_Co_L",
-        lighting: "N_L",
-        chain: "Br_Co",
-        mark_style: "dark",
-        exposure_factor: 1.0,
-        decoys: 0,
-        lids: true,
-    },
-    Condition {
-        name: "GS_HE",
-        lighting: "N",
-        chain: "GS_HE",
-        mark_style: "dark",
-        exposure_factor: 1.0,
-        decoys: 0,
-        lids: true,
-    },
-    Condition {
-        name: "GS_HE_L",
-        lighting: "N_L",
-        chain: "GS_HE",
-        mark_style: "dark",
-        exposure_factor: 1.0,
-        decoys: 0,
-        lids: true,
-    },
-    Condition {
-        name: "GS_CLAHE",
-        lighting: "N",
-        chain: "GS_CLAHE",
-        mark_style: "dark",
-        exposure_factor: 1.0,
-        decoys: 0,
-        lids: true,
-    },
-    Condition {
-        name: "GS_CLAHE_L",
-        lighting: "N_L",
-        chain: "GS_CLAHE",
-        mark_style: "dark",
-        exposure_factor: 1.0,
-        decoys: 0,
-        lids: true,
-    },
-    Condition {
-        name: "N_F",
-        lighting: "N",
-        chain: "N",
-        mark_style: "dark",
-        exposure_factor: 0.6,
-        decoys: 0,
-        lids: true,
-    },
-    Condition {
-        name: "N_L_F",
-        lighting: "N_L",
-        chain: "N",
-        mark_style: "dark",
-        exposure_factor: 0.6,
-        decoys: 0,
-        lids: true,
-    },
-    Condition {
-        name: "red_F",
-        lighting: "N_L",
-        chain: "red",
-        mark_style: "red_white",
-        exposure_factor: 0.6,
-        decoys: 0,
-        lids: true,
-    },
-    Condition {
-        name: "decoys",
-        lighting: "N",
-        chain: "N",
-        mark_style: "dark",
-        exposure_factor: 1.0,
-        decoys: 3,
-        lids: true,
-    },
-    Condition {
-        name: "no_lid",
-        lighting: "N",
-        chain: "N",
-        mark_style: "dark",
-        exposure_factor: 1.0,
-        decoys: 0,
-        lids: false,
-    },
+    Condition::lids("N", "N", "N"),
+    Condition::lids("N_L", "N_L", "N"),
+    Condition::lids("Br_Co", "N", "Br_Co"),
+    Condition::lids("Br_Co_L", "N_L", "Br_Co"),
+    Condition::lids("GS_HE", "N", "GS_HE"),
+    Condition::lids("GS_HE_L", "N_L", "GS_HE"),
+    Condition::lids("GS_CLAHE", "N", "GS_CLAHE"),
+    Condition::lids("GS_CLAHE_L", "N_L", "GS_CLAHE"),
+    Condition::lids("N_F", "N", "N").filtered(),
+    Condition::lids("N_L_F", "N_L", "N").filtered(),
+    Condition { mark_style: "red_white", ..Condition::lids("red_F", "N_L", "red").filtered() },
+    Condition { decoys: 3, ..Condition::lids("decoys", "N", "N") },
+    Condition { lids: false, ..Condition::lids("no_lid", "N", "N") },
 ];
 
 /// Names of the conditions, in the order they run.
