@@ -111,3 +111,81 @@ fn reused_detector_gives_the_same_features_as_fresh_calls() {
     }
     assert!(OrbDetector::new(OrbConfig { n_levels: 0, ..cfg }).is_err());
 }
+
+/// FNV-1a over every keypoint field and descriptor bit, in output order.
+fn checksum(f: &Features) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    let mut eat = |v: u64| {
+        for b in v.to_le_bytes() {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for (kp, d) in f.keypoints.iter().zip(&f.descriptors) {
+        for v in [kp.x, kp.y, kp.angle, kp.response, kp.size] {
+            eat(u64::from(v.to_bits()));
+        }
+        eat(u64::from(kp.level));
+        d.iter().for_each(|&w| eat(w));
+    }
+    eat(f.len() as u64);
+    h
+}
+
+/// A textured scene with per-pixel noise (±12 grey levels), like the peer's benchmark scene.
+fn noisy(width: u32, height: u32, seed: u64) -> GrayImage {
+    let mut img = textured(width, height, seed);
+    let mut s = seed | 1;
+    for p in img.pixels_mut() {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        p[0] = (i32::from(p[0]) + (s % 25) as i32 - 12).clamp(0, 255) as u8;
+    }
+    img
+}
+
+#[test]
+fn output_is_pinned_bit_for_bit() {
+    // Keypoints and descriptors of the implementation before the speed work (commit 838d3e6),
+    // for the default config, the labware scene config and the labware teaching config
+    // (the last on a small image, where the whole level is blurred once).
+    let labware = OrbConfig {
+        n_features: 10000,
+        scale_factor: 1.25,
+        n_levels: 3,
+        fast_threshold: 12,
+        min_fast_threshold: 0,
+        features_per_cell: 50.0,
+        harris_k: 0.04,
+    };
+    let teach = OrbConfig {
+        n_features: 400,
+        scale_factor: 1.25,
+        n_levels: 3,
+        fast_threshold: 12,
+        min_fast_threshold: 5,
+        features_per_cell: 2.0,
+        harris_k: 0.04,
+    };
+    let cases = [
+        ("default 1280x720", noisy(1280, 720, 21), OrbConfig::default(), 0x5898_6887_d505_1833u64, 2000usize),
+        (
+            "default smooth 1000x700",
+            textured(1000, 700, 22),
+            OrbConfig { n_features: 3000, ..OrbConfig::default() },
+            0x44a8_db96_832d_92f6,
+            3000,
+        ),
+        ("labware 1488x324", noisy(1488, 324, 23), labware, 0x099f_98c2_5111_a392, 8942),
+        ("teach 300x200", textured(300, 200, 24), teach, 0x1acd_d311_0b81_d4d5, 400),
+    ];
+    let mut bad = Vec::new();
+    for (name, img, cfg, sum, len) in cases {
+        let f = detect_and_compute(&img, &cfg).expect("features");
+        println!("{name}: {} keypoints, checksum {:#018x}", f.len(), checksum(&f));
+        if (checksum(&f), f.len()) != (sum, len) {
+            bad.push(name);
+        }
+    }
+    assert!(bad.is_empty(), "output changed: {bad:?}");
+}
