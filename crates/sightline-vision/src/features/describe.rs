@@ -74,7 +74,7 @@ pub(crate) fn pattern() -> &'static [Pair; 256] {
 }
 
 /// Half-widths of the orientation disc's rows (OpenCV's symmetric `umax`).
-pub(crate) fn disc_half_widths() -> [usize; HALF_PATCH + 1] {
+fn disc_half_widths() -> [usize; HALF_PATCH + 1] {
     let mut umax = [0usize; HALF_PATCH + 1];
     let r = HALF_PATCH as f64;
     let vmax = (r * std::f64::consts::SQRT_2 / 2.0 + 1.0).floor() as usize;
@@ -94,52 +94,86 @@ pub(crate) fn disc_half_widths() -> [usize; HALF_PATCH + 1] {
     umax
 }
 
-/// Harris corner response at `(x, y)` over a 7x7 block (needs 4 px of margin).
+/// Harris corner response at `(x, y)` over a 7x7 block (needs 4 px of margin). The sums are
+/// exact in `i32` (at most 49 · 1020², below 2³¹).
 #[inline(always)]
 pub(crate) fn harris_response(img: &[u8], width: usize, x: usize, y: usize, k: f32) -> f32 {
     const BLOCK: usize = 7;
     let w = width;
-    let (mut a, mut b, mut c) = (0i64, 0i64, 0i64);
+    let (mut a, mut b, mut c) = (0i32, 0i32, 0i32);
     for yy in y - BLOCK / 2..=y + BLOCK / 2 {
-        for xx in x - BLOCK / 2..=x + BLOCK / 2 {
-            let p = yy * w + xx;
-            let at = |q: usize| i32::from(img[q]);
-            let ix = (at(p + 1) - at(p - 1)) * 2 + (at(p - w + 1) - at(p - w - 1)) + (at(p + w + 1) - at(p + w - 1));
-            let iy = (at(p + w) - at(p - w)) * 2 + (at(p + w - 1) - at(p - w - 1)) + (at(p + w + 1) - at(p - w + 1));
-            a += i64::from(ix * ix);
-            b += i64::from(iy * iy);
-            c += i64::from(ix * iy);
+        // The three rows around `yy`, columns x − 4 ..= x + 4.
+        let row = |r: usize| -> &[u8; BLOCK + 2] {
+            let start = r * w + x - BLOCK / 2 - 1;
+            img[start..start + BLOCK + 2].try_into().expect("9 pixels")
+        };
+        let (up, mid, down) = (row(yy - 1), row(yy), row(yy + 1));
+        for j in 1..=BLOCK {
+            let at = |r: &[u8; BLOCK + 2], i: usize| i32::from(r[i]);
+            let ix = (at(mid, j + 1) - at(mid, j - 1)) * 2
+                + (at(up, j + 1) - at(up, j - 1))
+                + (at(down, j + 1) - at(down, j - 1));
+            let iy =
+                (at(down, j) - at(up, j)) * 2 + (at(down, j - 1) - at(up, j - 1)) + (at(down, j + 1) - at(up, j + 1));
+            a += ix * ix;
+            b += iy * iy;
+            c += ix * iy;
         }
     }
     let scale = 1.0 / (4.0 * BLOCK as f64 * 255.0);
     let s4 = scale * scale * scale * scale;
-    let (a, b, c) = (a as f64, b as f64, c as f64);
+    let (a, b, c) = (f64::from(a), f64::from(b), f64::from(c));
     ((a * b - c * c - f64::from(k) * (a + b) * (a + b)) * s4) as f32
 }
 
-/// Intensity-centroid orientation at `(x, y)`, radians, `atan2(m01, m10)` in image axes
-/// (x right, y down). Needs [`HALF_PATCH`] px of margin.
-#[inline(always)]
-pub(crate) fn ic_angle(img: &[u8], width: usize, x: usize, y: usize, umax: &[usize; HALF_PATCH + 1]) -> f32 {
-    let center = y * width + x;
-    let r = HALF_PATCH as i64;
-    let mut m10 = 0i64;
-    let mut m01 = 0i64;
-    for (u, &v) in img[center - HALF_PATCH..=center + HALF_PATCH].iter().enumerate() {
-        m10 += (u as i64 - r) * i64::from(v);
-    }
-    for (dv, &d) in umax.iter().enumerate().skip(1) {
-        let below = &img[center + dv * width - d..=center + dv * width + d];
-        let above = &img[center - dv * width - d..=center - dv * width + d];
-        let mut v_sum = 0i64;
-        for (u, (&p, &m)) in below.iter().zip(above).enumerate() {
-            let (p, m) = (i64::from(p), i64::from(m));
-            v_sum += p - m;
-            m10 += (u as i64 - d as i64) * (p + m);
+/// Columns read per disc row by [`ic_angle`]: the disc's 31 plus one, a whole AVX2 register.
+const DISC_SPAN: usize = 32;
+
+/// The orientation disc as weights over fixed 32-pixel rows starting 15 px left of the centre,
+/// so that [`ic_angle`] is branch-free fixed-length loops: for disc row `dv` (0..=15, above
+/// and below the centre alike), `dx[dv][u] = u − 15` inside the disc and 0 outside, and
+/// `dy[dv][u] = dv` inside, 0 outside.
+struct DiscWeights {
+    dx: [[i32; DISC_SPAN]; HALF_PATCH + 1],
+    dy: [[i32; DISC_SPAN]; HALF_PATCH + 1],
+}
+
+fn disc_weights() -> &'static DiscWeights {
+    static DISC: OnceLock<DiscWeights> = OnceLock::new();
+    DISC.get_or_init(|| {
+        let umax = disc_half_widths();
+        let r = HALF_PATCH as i32;
+        let inside = |dv: usize, u: usize| (u as i32 - r).unsigned_abs() as usize <= umax[dv];
+        DiscWeights {
+            dx: std::array::from_fn(|dv| std::array::from_fn(|u| if inside(dv, u) { u as i32 - r } else { 0 })),
+            dy: std::array::from_fn(|dv| std::array::from_fn(|u| if inside(dv, u) { dv as i32 } else { 0 })),
         }
-        m01 += dv as i64 * v_sum;
+    })
+}
+
+/// Intensity-centroid orientation at `(x, y)`, radians, `atan2(m01, m10)` in image axes
+/// (x right, y down). Needs [`HALF_PATCH`] px of margin above, below and left, 16 px right.
+/// The moments are exact in `i32` (|m10|, |m01| < 15 · 255 · 31², far below 2³¹).
+#[inline(always)]
+pub(crate) fn ic_angle(img: &[u8], width: usize, x: usize, y: usize) -> f32 {
+    let disc = disc_weights();
+    let start = y * width + x - HALF_PATCH;
+    let row = |r: usize| -> &[u8; DISC_SPAN] { img[r..r + DISC_SPAN].try_into().expect("32 pixels") };
+    let mut m10 = [0i32; DISC_SPAN];
+    let mut m01 = [0i32; DISC_SPAN];
+    for ((m, &wx), &v) in m10.iter_mut().zip(&disc.dx[0]).zip(row(start)) {
+        *m = wx * i32::from(v);
     }
-    (m01 as f64).atan2(m10 as f64) as f32
+    for dv in 1..=HALF_PATCH {
+        let (below, above) = (row(start + dv * width), row(start - dv * width));
+        for u in 0..DISC_SPAN {
+            let (p, q) = (i32::from(below[u]), i32::from(above[u]));
+            m10[u] += disc.dx[dv][u] * (p + q);
+            m01[u] += disc.dy[dv][u] * (p - q);
+        }
+    }
+    let (m10, m01) = (m10.iter().sum::<i32>(), m01.iter().sum::<i32>());
+    f64::from(m01).atan2(f64::from(m10)) as f32
 }
 
 /// The pattern as four coordinate arrays (first x, first y, second x, second y), so that the
@@ -166,15 +200,19 @@ fn pattern_soa() -> &'static PatternSoa {
 
 /// Offsets `round(R(angle)·(x, y))` as linear indices for a row stride `w`. Rounds half away
 /// from zero, like `f32::round` (and OpenCV's `cvRound` on these values), by adding ±0.5 and
-/// truncating, which vectorises where a libm `round` call would not.
+/// truncating; the truncated value (|v| ≤ 19) is turned into an integer by adding 1.5 · 2²³,
+/// which puts it in the low mantissa bits, so that the loop vectorises (an `as i32` cast
+/// saturates and is compiled lane by lane).
 #[inline(always)]
 fn rotated_offsets(xs: &[f32; 256], ys: &[f32; 256], cos: f32, sin: f32, w: i32) -> [i32; 256] {
+    const MAGIC: f32 = 12_582_912.0;
+    let to_int = |v: f32| (v.trunc() + MAGIC).to_bits() as i32 - MAGIC.to_bits() as i32;
     let mut out = [0i32; 256];
     for ((o, &x), &y) in out.iter_mut().zip(xs).zip(ys) {
         let fx = x * cos - y * sin;
         let fy = x * sin + y * cos;
-        let rx = (fx + 0.5f32.copysign(fx)) as i32;
-        let ry = (fy + 0.5f32.copysign(fy)) as i32;
+        let rx = to_int(fx + 0.5f32.copysign(fx));
+        let ry = to_int(fy + 0.5f32.copysign(fy));
         *o = ry * w + rx;
     }
     out
@@ -191,10 +229,15 @@ pub(crate) fn steered_brief(blurred: &[u8], width: usize, x: usize, y: usize, an
     let off_b = rotated_offsets(&soa.bx, &soa.by, cos, sin, w);
     let center = y * width + x;
     let mut desc = [0u64; 4];
-    for (i, (&a, &b)) in off_a.iter().zip(&off_b).enumerate() {
-        let va = blurred[center.wrapping_add_signed(a as isize)];
-        let vb = blurred[center.wrapping_add_signed(b as isize)];
-        desc[i / 64] |= u64::from(va < vb) << (i % 64);
+    // Each word built in a register (not or-ed into memory bit by bit).
+    for (word, (a, b)) in desc.iter_mut().zip(off_a.chunks_exact(64).zip(off_b.chunks_exact(64))) {
+        let mut bits = 0u64;
+        for (i, (&a, &b)) in a.iter().zip(b).enumerate() {
+            let va = blurred[center.wrapping_add_signed(a as isize)];
+            let vb = blurred[center.wrapping_add_signed(b as isize)];
+            bits |= u64::from(va < vb) << i;
+        }
+        *word = bits;
     }
     desc
 }
@@ -228,7 +271,6 @@ mod tests {
     #[test]
     fn orientation_points_to_the_bright_side() {
         let (w, h) = (41usize, 41usize);
-        let umax = disc_half_widths();
         for (dx, dy, expect) in
             [(1i32, 0i32, 0.0f32), (0, 1, std::f32::consts::FRAC_PI_2), (-1, 0, std::f32::consts::PI)]
         {
@@ -238,7 +280,7 @@ mod tests {
                     (128 + 4 * (dx * x + dy * y)).clamp(0, 255) as u8
                 })
                 .collect();
-            let a = ic_angle(&img, w, 20, 20, &umax);
+            let a = ic_angle(&img, w, 20, 20);
             let d = (a - expect).rem_euclid(std::f32::consts::TAU);
             let diff = d.min(std::f32::consts::TAU - d);
             assert!(diff < 1e-3, "gradient ({dx},{dy}): angle {a} vs {expect}");

@@ -47,7 +47,7 @@ mod pyramid;
 
 use crate::VisionError;
 use crate::preprocess::ensure_not_empty;
-use describe::{HALF_PATCH, disc_half_widths, harris_response, ic_angle, steered_brief};
+use describe::{HALF_PATCH, harris_response, ic_angle, steered_brief};
 use fast::{Corner, PixelRect};
 use image::GrayImage;
 use pyramid::{PATCH, PATCH_RADIUS, ResizeScratch, blur_patch};
@@ -328,7 +328,6 @@ fn describe_level(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoi
 #[inline(always)]
 fn describe_level_generic(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) {
     let (w, h) = (level.width, level.height);
-    let umax = disc_half_widths();
     let size = 2.0 * HALF_PATCH as f32 + 1.0;
     let mut patch = [0u8; PATCH * PATCH];
     // Blurring each keypoint's patch costs about as much per pixel as blurring the level, so
@@ -337,7 +336,7 @@ fn describe_level_generic(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec
     out.reserve(chosen.len());
     for c in chosen {
         let (x, y) = (c.x as usize, c.y as usize);
-        let angle = ic_angle(level.data, w, x, y, &umax);
+        let angle = ic_angle(level.data, w, x, y);
         let desc = match &whole {
             Some(blurred) => steered_brief(blurred, w, x, y, angle),
             None => {
