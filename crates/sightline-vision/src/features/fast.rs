@@ -6,12 +6,15 @@
 //! for which that still holds (OpenCV `cornerScore`), computed here by min/max over the 16 arcs.
 //!
 //! Written here rather than calling imageproc's `corners_fast9` (18.9 ms at 1080p, measured in
-//! CRATES.md, over half our ORB budget for one pyramid level): each row is first tested 32
-//! pixels at a time, branch-free so that the compiler vectorises it (compiled a second time with
-//! AVX2 and chosen at run time), with an exact necessary condition: any arc of 9 contains 4
+//! CRATES.md, over half our ORB budget for one pyramid level): each row is processed 32 pixels
+//! at a time. A branch-free pretest is an exact necessary condition: any arc of 9 contains 4
 //! consecutive of the 8 even-numbered circle points, so those 4 must all pass. Chunks where a
-//! pixel passes get the exact test and score for all 32 pixels at once, as saturating
-//! differences with arc minima by doubling (arcs of 2, 4, 8, then 9); the scalar
+//! pixel passes get the exact test and score for all 32 pixels at once, as arc minima by
+//! doubling (arcs of 2, 4, 8, then 9), written into the score map. With AVX2 (chosen at run
+//! time) the chunk kernel is explicit intrinsics on the circle values in registers
+//! ([`chunk_avx2`]); [`chunk_generic`] is the portable version. Non-maximum suppression then
+//! runs on the score map, also 32 pixels at a time, one row behind the scoring, so that only
+//! the survivors (a third of the raw corners on noisy images) are ever listed. The scalar
 //! [`full_test`] handles rectangles narrower than a chunk and is the reference the unit tests
 //! check against.
 
@@ -182,7 +185,9 @@ fn best_arc_min(d: &[[u8; LANES]; 16]) -> [u8; LANES] {
 /// Detects FAST-9 corners at threshold `t` (≥ 1) inside `rect`, which must keep 3 px from the
 /// image border. Scores are written into `scores` (a `width × height` map, zero where no corner
 /// has been found yet) and corners surviving 3x3 non-maximum suppression against that map are
-/// appended to `out`. Calling again on another rectangle suppresses against earlier corners too.
+/// appended to `out`. Calling again on another rectangle suppresses against earlier corners
+/// too; corners an earlier call found inside `rect` must be corners at `t` as well (earlier
+/// calls at thresholds ≥ `t`), as they are reported again if they survive.
 pub(crate) fn detect(img: &[u8], width: usize, rect: PixelRect, t: u8, scores: &mut [u8], out: &mut Vec<Corner>) {
     if rect.x1 <= rect.x0 || rect.y1 <= rect.y0 {
         return;
@@ -195,43 +200,130 @@ pub(crate) fn detect(img: &[u8], width: usize, rect: PixelRect, t: u8, scores: &
             // requirement `#[target_feature(enable = "avx2")]` puts on the caller.
             unsafe { scan_avx2(img, width, rect, t, scores, out) };
         } else {
-            scan(img, width, rect, t, scores, out, lane_mask);
+            scan(img, width, rect, t, scores, out, chunk_generic, nonzero_generic);
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
-    scan(img, width, rect, t, scores, out, lane_mask);
+    scan(img, width, rect, t, scores, out, chunk_generic, nonzero_generic);
     debug_assert!(out[first..].windows(2).all(|p| (p[0].y, p[0].x) < (p[1].y, p[1].x)));
 }
 
-/// [`scan`] compiled with AVX2 so that the pretest runs 32 pixels per instruction.
+/// [`scan`] with the AVX2 kernels: [`chunk_avx2`], and one compare and one movemask for the
+/// lane mask instead of the generic 32-step fold.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn scan_avx2(img: &[u8], width: usize, rect: PixelRect, t: u8, scores: &mut [u8], out: &mut Vec<Corner>) {
-    use std::arch::x86_64::{__m256i, _mm256_cmpeq_epi8, _mm256_loadu_si256, _mm256_max_epu8, _mm256_movemask_epi8};
-    // One compare and one movemask instead of the generic 32-step fold.
-    let mask = |s: &[u8; LANES], t: u8| -> u32 {
-        let Some(t1) = t.checked_add(1) else { return 0 };
-        // SAFETY: `s` is 32 readable bytes (unaligned load); AVX2 is enabled on this function,
-        // which the closure inherits.
-        unsafe {
-            let v = _mm256_loadu_si256(s.as_ptr().cast::<__m256i>());
-            let ge = _mm256_cmpeq_epi8(_mm256_max_epu8(v, std::arch::x86_64::_mm256_set1_epi8(t1 as i8)), v);
-            _mm256_movemask_epi8(ge) as u32
-        }
+    use std::arch::x86_64::{
+        __m256i, _mm256_cmpeq_epi8, _mm256_loadu_si256, _mm256_movemask_epi8, _mm256_setzero_si256,
     };
-    scan(img, width, rect, t, scores, out, mask);
+    let nonzero = |v: &[u8; LANES]| {
+        // SAFETY: `v` is 32 readable bytes (unaligned load).
+        let v = unsafe { _mm256_loadu_si256(v.as_ptr().cast::<__m256i>()) };
+        !(_mm256_movemask_epi8(_mm256_cmpeq_epi8(v, _mm256_setzero_si256())) as u32)
+    };
+    // The closures inherit AVX2 from this function, so they may call AVX2 code safely.
+    scan(img, width, rect, t, scores, out, |c, ring, t| chunk_avx2(c, ring, t), nonzero);
 }
 
-/// Bit `i` set when `s[i] > t`.
+/// Bit `i` set when `v[i] ≠ 0`.
 #[inline(always)]
-fn lane_mask(s: &[u8; LANES], t: u8) -> u32 {
-    s.iter().enumerate().fold(0u32, |m, (lane, &v)| m | (u32::from(v > t) << lane))
+fn nonzero_generic(v: &[u8; LANES]) -> u32 {
+    v.iter().enumerate().fold(0u32, |m, (lane, &v)| m | (u32::from(v != 0) << lane))
+}
+
+/// For `LANES` pixels, the largest over both polarities and the 16 arcs of 9 of the smallest
+/// brightness difference along the arc: a pixel is a corner at `t` exactly when its value
+/// is `> t`, and its score is the value minus 1. Lanes may read 0 when no lane is a corner.
+type ChunkResult = [u8; LANES];
+
+/// The chunk kernel without SIMD intrinsics: [`pretest`], then [`arc_scores`] of the
+/// polarities that may have corners.
+#[inline(always)]
+fn chunk_generic(c: &[u8; LANES], ring: &[&[u8; LANES]; 16], t: u8) -> ChunkResult {
+    let (maybe_bright, maybe_dark) = pretest(c, ring, t);
+    match (maybe_bright, maybe_dark) {
+        (false, false) => [0; LANES],
+        (true, false) => arc_scores(c, ring, true),
+        (false, true) => arc_scores(c, ring, false),
+        (true, true) => {
+            let b = arc_scores(c, ring, true);
+            let d = arc_scores(c, ring, false);
+            std::array::from_fn(|i| b[i].max(d[i]))
+        }
+    }
+}
+
+/// [`chunk_generic`] in AVX2 registers, on the circle values themselves rather than on their
+/// differences to the centre: since `v ↦ v ⊖ c` is monotone, the best bright arc score
+/// `max_k min_{arc k} (r ⊖ c)` equals `(max_k min_{arc k} r) ⊖ c`, and the dark one
+/// `c ⊖ min_k max_{arc k} r` — the same values, with the arc minima and maxima (by doubling,
+/// arcs of 2, 4, 8 then 9) computed once on 16 registers instead of on 2 × 16 difference
+/// arrays. The pretest is the same on the 8 even circle points: 4 consecutive all above
+/// `c + t` (or all below `c − t`, saturating).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn chunk_avx2(c: &[u8; LANES], ring: &[&[u8; LANES]; 16], t: u8) -> ChunkResult {
+    use std::arch::x86_64::{
+        __m256i, _mm256_adds_epu8, _mm256_cmpeq_epi8, _mm256_loadu_si256, _mm256_max_epu8, _mm256_movemask_epi8,
+        _mm256_set1_epi8, _mm256_setzero_si256, _mm256_storeu_si256, _mm256_subs_epu8,
+    };
+    // SAFETY: each load reads a 32-byte array (unaligned loads have no alignment requirement).
+    let load = |a: &[u8; LANES]| unsafe { _mm256_loadu_si256(a.as_ptr().cast::<__m256i>()) };
+    // Lanes where `a ≤ b`, as a bit mask.
+    let le = |a: __m256i, b: __m256i| _mm256_movemask_epi8(_mm256_cmpeq_epi8(_mm256_max_epu8(a, b), b)) as u32;
+    let cv = load(c);
+    let tv = _mm256_set1_epi8(t as i8);
+    let r: [__m256i; 16] = std::array::from_fn(|k| load(ring[k]));
+    let maybe_bright = le(best_even_run4::<true>(&r), _mm256_adds_epu8(cv, tv)) != u32::MAX;
+    let maybe_dark = le(_mm256_subs_epu8(cv, tv), best_even_run4::<false>(&r)) != u32::MAX;
+    if !maybe_bright && !maybe_dark {
+        return [0; LANES];
+    }
+    let zero = _mm256_setzero_si256();
+    let bright = if maybe_bright { _mm256_subs_epu8(best_arc::<true>(&r), cv) } else { zero };
+    let dark = if maybe_dark { _mm256_subs_epu8(cv, best_arc::<false>(&r)) } else { zero };
+    let s = _mm256_max_epu8(bright, dark);
+    let mut out = [0u8; LANES];
+    // SAFETY: writes one 32-byte array (unaligned).
+    unsafe { _mm256_storeu_si256(out.as_mut_ptr().cast::<__m256i>(), s) };
+    out
+}
+
+/// Over the 8 even circle points `r[0], r[2], …, r[14]`, the best run of 4 consecutive ones:
+/// `max_k min(r[2k], …, r[2k + 6])` for the bright polarity, `min_k max(…)` for the dark.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn best_even_run4<const BRIGHT: bool>(r: &[std::arch::x86_64::__m256i; 16]) -> std::arch::x86_64::__m256i {
+    use std::arch::x86_64::{__m256i, _mm256_max_epu8, _mm256_min_epu8};
+    let inner = |a, b| if BRIGHT { _mm256_min_epu8(a, b) } else { _mm256_max_epu8(a, b) };
+    let outer = |a, b| if BRIGHT { _mm256_max_epu8(a, b) } else { _mm256_min_epu8(a, b) };
+    let run2: [__m256i; 8] = std::array::from_fn(|k| inner(r[2 * k], r[(2 * k + 2) % 16]));
+    (1..8).fold(inner(run2[0], run2[2]), |acc, k| outer(acc, inner(run2[k], run2[(k + 2) % 8])))
+}
+
+/// Over the 16 arcs of 9 of the circle, the best arc: `max_k min(r[k], …, r[k + 8])` for the
+/// bright polarity, `min_k max(…)` for the dark (indices mod 16), by doubling: arcs of 2, 4,
+/// 8, then 8 + 1.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn best_arc<const BRIGHT: bool>(r: &[std::arch::x86_64::__m256i; 16]) -> std::arch::x86_64::__m256i {
+    use std::arch::x86_64::{__m256i, _mm256_max_epu8, _mm256_min_epu8};
+    let inner = |a, b| if BRIGHT { _mm256_min_epu8(a, b) } else { _mm256_max_epu8(a, b) };
+    let outer = |a, b| if BRIGHT { _mm256_max_epu8(a, b) } else { _mm256_min_epu8(a, b) };
+    let arc2: [__m256i; 16] = std::array::from_fn(|k| inner(r[k], r[(k + 1) % 16]));
+    let arc4: [__m256i; 16] = std::array::from_fn(|k| inner(arc2[k], arc2[(k + 2) % 16]));
+    let arc9 = |k: usize| inner(inner(arc4[k], arc4[(k + 4) % 16]), r[(k + 8) % 16]);
+    (1..16).fold(arc9(0), |acc, k| outer(acc, arc9(k)))
 }
 
 /// Finds all corners in `rect`, writing their scores, and appends those that survive 3x3
 /// non-maximum suppression to `out`. Each row is suppressed as soon as the row below it has
-/// been scanned, while its neighbourhood in the score map is still in cache.
+/// been scored, while its neighbourhood in the score map is still in cache; both steps are
+/// 32 pixels at a time on the score map, so raw corners are never listed.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn scan(
     img: &[u8],
     width: usize,
@@ -239,119 +331,125 @@ fn scan(
     t: u8,
     scores: &mut [u8],
     out: &mut Vec<Corner>,
-    mask_of: impl Fn(&[u8; LANES], u8) -> u32,
+    chunk: impl Fn(&[u8; LANES], &[&[u8; LANES]; 16], u8) -> ChunkResult,
+    nonzero: impl Fn(&[u8; LANES]) -> u32,
 ) {
-    // out[..keep]: suppressed; out[prev..]: the previous row's corners, not suppressed yet.
-    let mut keep = out.len();
-    let mut prev = keep;
     for y in rect.y0..rect.y1 {
-        let cur = out.len();
-        scan_row(img, width, rect, y, t, scores, out, &mask_of);
-        keep = suppress(width, scores, out, prev..cur, keep);
-        out.copy_within(cur.., keep);
-        out.truncate(keep + (out.len() - cur));
-        prev = keep;
+        score_row(img, width, rect, y, t, scores, &chunk);
+        if y > rect.y0 {
+            suppress_row(width, rect, y - 1, scores, out, &nonzero);
+        }
     }
-    let end = out.len();
-    keep = suppress(width, scores, out, prev..end, keep);
-    out.truncate(keep);
+    suppress_row(width, rect, rect.y1 - 1, scores, out, &nonzero);
 }
 
-/// Appends all corners of row `y` of `rect` (before suppression), writing their scores.
+/// Chunk starts along a span of `span ≥ LANES` pixels: 0, 32, 64, … and, for the tail, one
+/// last chunk ending at the span's end, with the mask of its lanes not covered before.
+fn chunk_starts(span: usize) -> impl Iterator<Item = (usize, u32)> {
+    let full = span - span % LANES;
+    let last = span - LANES;
+    let tail = (full < span).then(|| (last, u32::MAX << (full - last)));
+    (0..full).step_by(LANES).map(|lo| (lo, u32::MAX)).chain(tail)
+}
+
+/// Writes the scores of the corners of row `y` of `rect` into the score map.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn scan_row(
+fn score_row(
     img: &[u8],
     width: usize,
     rect: PixelRect,
     y: usize,
     t: u8,
     scores: &mut [u8],
-    out: &mut Vec<Corner>,
-    mask_of: &impl Fn(&[u8; LANES], u8) -> u32,
+    chunk: &impl Fn(&[u8; LANES], &[&[u8; LANES]; 16], u8) -> ChunkResult,
 ) {
     let w = width as isize;
     let offsets: [isize; 16] = CIRCLE.map(|(dx, dy)| dy * w + dx);
     let span = rect.x1 - rect.x0;
+    let base = y * width + rect.x0;
     if span < LANES {
-        for x in rect.x0..rect.x1 {
-            let p = y * width + x;
+        for (p, dst) in scores.iter_mut().enumerate().skip(base).take(span) {
             if let Some(score) = full_test(img, p, &offsets, t) {
-                scores[p] = score;
-                out.push(Corner { x: x as u32, y: y as u32, score });
+                *dst = score;
             }
         }
         return;
     }
-    // Chunk starts 0, 32, 64, … and, for the tail, one last chunk ending at the row end whose
-    // lanes already covered are masked off.
-    let full = span - span % LANES;
-    let last = span - LANES;
-    let row = y * width;
-    let base = row + rect.x0;
     let mut rows: [&[u8]; 16] = [&[]; 16];
     for (r, off) in rows.iter_mut().zip(&offsets) {
         *r = &img[base.wrapping_add_signed(*off)..][..span];
     }
     let center = &img[base..base + span];
-    let starts = (0..full).step_by(LANES).chain((full < span).then_some(last));
-    for lo in starts {
-        let Ok(c) = <&[u8; LANES]>::try_from(&center[lo..lo + LANES]) else { continue };
+    let map = &mut scores[base..base + span];
+    for (lo, _) in chunk_starts(span) {
+        let (Ok(c), Ok(dst)) =
+            (<&[u8; LANES]>::try_from(&center[lo..lo + LANES]), <&mut [u8; LANES]>::try_from(&mut map[lo..lo + LANES]))
+        else {
+            continue;
+        };
         let mut ring: [&[u8; LANES]; 16] = [c; 16];
         for (r, src) in ring.iter_mut().zip(&rows) {
             if let Ok(a) = src[lo..lo + LANES].try_into() {
                 *r = a;
             }
         }
-        let (maybe_bright, maybe_dark) = pretest(c, &ring, t);
-        let s = match (maybe_bright, maybe_dark) {
-            (false, false) => continue,
-            (true, false) => arc_scores(c, &ring, true),
-            (false, true) => arc_scores(c, &ring, false),
-            (true, true) => {
-                let b = arc_scores(c, &ring, true);
-                let d = arc_scores(c, &ring, false);
-                let mut s = [0u8; LANES];
-                for i in 0..LANES {
-                    s[i] = b[i].max(d[i]);
-                }
-                s
-            }
-        };
-        // Lanes that are corners, as a bit mask (one movemask), then visit only those.
-        let mut mask = mask_of(&s, t);
-        if lo == last && full < span {
-            mask &= u32::MAX << (full - last);
-        }
-        while mask != 0 {
-            let lane = mask.trailing_zeros() as usize;
-            mask &= mask - 1;
-            let p = base + lo + lane;
-            let score = s[lane] - 1;
-            scores[p] = score;
-            out.push(Corner { x: (p - row) as u32, y: y as u32, score });
+        // Corner lanes get their score; the others keep what an earlier call wrote (the tail
+        // chunk rewrites lanes of the chunk before it with the same values).
+        for (d, &v) in dst.iter_mut().zip(&chunk(c, &ring, t)) {
+            *d = if v > t { v - 1 } else { *d };
         }
     }
 }
 
-/// 3x3 non-maximum suppression of `out[range]` against the score map, survivors moved to
-/// `out[keep..]` (`keep ≤ range.start`); returns the new `keep`. Ties go to the corner earlier
-/// in raster order.
+/// Whether the score at `mid[i + 1]` is a corner that survives 3x3 non-maximum suppression
+/// against its neighbours `up[i..i + 3]`, `mid[i]`, `mid[i + 2]`, `down[i..i + 3]`: ties go to
+/// the corner earlier in raster order.
 #[inline(always)]
-fn suppress(width: usize, scores: &[u8], out: &mut [Corner], range: std::ops::Range<usize>, mut keep: usize) -> usize {
-    for i in range {
-        let c = out[i];
-        let p = c.y as usize * width + c.x as usize;
-        let s = c.score;
-        let before = [p - width - 1, p - width, p - width + 1, p - 1];
-        let after = [p + 1, p + width - 1, p + width, p + width + 1];
-        // Branch-free: whether a corner survives is unpredictable.
-        let wins = before.iter().fold(true, |a, &q| a & (s >= scores[q]))
-            & after.iter().fold(true, |a, &q| a & (s > scores[q]));
-        out[keep] = c;
-        keep += usize::from(wins);
+fn survives(up: &[u8], mid: &[u8], down: &[u8], i: usize) -> bool {
+    let s = mid[i + 1];
+    // Branch-free: whether a corner survives is unpredictable.
+    (s != 0)
+        & (s >= up[i])
+        & (s >= up[i + 1])
+        & (s >= up[i + 2])
+        & (s >= mid[i])
+        & (s > mid[i + 2])
+        & (s > down[i])
+        & (s > down[i + 1])
+        & (s > down[i + 2])
+}
+
+/// Appends the corners of row `y` of `rect` that survive 3x3 non-maximum suppression against
+/// the score map (rows `y − 1` and `y + 1` scored already).
+#[inline(always)]
+fn suppress_row(
+    width: usize,
+    rect: PixelRect,
+    y: usize,
+    scores: &[u8],
+    out: &mut Vec<Corner>,
+    nonzero: &impl Fn(&[u8; LANES]) -> u32,
+) {
+    let span = rect.x1 - rect.x0;
+    // Rows y − 1, y, y + 1 from column x0 − 1 to x1.
+    let row = |r: usize| &scores[r * width + rect.x0 - 1..][..span + 2];
+    let (up, mid, down) = (row(y - 1), row(y), row(y + 1));
+    let mut push = |i: usize| out.push(Corner { x: (rect.x0 + i) as u32, y: y as u32, score: mid[i + 1] });
+    if span < LANES {
+        (0..span).filter(|&i| survives(up, mid, down, i)).for_each(&mut push);
+        return;
     }
-    keep
+    for (lo, lanes) in chunk_starts(span) {
+        let window = |r: &[u8]| -> [u8; LANES + 2] { r[lo..lo + LANES + 2].try_into().expect("34 scores") };
+        let (u, m, d) = (window(up), window(mid), window(down));
+        let keep: [u8; LANES] = std::array::from_fn(|i| u8::from(survives(&u, &m, &d, i)));
+        let mut mask = nonzero(&keep) & lanes;
+        while mask != 0 {
+            let lane = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            push(lo + lane);
+        }
+    }
 }
 
 #[cfg(test)]
@@ -416,6 +514,49 @@ mod tests {
                     .count();
                 assert_eq!(scores.iter().filter(|&&s| s > 0).count(), expect, "t={t} x {x0}..{x1}");
             }
+        }
+    }
+
+    #[test]
+    fn simd_and_generic_kernels_agree_and_suppression_matches_brute_force() {
+        let (w, h) = (131usize, 77usize);
+        let mut state = 777u32;
+        let img: Vec<u8> = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (((x / 4 + y / 3) * 53 % 256) as u32 ^ (state >> 26)) as u8
+            })
+            .collect();
+        // A first pass over a wide rectangle (full chunks and a tail), then a lower threshold
+        // on a narrow one and on one just wider than a chunk, as `process_level` retries cells.
+        let passes = [
+            (PixelRect { x0: 3, y0: 3, x1: w - 3, y1: h - 3 }, 25u8),
+            (PixelRect { x0: 40, y0: 10, x1: 60, y1: 30 }, 8),
+            (PixelRect { x0: 70, y0: 20, x1: 103, y1: 60 }, 8),
+        ];
+        let mut fast_scores = vec![0u8; w * h];
+        let mut generic_scores = vec![0u8; w * h];
+        for (rect, t) in passes {
+            let mut fast_out = Vec::new();
+            detect(&img, w, rect, t, &mut fast_scores, &mut fast_out);
+            let mut generic_out = Vec::new();
+            scan(&img, w, rect, t, &mut generic_scores, &mut generic_out, chunk_generic, nonzero_generic);
+            assert_eq!(fast_out, generic_out, "t={t}");
+            assert_eq!(fast_scores, generic_scores, "t={t}");
+            assert!(!fast_out.is_empty());
+            let at = |x: usize, y: usize| fast_scores[y * w + x];
+            let expect: Vec<Corner> = (rect.y0..rect.y1)
+                .flat_map(|y| (rect.x0..rect.x1).map(move |x| (x, y)))
+                .filter(|&(x, y)| {
+                    let s = at(x, y);
+                    let before = [(x - 1, y - 1), (x, y - 1), (x + 1, y - 1), (x - 1, y)];
+                    let after = [(x + 1, y), (x - 1, y + 1), (x, y + 1), (x + 1, y + 1)];
+                    s > 0 && before.iter().all(|&(u, v)| s >= at(u, v)) && after.iter().all(|&(u, v)| s > at(u, v))
+                })
+                .map(|(x, y)| Corner { x: x as u32, y: y as u32, score: at(x, y) })
+                .collect();
+            assert_eq!(fast_out, expect, "t={t}");
         }
     }
 
