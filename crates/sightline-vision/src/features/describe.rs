@@ -10,6 +10,11 @@
 //! with σ² = S²/25 for the S = 31 patch, rounded and clipped to `[−13, 13]`, drawn from a
 //! SplitMix64 stream with a fixed seed, so it is the same on every machine and every run.
 //! Descriptors are therefore **not** interchangeable with OpenCV's.
+//!
+//! Speed (all bit-exact with the straightforward loops): the moments and Harris sums are exact
+//! `i32` over fixed-width rows with precomputed disc weights, so they vectorise; with AVX2,
+//! [`steered_brief_avx2`] rotates 8 pattern pairs at a time in registers and fetches their
+//! pixels with two gathers instead of 512 bounds-checked loads.
 
 use std::sync::OnceLock;
 
@@ -242,6 +247,70 @@ pub(crate) fn steered_brief(blurred: &[u8], width: usize, x: usize, y: usize, an
     desc
 }
 
+/// Bytes [`steered_brief_avx2`] may read past the last pixel it samples (its gathers load
+/// 4 bytes per sample).
+pub(crate) const BRIEF_PAD: usize = 3;
+
+/// Farthest a rotated pattern point lands from the keypoint along either axis, px:
+/// `round(13 · √2)`.
+const PATTERN_REACH: usize = 18;
+
+/// [`steered_brief`] with AVX2: 8 pairs at a time, the rotation and rounding in registers (the
+/// same `f32` operations in the same order, so the same offsets) and the 16 pixels fetched by
+/// two gathers. Needs [`BRIEF_PAD`] readable bytes after the farthest sample (checked).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub(crate) fn steered_brief_avx2(blurred: &[u8], width: usize, x: usize, y: usize, angle: f32) -> [u64; 4] {
+    use std::arch::x86_64::{
+        __m256, __m256i, _MM_FROUND_NO_EXC, _MM_FROUND_TO_ZERO, _mm256_add_epi32, _mm256_add_ps, _mm256_and_ps,
+        _mm256_and_si256, _mm256_castsi256_ps, _mm256_cmpgt_epi32, _mm256_cvttps_epi32, _mm256_i32gather_epi32,
+        _mm256_loadu_ps, _mm256_movemask_ps, _mm256_mul_ps, _mm256_mullo_epi32, _mm256_or_ps, _mm256_round_ps,
+        _mm256_set1_epi32, _mm256_set1_ps, _mm256_sub_ps,
+    };
+    let (sin, cos) = angle.sin_cos();
+    let soa = pattern_soa();
+    let center = y * width + x;
+    let reach = PATTERN_REACH * width + PATTERN_REACH;
+    // Every sample is within `reach` of the centre, and a gather reads 4 bytes from it.
+    assert!(center >= reach && center + reach + BRIEF_PAD < blurred.len(), "BRIEF samples outside the image");
+    let (cos_v, sin_v) = (_mm256_set1_ps(cos), _mm256_set1_ps(sin));
+    let (half, sign) = (_mm256_set1_ps(0.5), _mm256_set1_ps(-0.0));
+    let (w, center_v) = (_mm256_set1_epi32(width as i32), _mm256_set1_epi32(center as i32));
+    // `center + round(R·(x, y))` as a linear index, rounded exactly as `rotated_offsets`.
+    let offsets = |xs: &[f32], ys: &[f32]| -> __m256i {
+        // SAFETY: `xs` and `ys` hold 8 floats each (chunks of 8 below); unaligned loads.
+        let (px, py) = unsafe { (_mm256_loadu_ps(xs.as_ptr()), _mm256_loadu_ps(ys.as_ptr())) };
+        let fx = _mm256_sub_ps(_mm256_mul_ps(px, cos_v), _mm256_mul_ps(py, sin_v));
+        let fy = _mm256_add_ps(_mm256_mul_ps(px, sin_v), _mm256_mul_ps(py, cos_v));
+        let round = |v: __m256| {
+            let shifted = _mm256_add_ps(v, _mm256_or_ps(_mm256_and_ps(v, sign), half));
+            _mm256_cvttps_epi32(_mm256_round_ps::<{ _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC }>(shifted))
+        };
+        _mm256_add_epi32(_mm256_add_epi32(_mm256_mullo_epi32(round(fy), w), round(fx)), center_v)
+    };
+    let byte = _mm256_set1_epi32(0xFF);
+    let base = blurred.as_ptr().cast::<i32>();
+    let mut desc = [0u64; 4];
+    for (g, (((ax, ay), bx), by)) in soa
+        .ax
+        .chunks_exact(8)
+        .zip(soa.ay.chunks_exact(8))
+        .zip(soa.bx.chunks_exact(8))
+        .zip(soa.by.chunks_exact(8))
+        .enumerate()
+    {
+        let (oa, ob) = (offsets(ax, ay), offsets(bx, by));
+        // SAFETY: every index is within `reach` of `center` (|rotated point| ≤ 13·√2 < 18.5,
+        // so each rounded coordinate is within 18 px), and the assertion above keeps
+        // `center ± reach` plus the 3 bytes each 4-byte gather element reads inside `blurred`.
+        let (va, vb) = unsafe { (_mm256_i32gather_epi32::<1>(base, oa), _mm256_i32gather_epi32::<1>(base, ob)) };
+        let less = _mm256_cmpgt_epi32(_mm256_and_si256(vb, byte), _mm256_and_si256(va, byte));
+        let bits = _mm256_movemask_ps(_mm256_castsi256_ps(less)) as u64;
+        desc[g / 8] |= bits << (8 * (g % 8));
+    }
+    desc
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -260,6 +329,37 @@ mod tests {
         let mut rng = SplitMix64(PATTERN_SEED);
         let first = (rng.next_gaussian() * 6.2).round().clamp(-13.0, 13.0) as i8;
         assert_eq!(p[0][0].0, first);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn gathered_brief_equals_the_scalar_one() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        // A noise patch laid out as `describe_level` does (37 x 37 plus the padding), and a
+        // wider image sampled near its bottom-right corner, at many angles.
+        let side = 2 * PATTERN_REACH + 1;
+        let mut state = 99u32;
+        let img: Vec<u8> = (0..side * side + BRIEF_PAD)
+            .map(|_| {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (state >> 24) as u8
+            })
+            .collect();
+        let (w, h) = (61usize, 45usize);
+        let wide: Vec<u8> = (0..w * h).map(|i| (i * 37 % 251) as u8 ^ (i / w * 11) as u8).collect();
+        for k in 0..720 {
+            let angle = (k as f32 - 360.0).to_radians() * 0.5 + 0.0123;
+            let r = PATTERN_REACH;
+            let scalar = steered_brief(&img, side, r, r, angle);
+            // SAFETY: AVX2 is available, checked above.
+            let gathered = unsafe { steered_brief_avx2(&img, side, r, r, angle) };
+            assert_eq!(scalar, gathered, "patch, angle {angle}");
+            let (x, y) = (w - 20, h - 20);
+            // SAFETY: as above.
+            assert_eq!(steered_brief(&wide, w, x, y, angle), unsafe { steered_brief_avx2(&wide, w, x, y, angle) });
+        }
     }
 
     #[test]

@@ -14,7 +14,7 @@
 //! time) the chunk kernel is explicit intrinsics on the circle values in registers
 //! ([`chunk_avx2`]); [`chunk_generic`] is the portable version. Non-maximum suppression then
 //! runs on the score map, also 32 pixels at a time, one row behind the scoring, so that only
-//! the survivors (a third of the raw corners on noisy images) are ever listed. The scalar
+//! the survivors are ever listed. The scalar
 //! [`full_test`] handles rectangles narrower than a chunk and is the reference the unit tests
 //! check against.
 
@@ -440,9 +440,12 @@ fn suppress_row(
         return;
     }
     for (lo, lanes) in chunk_starts(span) {
-        let window = |r: &[u8]| -> [u8; LANES + 2] { r[lo..lo + LANES + 2].try_into().expect("34 scores") };
-        let (u, m, d) = (window(up), window(mid), window(down));
-        let keep: [u8; LANES] = std::array::from_fn(|i| u8::from(survives(&u, &m, &d, i)));
+        // References, not copies: a copy of 34 bytes read back unaligned stalls store forwarding.
+        fn window(r: &[u8], lo: usize) -> &[u8; LANES + 2] {
+            r[lo..lo + LANES + 2].try_into().expect("34 scores")
+        }
+        let (u, m, d) = (window(up, lo), window(mid, lo), window(down, lo));
+        let keep: [u8; LANES] = std::array::from_fn(|i| u8::from(survives(u, m, d, i)));
         let mut mask = nonzero(&keep) & lanes;
         while mask != 0 {
             let lane = mask.trailing_zeros() as usize;

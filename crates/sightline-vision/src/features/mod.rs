@@ -21,33 +21,15 @@
 //! to full resolution with pixel centres at integers, `x₀ = (x_k + 0.5)·W/W_k − 0.5` (OpenCV
 //! multiplies by the nominal scale, a ≤ 0.5·(s^k − 1) px shift at coarse levels).
 
-/// Runs `$generic(args)` compiled with AVX2 when the CPU has it.
-macro_rules! with_avx2 {
-    ($avx2:ident, $generic:ident, fn($($arg:ident: $ty:ty),*) -> $ret:ty) => {{
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2")]
-        fn $avx2($($arg: $ty),*) -> $ret {
-            $generic($($arg),*)
-        }
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2, checked on the line above, which is the only
-                // requirement `#[target_feature(enable = "avx2")]` puts on the caller.
-                return unsafe { $avx2($($arg),*) };
-            }
-        }
-        $generic($($arg),*)
-    }};
-}
-
 mod describe;
 mod fast;
 mod pyramid;
 
 use crate::VisionError;
 use crate::preprocess::ensure_not_empty;
-use describe::{HALF_PATCH, harris_response, ic_angle, steered_brief};
+#[cfg(target_arch = "x86_64")]
+use describe::steered_brief_avx2;
+use describe::{BRIEF_PAD, HALF_PATCH, harris_response, ic_angle, steered_brief};
 use fast::{Corner, PixelRect};
 use image::GrayImage;
 use pyramid::{PATCH, PATCH_RADIUS, ResizeScratch, blur_patch};
@@ -318,18 +300,37 @@ fn process_level(level: &Level<'_>, quota: usize, config: &OrbConfig, scratch: &
 
 /// Orientation and steered BRIEF of the chosen keypoints, each from its own blurred patch.
 fn describe_level(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) {
-    with_avx2!(
-        describe_level_avx2,
-        describe_level_generic,
-        fn(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) -> ()
-    )
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked on the line above, which is the only
+            // requirement `#[target_feature(enable = "avx2")]` puts on the caller.
+            unsafe { describe_level_avx2(level, chosen, out) };
+            return;
+        }
+    }
+    describe_level_with(level, chosen, out, steered_brief);
+}
+
+/// [`describe_level_with`] compiled with AVX2, BRIEF by [`steered_brief_avx2`]'s gathers.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn describe_level_avx2(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) {
+    // The closure inherits AVX2 from this function, so it may call `steered_brief_avx2` safely.
+    describe_level_with(level, chosen, out, |img, w, x, y, angle| steered_brief_avx2(img, w, x, y, angle));
 }
 
 #[inline(always)]
-fn describe_level_generic(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) {
+fn describe_level_with(
+    level: &Level<'_>,
+    chosen: &[Candidate],
+    out: &mut Vec<(KeyPoint, Descriptor)>,
+    brief: impl Fn(&[u8], usize, usize, usize, f32) -> Descriptor,
+) {
     let (w, h) = (level.width, level.height);
     let size = 2.0 * HALF_PATCH as f32 + 1.0;
-    let mut patch = [0u8; PATCH * PATCH];
+    // The patch, then the padding `brief` may read past its last pixel.
+    let mut patch = [0u8; PATCH * PATCH + BRIEF_PAD];
     // Blurring each keypoint's patch costs about as much per pixel as blurring the level, so
     // dense levels (small images, many keypoints) blur the level once instead: same values.
     let whole = (chosen.len() * PATCH * PATCH > w * h).then(|| pyramid::gaussian_blur(level.data, w, h));
@@ -338,10 +339,11 @@ fn describe_level_generic(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec
         let (x, y) = (c.x as usize, c.y as usize);
         let angle = ic_angle(level.data, w, x, y);
         let desc = match &whole {
-            Some(blurred) => steered_brief(blurred, w, x, y, angle),
+            Some(blurred) => brief(blurred, w, x, y, angle),
             None => {
-                blur_patch(level.data, w, h, x, y, &mut patch);
-                steered_brief(&patch, PATCH, PATCH_RADIUS, PATCH_RADIUS, angle)
+                let (block, _) = patch.split_first_chunk_mut::<{ PATCH * PATCH }>().expect("patch and padding");
+                blur_patch(level.data, w, h, x, y, block);
+                brief(&patch, PATCH, PATCH_RADIUS, PATCH_RADIUS, angle)
             }
         };
         let kp = KeyPoint {
