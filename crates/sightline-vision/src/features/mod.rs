@@ -172,6 +172,10 @@ struct Grid {
     side: usize,
     cols: usize,
     rows: usize,
+    /// Cell column of each interior column and first cell of each interior row, so that
+    /// [`Grid::cell_of`] (once per corner) needs no integer division.
+    col_of: Vec<u32>,
+    row_start: Vec<u32>,
 }
 
 impl Grid {
@@ -179,7 +183,15 @@ impl Grid {
         let (w, h) = (rect.x1 - rect.x0, rect.y1 - rect.y0);
         let area = (w * h) as f32;
         let side = ((area * per_cell / quota.max(1) as f32).sqrt() as usize).clamp(8, w.max(h).max(8));
-        Self { rect, side, cols: w.div_ceil(side), rows: h.div_ceil(side) }
+        let cols = w.div_ceil(side);
+        Self {
+            rect,
+            side,
+            cols,
+            rows: h.div_ceil(side),
+            col_of: (0..w).map(|x| (x / side) as u32).collect(),
+            row_start: (0..h).map(|y| (y / side * cols) as u32).collect(),
+        }
     }
 
     fn cells(&self) -> usize {
@@ -187,9 +199,7 @@ impl Grid {
     }
 
     fn cell_of(&self, x: u32, y: u32) -> u32 {
-        let cx = (x as usize - self.rect.x0) / self.side;
-        let cy = (y as usize - self.rect.y0) / self.side;
-        (cy * self.cols + cx) as u32
+        self.row_start[y as usize - self.rect.y0] + self.col_of[x as usize - self.rect.x0]
     }
 
     fn cell_rect(&self, cell: usize) -> PixelRect {
