@@ -200,35 +200,53 @@ pub(crate) fn detect(img: &[u8], width: usize, rect: PixelRect, t: u8, scores: &
             // requirement `#[target_feature(enable = "avx2")]` puts on the caller.
             unsafe { scan_avx2(img, width, rect, t, scores, out) };
         } else {
-            scan(img, width, rect, t, scores, out, chunk_generic, nonzero_generic);
+            scan(img, width, rect, t, scores, out, chunk_generic, maxima_generic);
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
-    scan(img, width, rect, t, scores, out, chunk_generic, nonzero_generic);
+    scan(img, width, rect, t, scores, out, chunk_generic, maxima_generic);
     debug_assert!(out[first..].windows(2).all(|p| (p[0].y, p[0].x) < (p[1].y, p[1].x)));
 }
 
-/// [`scan`] with the AVX2 kernels: [`chunk_avx2`], and one compare and one movemask for the
-/// lane mask instead of the generic 32-step fold.
+/// [`scan`] with the AVX2 kernels [`chunk_avx2`] and [`maxima_avx2`].
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn scan_avx2(img: &[u8], width: usize, rect: PixelRect, t: u8, scores: &mut [u8], out: &mut Vec<Corner>) {
-    use std::arch::x86_64::{
-        __m256i, _mm256_cmpeq_epi8, _mm256_loadu_si256, _mm256_movemask_epi8, _mm256_setzero_si256,
-    };
-    let nonzero = |v: &[u8; LANES]| {
-        // SAFETY: `v` is 32 readable bytes (unaligned load).
-        let v = unsafe { _mm256_loadu_si256(v.as_ptr().cast::<__m256i>()) };
-        !(_mm256_movemask_epi8(_mm256_cmpeq_epi8(v, _mm256_setzero_si256())) as u32)
-    };
     // The closures inherit AVX2 from this function, so they may call AVX2 code safely.
-    scan(img, width, rect, t, scores, out, |c, ring, t| chunk_avx2(c, ring, t), nonzero);
+    scan(img, width, rect, t, scores, out, |c, ring, t| chunk_avx2(c, ring, t), |u, m, d| maxima_avx2(u, m, d));
 }
 
-/// Bit `i` set when `v[i] ≠ 0`.
+/// Score-map rows around `LANES` pixels: the pixels' own scores are `[1..=LANES]`.
+type ScoreWindow = [u8; LANES + 2];
+
+/// The survivors of 3x3 non-maximum suppression among `LANES` pixels, as a bit mask, from the
+/// score-map rows above, at and below them: [`survives`] lane by lane.
 #[inline(always)]
-fn nonzero_generic(v: &[u8; LANES]) -> u32 {
-    v.iter().enumerate().fold(0u32, |m, (lane, &v)| m | (u32::from(v != 0) << lane))
+fn maxima_generic(up: &ScoreWindow, mid: &ScoreWindow, down: &ScoreWindow) -> u32 {
+    (0..LANES).fold(0u32, |m, i| m | (u32::from(survives(up, mid, down, i)) << i))
+}
+
+/// [`maxima_generic`] with AVX2: the 8 neighbours as shifted unaligned loads, one compare each.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn maxima_avx2(up: &ScoreWindow, mid: &ScoreWindow, down: &ScoreWindow) -> u32 {
+    use std::arch::x86_64::{
+        __m256i, _mm256_and_si256, _mm256_andnot_si256, _mm256_cmpeq_epi8, _mm256_loadu_si256, _mm256_max_epu8,
+        _mm256_movemask_epi8, _mm256_or_si256, _mm256_setzero_si256,
+    };
+    // SAFETY: `dx ≤ 2`, so the 32 bytes from `dx` lie inside the 34-byte window (unaligned).
+    let at = |r: &ScoreWindow, dx: usize| unsafe { _mm256_loadu_si256(r[dx..].as_ptr().cast::<__m256i>()) };
+    let s = at(mid, 1);
+    // Lanes where `a ≤ b`.
+    let le = |a: __m256i, b: __m256i| _mm256_cmpeq_epi8(_mm256_max_epu8(a, b), b);
+    // Before in raster order: s ≥ neighbour; after: s > neighbour, i.e. not (s ≤ neighbour).
+    let [b0, b1, b2, b3] = [at(up, 0), at(up, 1), at(up, 2), at(mid, 0)].map(|n| le(n, s));
+    let [a0, a1, a2, a3] = [at(mid, 2), at(down, 0), at(down, 1), at(down, 2)].map(|n| le(s, n));
+    let ge_all = _mm256_and_si256(_mm256_and_si256(b0, b1), _mm256_and_si256(b2, b3));
+    let le_any = _mm256_or_si256(_mm256_or_si256(a0, a1), _mm256_or_si256(a2, a3));
+    let zero = _mm256_cmpeq_epi8(s, _mm256_setzero_si256());
+    let keep = _mm256_andnot_si256(_mm256_or_si256(le_any, zero), ge_all);
+    _mm256_movemask_epi8(keep) as u32
 }
 
 /// For `LANES` pixels, the largest over both polarities and the 16 arcs of 9 of the smallest
@@ -332,15 +350,15 @@ fn scan(
     scores: &mut [u8],
     out: &mut Vec<Corner>,
     chunk: impl Fn(&[u8; LANES], &[&[u8; LANES]; 16], u8) -> ChunkResult,
-    nonzero: impl Fn(&[u8; LANES]) -> u32,
+    maxima: impl Fn(&ScoreWindow, &ScoreWindow, &ScoreWindow) -> u32,
 ) {
     for y in rect.y0..rect.y1 {
         score_row(img, width, rect, y, t, scores, &chunk);
         if y > rect.y0 {
-            suppress_row(width, rect, y - 1, scores, out, &nonzero);
+            suppress_row(width, rect, y - 1, scores, out, &maxima);
         }
     }
-    suppress_row(width, rect, rect.y1 - 1, scores, out, &nonzero);
+    suppress_row(width, rect, rect.y1 - 1, scores, out, &maxima);
 }
 
 /// Chunk starts along a span of `span ≥ LANES` pixels: 0, 32, 64, … and, for the tail, one
@@ -428,7 +446,7 @@ fn suppress_row(
     y: usize,
     scores: &[u8],
     out: &mut Vec<Corner>,
-    nonzero: &impl Fn(&[u8; LANES]) -> u32,
+    maxima: &impl Fn(&ScoreWindow, &ScoreWindow, &ScoreWindow) -> u32,
 ) {
     let span = rect.x1 - rect.x0;
     // Rows y − 1, y, y + 1 from column x0 − 1 to x1.
@@ -441,12 +459,10 @@ fn suppress_row(
     }
     for (lo, lanes) in chunk_starts(span) {
         // References, not copies: a copy of 34 bytes read back unaligned stalls store forwarding.
-        fn window(r: &[u8], lo: usize) -> &[u8; LANES + 2] {
+        fn window(r: &[u8], lo: usize) -> &ScoreWindow {
             r[lo..lo + LANES + 2].try_into().expect("34 scores")
         }
-        let (u, m, d) = (window(up, lo), window(mid, lo), window(down, lo));
-        let keep: [u8; LANES] = std::array::from_fn(|i| u8::from(survives(u, m, d, i)));
-        let mut mask = nonzero(&keep) & lanes;
+        let mut mask = maxima(window(up, lo), window(mid, lo), window(down, lo)) & lanes;
         while mask != 0 {
             let lane = mask.trailing_zeros() as usize;
             mask &= mask - 1;
@@ -544,7 +560,7 @@ mod tests {
             let mut fast_out = Vec::new();
             detect(&img, w, rect, t, &mut fast_scores, &mut fast_out);
             let mut generic_out = Vec::new();
-            scan(&img, w, rect, t, &mut generic_scores, &mut generic_out, chunk_generic, nonzero_generic);
+            scan(&img, w, rect, t, &mut generic_scores, &mut generic_out, chunk_generic, maxima_generic);
             assert_eq!(fast_out, generic_out, "t={t}");
             assert_eq!(fast_scores, generic_scores, "t={t}");
             assert!(!fast_out.is_empty());
