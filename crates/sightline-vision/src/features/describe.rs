@@ -249,7 +249,7 @@ pub(crate) fn steered_brief(blurred: &[u8], width: usize, x: usize, y: usize, an
 
 /// Bytes [`steered_brief_avx2`] may read past the last pixel it samples (its gathers load
 /// 4 bytes per sample).
-pub(crate) const BRIEF_PAD: usize = 3;
+const BRIEF_PAD: usize = 3;
 
 /// Farthest a rotated pattern point lands from the keypoint along either axis, px:
 /// `round(13 · √2)`.

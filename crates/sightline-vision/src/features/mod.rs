@@ -29,10 +29,10 @@ use crate::VisionError;
 use crate::preprocess::ensure_not_empty;
 #[cfg(target_arch = "x86_64")]
 use describe::steered_brief_avx2;
-use describe::{BRIEF_PAD, HALF_PATCH, harris_response, ic_angle, steered_brief};
+use describe::{HALF_PATCH, harris_response, ic_angle, steered_brief};
 use fast::{Corner, PixelRect};
 use image::GrayImage;
-use pyramid::{PATCH, PATCH_RADIUS, ResizeScratch, blur_patch};
+use pyramid::{PATCH, PATCH_RADIUS, PATCH_STRIDE, ResizeScratch, blur_patch};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -339,8 +339,8 @@ fn describe_level_with(
 ) {
     let (w, h) = (level.width, level.height);
     let size = 2.0 * HALF_PATCH as f32 + 1.0;
-    // The patch, then the padding `brief` may read past its last pixel.
-    let mut patch = [0u8; PATCH * PATCH + BRIEF_PAD];
+    // The stride's slack after the last patch pixel also covers what `brief` may read past it.
+    let mut patch = [0u8; PATCH * PATCH_STRIDE];
     // Blurring each keypoint's patch costs about as much per pixel as blurring the level, so
     // dense levels (small images, many keypoints) blur the level once instead: same values.
     let whole = (chosen.len() * PATCH * PATCH > w * h).then(|| pyramid::gaussian_blur(level.data, w, h));
@@ -351,9 +351,8 @@ fn describe_level_with(
         let desc = match &whole {
             Some(blurred) => brief(blurred, w, x, y, angle),
             None => {
-                let (block, _) = patch.split_first_chunk_mut::<{ PATCH * PATCH }>().expect("patch and padding");
-                blur_patch(level.data, w, h, x, y, block);
-                brief(&patch, PATCH, PATCH_RADIUS, PATCH_RADIUS, angle)
+                blur_patch(level.data, w, h, x, y, &mut patch);
+                brief(&patch, PATCH_STRIDE, PATCH_RADIUS, PATCH_RADIUS, angle)
             }
         };
         let kp = KeyPoint {

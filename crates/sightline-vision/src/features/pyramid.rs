@@ -1,6 +1,8 @@
 //! Image pyramid (bilinear downscaling, OpenCV `resize(INTER_LINEAR)` geometry) and the 7x7,
 //! σ = 2 Gaussian that ORB applies before sampling BRIEF pairs (OpenCV `ORB::detectAndCompute`).
-//! Both in 8-bit fixed point, written as slice loops the compiler vectorises.
+//! Both in 8-bit fixed point, written as slice loops the compiler vectorises. The per-keypoint
+//! patch blur works on rows padded to 48 columns and sums 16 outputs at a time, so each pass
+//! is whole AVX2 registers with the sums kept in them.
 
 /// Source index and weight (of the right/lower neighbour, 0..=256) for each destination pixel
 /// along one axis, with pixel centres at integers: `src = (dst + 0.5) · ratio − 0.5`.
@@ -210,49 +212,63 @@ const GAUSS7: [u16; 7] = [18, 34, 49, 54, 49, 34, 18];
 pub(crate) const PATCH_RADIUS: usize = 18;
 /// Side of the blurred patch.
 pub(crate) const PATCH: usize = 2 * PATCH_RADIUS + 1;
-/// Source window of the patch: the patch plus the kernel's half width on each side.
-const WINDOW: usize = PATCH + 6;
+/// Row stride of the blurred patch: its 37 columns and 11 more, so that each row is exactly
+/// three 16-lane vectors of `u16` (no scalar remainder); the extra columns are scratch.
+pub(crate) const PATCH_STRIDE: usize = 48;
+const _: () = assert!(PATCH_STRIDE >= PATCH && PATCH_STRIDE.is_multiple_of(16));
+/// Source window of the patch: its rows and columns plus the kernel's half width each side.
+const WINDOW_ROWS: usize = PATCH + 6;
+const WINDOW_COLS: usize = PATCH_STRIDE + 6;
+
+/// `out[i] = (Σ_k GAUSS7[k] · src[k][i] + 128) >> 8`: one 7-tap pass, rounded, 16 outputs
+/// at a time so that the sums stay in one register each (`N` is a multiple of 16).
+#[inline(always)]
+fn gauss7_pass<const N: usize>(src: [&[u8; N]; 7], out: &mut [u8; N]) {
+    const LANES: usize = 16;
+    for (c, out) in out.chunks_exact_mut(LANES).enumerate() {
+        let mut acc = [128u16; LANES];
+        for (&g, row) in GAUSS7.iter().zip(src) {
+            for (a, &v) in acc.iter_mut().zip(&row[c * LANES..(c + 1) * LANES]) {
+                *a += g * u16::from(v);
+            }
+        }
+        for (o, a) in out.iter_mut().zip(acc) {
+            *o = (a >> 8) as u8;
+        }
+    }
+}
 
 /// The `PATCH × PATCH` block centred on `(x, y)` of the 7x7, σ = 2 Gaussian blur of `src`
-/// (`w × h`, borders replicated), row-major into `out`: the same 8-bit values, rounding and
-/// border handling as blurring the whole level (OpenCV's `GaussianBlur(7x7, 2)` before
-/// sampling BRIEF pairs), computed only where a keypoint samples it. Needs
-/// `PATCH_RADIUS ≤ x < w − PATCH_RADIUS`, likewise `y`.
+/// (`w × h`, borders replicated), row-major into `out` with row stride [`PATCH_STRIDE`]: the
+/// same 8-bit values, rounding and border handling as blurring the whole level (OpenCV's
+/// `GaussianBlur(7x7, 2)` before sampling BRIEF pairs), computed only where a keypoint samples
+/// it. Needs `PATCH_RADIUS ≤ x < w − PATCH_RADIUS`, likewise `y`.
 #[inline(always)]
-pub(crate) fn blur_patch(src: &[u8], w: usize, h: usize, x: usize, y: usize, out: &mut [u8; PATCH * PATCH]) {
+pub(crate) fn blur_patch(src: &[u8], w: usize, h: usize, x: usize, y: usize, out: &mut [u8; PATCH * PATCH_STRIDE]) {
     let x0 = x as isize - (PATCH_RADIUS + 3) as isize;
     let y0 = y as isize - (PATCH_RADIUS + 3) as isize;
     let clamp = |v: isize, len: usize| v.clamp(0, len as isize - 1) as usize;
-    let inside_x = x0 >= 0 && x0 as usize + WINDOW <= w;
-    // Horizontal pass over the WINDOW source rows (rows replicated at the border).
-    let mut rows = [[0u8; PATCH]; WINDOW];
+    let inside_x = x0 >= 0 && x0 as usize + WINDOW_COLS <= w;
+    // Horizontal pass over the source rows (rows replicated at the border), read in place
+    // unless the window crosses the left or right border.
+    let mut rows = [[0u8; PATCH_STRIDE]; WINDOW_ROWS];
     for (r, tmp) in rows.iter_mut().enumerate() {
+        let replicated: [u8; WINDOW_COLS];
         let sy = clamp(y0 + r as isize, h);
         let line = &src[sy * w..(sy + 1) * w];
-        let window: [u8; WINDOW] = match line.get(x0.max(0) as usize..).and_then(|l| l.get(..WINDOW)) {
-            Some(s) if inside_x => std::array::from_fn(|i| s[i]),
-            _ => std::array::from_fn(|i| line[clamp(x0 + i as isize, w)]),
+        let window: &[u8; WINDOW_COLS] = match line.get(x0.max(0) as usize..).and_then(|l| l.first_chunk()) {
+            Some(s) if inside_x => s,
+            _ => {
+                replicated = std::array::from_fn(|i| line[clamp(x0 + i as isize, w)]);
+                &replicated
+            }
         };
-        let mut acc = [128u16; PATCH];
-        for (k, &g) in GAUSS7.iter().enumerate() {
-            for (a, &v) in acc.iter_mut().zip(&window[k..k + PATCH]) {
-                *a += g * u16::from(v);
-            }
-        }
-        for (t, a) in tmp.iter_mut().zip(acc) {
-            *t = (a >> 8) as u8;
-        }
+        let tap = |k: usize| window[k..].first_chunk::<PATCH_STRIDE>().expect("window holds every tap");
+        gauss7_pass(std::array::from_fn(tap), tmp);
     }
-    for (r, out_row) in out.chunks_exact_mut(PATCH).enumerate() {
-        let mut acc = [128u16; PATCH];
-        for (k, &g) in GAUSS7.iter().enumerate() {
-            for (a, &v) in acc.iter_mut().zip(&rows[r + k]) {
-                *a += g * u16::from(v);
-            }
-        }
-        for (o, a) in out_row.iter_mut().zip(acc) {
-            *o = (a >> 8) as u8;
-        }
+    for (r, out_row) in out.chunks_exact_mut(PATCH_STRIDE).enumerate() {
+        let out_row: &mut [u8; PATCH_STRIDE] = out_row.try_into().expect("one row");
+        gauss7_pass(std::array::from_fn(|k| &rows[r + k]), out_row);
     }
 }
 
@@ -312,9 +328,9 @@ mod tests {
     fn blur_keeps_constant_and_downscale_keeps_ramp() {
         let flat = vec![77u8; 40 * 30];
         assert!(gaussian_blur(&flat, 40, 30).iter().all(|&v| v == 77));
-        let mut patch = [0u8; PATCH * PATCH];
+        let mut patch = [0u8; PATCH * PATCH_STRIDE];
         blur_patch(&flat, 40, 30, 20, 18, &mut patch);
-        assert!(patch.iter().all(|&v| v == 77));
+        assert!(patch.chunks_exact(PATCH_STRIDE).all(|row| row[..PATCH].iter().all(|&v| v == 77)));
         // A horizontal ramp I = 2x stays a ramp with slope 2·ratio at the half-pixel positions.
         let ramp: Vec<u8> = (0..30).flat_map(|_| (0..120).map(|x| (2 * x) as u8)).collect();
         let small = downscale(&ramp, 120, 30, 100, 25);
@@ -341,14 +357,14 @@ mod tests {
         let (w, h) = (83usize, 61usize);
         let img = noise(w, h, 7);
         let full = gaussian_blur(&img, w, h);
-        let mut patch = [0u8; PATCH * PATCH];
+        let mut patch = [0u8; PATCH * PATCH_STRIDE];
         for y in PATCH_RADIUS..h - PATCH_RADIUS {
             for x in PATCH_RADIUS..w - PATCH_RADIUS {
                 blur_patch(&img, w, h, x, y, &mut patch);
                 for dy in 0..PATCH {
                     for dx in 0..PATCH {
                         let expect = full[(y + dy - PATCH_RADIUS) * w + x + dx - PATCH_RADIUS];
-                        assert_eq!(patch[dy * PATCH + dx], expect, "({x},{y}) + ({dx},{dy})");
+                        assert_eq!(patch[dy * PATCH_STRIDE + dx], expect, "({x},{y}) + ({dx},{dy})");
                     }
                 }
             }
