@@ -189,3 +189,15 @@ fn output_is_pinned_bit_for_bit() {
     }
     assert!(bad.is_empty(), "output changed: {bad:?}");
 }
+
+#[test]
+fn parallel_calls_share_no_state() {
+    // Calls from rayon workers, each of which also runs its levels on the pool, so that a
+    // worker may start a call while its own detector is busy: every result as computed alone.
+    let cfg = OrbConfig { n_features: 300, ..OrbConfig::default() };
+    let images: Vec<GrayImage> = (0..6).map(|seed| textured(320 + 40 * seed, 240, 30 + u64::from(seed))).collect();
+    let alone: Vec<_> =
+        images.iter().map(|img| OrbDetector::new(cfg).expect("config").detect_and_compute(img)).collect();
+    let together: Vec<_> = images.par_iter().map(|img| detect_and_compute(img, &cfg)).collect();
+    assert_eq!(alone, together);
+}
