@@ -10,9 +10,9 @@
 //!    [`OrbConfig::features_per_cell`] keypoints each; cells with no corner are searched again at
 //!    [`OrbConfig::min_fast_threshold`] (ORB-SLAM's scheme), and keypoints are taken
 //!    round-robin — every cell's best, then every cell's second best… — first by FAST score to
-//!    `2 × quota` candidates, then by Harris response to the level's quota. OpenCV keeps the
-//!    globally strongest instead, which starves low-contrast regions such as marks at the ends of
-//!    a workbench;
+//!    `2 × quota` candidates, then by Harris response to the level's quota (equal scores in
+//!    raster order). OpenCV keeps the globally strongest instead, which starves low-contrast
+//!    regions such as marks at the ends of a workbench;
 //! 4. intensity-centroid orientation and steered BRIEF (module `describe`).
 //!
 //! Departures from OpenCV, on purpose: keypoints keep 19 px from each level's border (OpenCV:
@@ -210,8 +210,15 @@ impl Grid {
     }
 }
 
+/// The ranking of candidates: higher score first, ties by raster order (a total order, so the
+/// selection does not depend on how a sort breaks ties).
+fn rank_order(a: &Candidate, b: &Candidate) -> std::cmp::Ordering {
+    b.score.total_cmp(&a.score).then((a.y, a.x).cmp(&(b.y, b.x)))
+}
+
 /// Keeps `n` candidates round-robin over cells: all cells' best first, then all second bests…;
-/// within one round, higher scores first.
+/// within one round, better ranked first ([`rank_order`]). Only the ranks the `n` reach are
+/// sorted in each cell (a selection, then a sort of that prefix), not whole cells.
 fn distribute(cands: Vec<Candidate>, cells: usize, n: usize) -> Vec<Candidate> {
     if cands.len() <= n {
         return cands;
@@ -230,35 +237,40 @@ fn distribute(cands: Vec<Candidate>, cells: usize, n: usize) -> Vec<Candidate> {
         bucketed[*slot] = c;
         *slot += 1;
     }
-    let by_score_desc = |a: &Candidate, b: &Candidate| b.score.total_cmp(&a.score);
-    // Per cell: its best min(len, n), sorted best first.
+    // Ranks taken: rank r holds one candidate of every cell with more than r; add ranks
+    // until they hold `n` (the last one possibly in part).
+    let mut cells_by_len: Vec<usize> = (0..cells).map(|c| starts[c + 1] - starts[c]).collect();
+    cells_by_len.sort_unstable();
+    let (mut ranks, mut taken, mut shorter) = (0usize, 0usize, 0usize);
+    while taken < n {
+        while shorter < cells && cells_by_len[shorter] <= ranks {
+            shorter += 1;
+        }
+        taken += cells - shorter;
+        ranks += 1;
+    }
+    // Per cell: its best `ranks`, sorted best first.
     let mut lens = vec![0usize; cells];
     for (cell, len) in lens.iter_mut().enumerate() {
         let bucket = &mut bucketed[starts[cell]..starts[cell + 1]];
-        if bucket.len() > n {
-            bucket.select_nth_unstable_by(n, by_score_desc);
+        if bucket.len() > ranks {
+            bucket.select_nth_unstable_by(ranks, rank_order);
         }
-        let keep = bucket.len().min(n);
-        bucket[..keep].sort_unstable_by(by_score_desc);
+        let keep = bucket.len().min(ranks);
+        bucket[..keep].sort_unstable_by(rank_order);
         *len = keep;
     }
     let mut out = Vec::with_capacity(n);
     let mut tier = Vec::new();
-    for rank in 0..n {
+    for rank in 0..ranks {
         tier.clear();
         tier.extend((0..cells).filter(|&c| rank < lens[c]).map(|c| bucketed[starts[c] + rank]));
-        if tier.is_empty() {
-            break;
-        }
         let room = n - out.len();
         if tier.len() > room {
-            tier.sort_unstable_by(by_score_desc);
+            tier.sort_unstable_by(rank_order);
             tier.truncate(room);
         }
         out.extend_from_slice(&tier);
-        if out.len() == n {
-            break;
-        }
     }
     out
 }

@@ -148,7 +148,10 @@ fn noisy(width: u32, height: u32, seed: u64) -> GrayImage {
 fn output_is_pinned_bit_for_bit() {
     // Keypoints and descriptors of the implementation before the speed work (commit 838d3e6),
     // for the default config, the labware scene config and the labware teaching config
-    // (the last on a small image, where the whole level is blurred once).
+    // (the last on a small image, where the whole level is blurred once). The two default
+    // cases changed once since, on purpose: equal scores in `distribute` are ranked by raster
+    // order instead of by however the sort left them (Oxford and label corner errors no
+    // worse, see BENCH_NOTES.md); the labware cases were not affected.
     let labware = OrbConfig {
         n_features: 10000,
         scale_factor: 1.25,
@@ -168,12 +171,12 @@ fn output_is_pinned_bit_for_bit() {
         harris_k: 0.04,
     };
     let cases = [
-        ("default 1280x720", noisy(1280, 720, 21), OrbConfig::default(), 0x5898_6887_d505_1833u64, 2000usize),
+        ("default 1280x720", noisy(1280, 720, 21), OrbConfig::default(), 0x0093_ce50_5008_1779u64, 2000usize),
         (
             "default smooth 1000x700",
             textured(1000, 700, 22),
             OrbConfig { n_features: 3000, ..OrbConfig::default() },
-            0x44a8_db96_832d_92f6,
+            0x1c72_5218_d542_6940,
             3000,
         ),
         ("labware 1488x324", noisy(1488, 324, 23), labware, 0x099f_98c2_5111_a392, 8942),
