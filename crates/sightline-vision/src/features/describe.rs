@@ -11,8 +11,9 @@
 //! SplitMix64 stream with a fixed seed, so it is the same on every machine and every run.
 //! Descriptors are therefore **not** interchangeable with OpenCV's.
 //!
-//! Speed (all bit-exact with the straightforward loops): the moments and Harris sums are exact
-//! `i32` over fixed-width rows with precomputed disc weights, so they vectorise; with AVX2,
+//! Speed (all bit-exact with the straightforward loops): the moments are summed per disc
+//! column in 16-bit lanes (exact, see [`ic_angle`]) and the Harris sums in `i32`, over
+//! fixed-width rows with precomputed disc masks, so they vectorise; with AVX2,
 //! [`steered_brief_avx2`] rotates 8 pattern pairs at a time in registers and fetches their
 //! pixels with two gathers instead of 512 bounds-checked loads.
 
@@ -134,50 +135,50 @@ pub(crate) fn harris_response(img: &[u8], width: usize, x: usize, y: usize, k: f
 /// Columns read per disc row by [`ic_angle`]: the disc's 31 plus one, a whole AVX2 register.
 const DISC_SPAN: usize = 32;
 
-/// The orientation disc as weights over fixed 32-pixel rows starting 15 px left of the centre,
-/// so that [`ic_angle`] is branch-free fixed-length loops: for disc row `dv` (0..=15, above
-/// and below the centre alike), `dx[dv][u] = u − 15` inside the disc and 0 outside, and
+/// The orientation disc over fixed 32-pixel rows starting 15 px left of the centre, so that
+/// [`ic_angle`] is branch-free fixed-length loops: for disc row `dv` (0..=15, above and below
+/// the centre alike), `inside[dv][u]` is all ones inside the disc and 0 outside, and
 /// `dy[dv][u] = dv` inside, 0 outside.
 struct DiscWeights {
-    dx: [[i32; DISC_SPAN]; HALF_PATCH + 1],
-    dy: [[i32; DISC_SPAN]; HALF_PATCH + 1],
+    inside: [[u16; DISC_SPAN]; HALF_PATCH + 1],
+    dy: [[i16; DISC_SPAN]; HALF_PATCH + 1],
 }
 
 fn disc_weights() -> &'static DiscWeights {
     static DISC: OnceLock<DiscWeights> = OnceLock::new();
     DISC.get_or_init(|| {
         let umax = disc_half_widths();
-        let r = HALF_PATCH as i32;
-        let inside = |dv: usize, u: usize| (u as i32 - r).unsigned_abs() as usize <= umax[dv];
+        let inside = |dv: usize, u: usize| (u as i32 - HALF_PATCH as i32).unsigned_abs() as usize <= umax[dv];
         DiscWeights {
-            dx: std::array::from_fn(|dv| std::array::from_fn(|u| if inside(dv, u) { u as i32 - r } else { 0 })),
-            dy: std::array::from_fn(|dv| std::array::from_fn(|u| if inside(dv, u) { dv as i32 } else { 0 })),
+            inside: std::array::from_fn(|dv| std::array::from_fn(|u| if inside(dv, u) { u16::MAX } else { 0 })),
+            dy: std::array::from_fn(|dv| std::array::from_fn(|u| if inside(dv, u) { dv as i16 } else { 0 })),
         }
     })
 }
 
 /// Intensity-centroid orientation at `(x, y)`, radians, `atan2(m01, m10)` in image axes
 /// (x right, y down). Needs [`HALF_PATCH`] px of margin above, below and left, 16 px right.
-/// The moments are exact in `i32` (|m10|, |m01| < 15 · 255 · 31², far below 2³¹).
+///
+/// Summed per column first, in 16-bit lanes: `Σ_v I` over a disc column is at most
+/// 31 · 255 = 7905 and `Σ_v v · (I(u, v) − I(u, −v))` at most 255 · (1 + … + 15) = 30 600,
+/// both exact in `i16`; then `m10 = Σ_u u · colsum(u)` and `m01 = Σ_u` of the second, in `i32`.
 #[inline(always)]
 pub(crate) fn ic_angle(img: &[u8], width: usize, x: usize, y: usize) -> f32 {
     let disc = disc_weights();
     let start = y * width + x - HALF_PATCH;
     let row = |r: usize| -> &[u8; DISC_SPAN] { img[r..r + DISC_SPAN].try_into().expect("32 pixels") };
-    let mut m10 = [0i32; DISC_SPAN];
-    let mut m01 = [0i32; DISC_SPAN];
-    for ((m, &wx), &v) in m10.iter_mut().zip(&disc.dx[0]).zip(row(start)) {
-        *m = wx * i32::from(v);
-    }
+    let mut colsum: [u16; DISC_SPAN] = std::array::from_fn(|u| u16::from(row(start)[u]) & disc.inside[0][u]);
+    let mut coldiff = [0i16; DISC_SPAN];
     for dv in 1..=HALF_PATCH {
         let (below, above) = (row(start + dv * width), row(start - dv * width));
         for u in 0..DISC_SPAN {
-            let (p, q) = (i32::from(below[u]), i32::from(above[u]));
-            m10[u] += disc.dx[dv][u] * (p + q);
-            m01[u] += disc.dy[dv][u] * (p - q);
+            let (p, q) = (u16::from(below[u]), u16::from(above[u]));
+            colsum[u] += (p + q) & disc.inside[dv][u];
+            coldiff[u] += (p as i16 - q as i16) * disc.dy[dv][u];
         }
     }
-    let (m10, m01) = (m10.iter().sum::<i32>(), m01.iter().sum::<i32>());
+    let m10: i32 = colsum.iter().enumerate().map(|(u, &c)| (u as i32 - HALF_PATCH as i32) * i32::from(c)).sum();
+    let m01: i32 = coldiff.iter().map(|&d| i32::from(d)).sum();
     f64::from(m01).atan2(f64::from(m10)) as f32
 }
 
