@@ -100,35 +100,36 @@ fn disc_half_widths() -> [usize; HALF_PATCH + 1] {
     umax
 }
 
-/// Harris corner response at `(x, y)` over a 7x7 block (needs 4 px of margin). The sums are
-/// exact in `i32` (at most 49 · 1020², below 2³¹).
+/// Harris corner response at `(x, y)` over a 7x7 block (needs 4 px of margin, 5 on the right).
+/// Each block row is 8 lanes (the 8th masked off) so that it vectorises; the sums are exact in
+/// `i32` (at most 49 · 1020², below 2³¹).
 #[inline(always)]
 pub(crate) fn harris_response(img: &[u8], width: usize, x: usize, y: usize, k: f32) -> f32 {
     const BLOCK: usize = 7;
+    const LANES: usize = 8;
     let w = width;
-    let (mut a, mut b, mut c) = (0i32, 0i32, 0i32);
+    let (mut a, mut b, mut c) = ([0i32; LANES], [0i32; LANES], [0i32; LANES]);
     for yy in y - BLOCK / 2..=y + BLOCK / 2 {
-        // The three rows around `yy`, columns x − 4 ..= x + 4.
-        let row = |r: usize| -> &[u8; BLOCK + 2] {
+        // Rows yy − 1, yy, yy + 1 from column x − 4: lane j is the gradient at x − 3 + j.
+        let row = |r: usize| -> [i32; LANES + 2] {
             let start = r * w + x - BLOCK / 2 - 1;
-            img[start..start + BLOCK + 2].try_into().expect("9 pixels")
+            let px: &[u8; LANES + 2] = img[start..start + LANES + 2].try_into().expect("10 pixels");
+            px.map(i32::from)
         };
         let (up, mid, down) = (row(yy - 1), row(yy), row(yy + 1));
-        for j in 1..=BLOCK {
-            let at = |r: &[u8; BLOCK + 2], i: usize| i32::from(r[i]);
-            let ix = (at(mid, j + 1) - at(mid, j - 1)) * 2
-                + (at(up, j + 1) - at(up, j - 1))
-                + (at(down, j + 1) - at(down, j - 1));
-            let iy =
-                (at(down, j) - at(up, j)) * 2 + (at(down, j - 1) - at(up, j - 1)) + (at(down, j + 1) - at(up, j + 1));
-            a += ix * ix;
-            b += iy * iy;
-            c += ix * iy;
+        for j in 0..LANES {
+            let live = i32::from(j < BLOCK);
+            let ix = ((mid[j + 2] - mid[j]) * 2 + (up[j + 2] - up[j]) + (down[j + 2] - down[j])) * live;
+            let iy = ((down[j + 1] - up[j + 1]) * 2 + (down[j] - up[j]) + (down[j + 2] - up[j + 2])) * live;
+            a[j] += ix * ix;
+            b[j] += iy * iy;
+            c[j] += ix * iy;
         }
     }
     let scale = 1.0 / (4.0 * BLOCK as f64 * 255.0);
     let s4 = scale * scale * scale * scale;
-    let (a, b, c) = (f64::from(a), f64::from(b), f64::from(c));
+    let sum = |v: [i32; LANES]| f64::from(v.iter().sum::<i32>());
+    let (a, b, c) = (sum(a), sum(b), sum(c));
     ((a * b - c * c - f64::from(k) * (a + b) * (a + b)) * s4) as f32
 }
 
