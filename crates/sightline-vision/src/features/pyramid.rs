@@ -84,31 +84,49 @@ fn horizontal_scalar(row: &[u8], xs: &[(usize, u32)], out: &mut [u16]) {
     }
 }
 
-/// [`horizontal_scalar`] with the plan's groups done by SSSE3 byte shuffles.
+/// [`horizontal_scalar`] with the plan's groups done by byte shuffles, two groups (16
+/// destination pixels) per AVX2 register: each 128-bit lane shuffles its own group's 16
+/// source bytes.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn horizontal_simd(row: &[u8], xs: &[(usize, u32)], plan: &HorizontalPlan, out: &mut [u16]) {
     use std::arch::x86_64::{
-        __m128i, _mm_add_epi16, _mm_loadu_si128, _mm_mullo_epi16, _mm_shuffle_epi8, _mm_storeu_si128,
+        __m128i, __m256i, _mm_loadu_si128, _mm256_add_epi16, _mm256_loadu_si256, _mm256_mullo_epi16, _mm256_set_m128i,
+        _mm256_shuffle_epi8, _mm256_storeu_si256,
     };
-    let groups = plan.base.len().min(out.len() / 8);
-    for g in 0..groups {
-        let base = plan.base[g];
-        let (Some(src), Some(dst)) = (row.get(base..base + 16), out.get_mut(8 * g..8 * g + 8)) else { break };
-        // SAFETY: `src` is 16 readable bytes and `dst` 8 writable u16 (16 bytes), both checked
-        // by the slicing above; the control and weight arrays are 16 bytes each; unaligned
-        // loads and stores have no alignment requirement; AVX2 (hence SSSE3) is enabled.
+    let pairs = plan.base.len().min(out.len() / 8) / 2;
+    for p in 0..pairs {
+        let g = 2 * p;
+        let (b0, b1) = (plan.base[g], plan.base[g + 1]);
+        let (Some(s0), Some(s1), Some(dst)) =
+            (row.get(b0..b0 + 16), row.get(b1..b1 + 16), out.get_mut(8 * g..8 * g + 16))
+        else {
+            break;
+        };
+        let (Some(left), Some(right), Some(w_left), Some(w_right)) =
+            (plan.left.get(g..g + 2), plan.right.get(g..g + 2), plan.w_left.get(g..g + 2), plan.w_right.get(g..g + 2))
+        else {
+            break;
+        };
+        // SAFETY: `s0`, `s1` are 16 readable bytes each and `dst` 16 writable u16 (32 bytes),
+        // checked by the slicing above; `left`… are two consecutive 16-byte arrays each (32
+        // contiguous bytes); unaligned loads and stores have no alignment requirement.
         unsafe {
-            let v = _mm_loadu_si128(src.as_ptr().cast::<__m128i>());
-            let a = _mm_shuffle_epi8(v, _mm_loadu_si128(plan.left[g].as_ptr().cast::<__m128i>()));
-            let b = _mm_shuffle_epi8(v, _mm_loadu_si128(plan.right[g].as_ptr().cast::<__m128i>()));
-            let wa = _mm_loadu_si128(plan.w_left[g].as_ptr().cast::<__m128i>());
-            let wb = _mm_loadu_si128(plan.w_right[g].as_ptr().cast::<__m128i>());
-            let r = _mm_add_epi16(_mm_mullo_epi16(a, wa), _mm_mullo_epi16(b, wb));
-            _mm_storeu_si128(dst.as_mut_ptr().cast::<__m128i>(), r);
+            let v = _mm256_set_m128i(
+                _mm_loadu_si128(s1.as_ptr().cast::<__m128i>()),
+                _mm_loadu_si128(s0.as_ptr().cast::<__m128i>()),
+            );
+            let load = |p: *const u8| _mm256_loadu_si256(p.cast::<__m256i>());
+            let a = _mm256_shuffle_epi8(v, load(left.as_ptr().cast()));
+            let b = _mm256_shuffle_epi8(v, load(right.as_ptr().cast()));
+            let r = _mm256_add_epi16(
+                _mm256_mullo_epi16(a, load(w_left.as_ptr().cast())),
+                _mm256_mullo_epi16(b, load(w_right.as_ptr().cast())),
+            );
+            _mm256_storeu_si256(dst.as_mut_ptr().cast::<__m256i>(), r);
         }
     }
-    let done = 8 * groups;
+    let done = 16 * pairs;
     horizontal_scalar(row, &xs[done..], &mut out[done..]);
 }
 
