@@ -138,10 +138,48 @@ fn vertical_blend(a: &[u16], b: &[u16], wy: u32, out: &mut [u8]) {
     }
 }
 
+/// [`vertical_blend`] 32 pixels at a time with `pmaddwd`, which multiplies signed 16-bit
+/// lanes: with `a' = a − 32768` (flipping the top bit), `a'·(256 − w) + b'·w` is the wanted
+/// sum minus 32768 · 256 = 2²³, exact in `i32`, so adding 2²³ back gives the same integers.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn vertical_blend_avx2(a: &[u16], b: &[u16], wy: u32, out: &mut [u8]) {
-    vertical_blend(a, b, wy, out);
+    use std::arch::x86_64::{
+        __m256i, _mm256_add_epi32, _mm256_loadu_si256, _mm256_madd_epi16, _mm256_packs_epi32, _mm256_packus_epi16,
+        _mm256_permute4x64_epi64, _mm256_set1_epi16, _mm256_set1_epi32, _mm256_srli_epi32, _mm256_storeu_si256,
+        _mm256_unpackhi_epi16, _mm256_unpacklo_epi16, _mm256_xor_si256,
+    };
+    const LANES: usize = 32;
+    let n = out.len().min(a.len()).min(b.len());
+    let blocks = n / LANES;
+    // (256 − w, w) in each pair of 16-bit lanes (little endian: the low lane first).
+    let weights = _mm256_set1_epi32(((wy << 16) | (256 - wy)) as i32);
+    let (flip, bias) = (_mm256_set1_epi16(i16::MIN), _mm256_set1_epi32((1 << 23) + (1 << 15)));
+    // 16 pixels: the rounded blends as i32 lanes, packed back to 16-bit lanes in order.
+    let blend16 = |pa: *const u16, pb: *const u16| {
+        // SAFETY: the caller passes pointers to 16 readable u16 (unaligned loads).
+        let (va, vb) = unsafe { (_mm256_loadu_si256(pa.cast::<__m256i>()), _mm256_loadu_si256(pb.cast::<__m256i>())) };
+        let (va, vb) = (_mm256_xor_si256(va, flip), _mm256_xor_si256(vb, flip));
+        let lo = _mm256_madd_epi16(_mm256_unpacklo_epi16(va, vb), weights);
+        let hi = _mm256_madd_epi16(_mm256_unpackhi_epi16(va, vb), weights);
+        let round = |v: __m256i| _mm256_srli_epi32::<16>(_mm256_add_epi32(v, bias));
+        _mm256_packs_epi32(round(lo), round(hi))
+    };
+    for k in 0..blocks {
+        let i = k * LANES;
+        let (Some(sa), Some(sb), Some(dst)) = (a.get(i..i + LANES), b.get(i..i + LANES), out.get_mut(i..i + LANES))
+        else {
+            break;
+        };
+        let first = blend16(sa.as_ptr(), sb.as_ptr());
+        let second = blend16(sa[16..].as_ptr(), sb[16..].as_ptr());
+        // `packus` interleaves the two registers' 128-bit halves; the permute restores order.
+        let bytes = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packus_epi16(first, second));
+        // SAFETY: `dst` is 32 writable bytes, checked by the slicing above (unaligned store).
+        unsafe { _mm256_storeu_si256(dst.as_mut_ptr().cast::<__m256i>(), bytes) };
+    }
+    let done = blocks * LANES;
+    vertical_blend(&a[done..], &b[done..], wy, &mut out[done..]);
 }
 
 /// Bilinear resize of `src` (`src_w × src_h`) into `dst` (resized to `dst_w × dst_h`; all
