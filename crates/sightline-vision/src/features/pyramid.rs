@@ -1,8 +1,10 @@
 //! Image pyramid (bilinear downscaling, OpenCV `resize(INTER_LINEAR)` geometry) and the 7x7,
 //! σ = 2 Gaussian that ORB applies before sampling BRIEF pairs (OpenCV `ORB::detectAndCompute`).
-//! Both in 8-bit fixed point, written as slice loops the compiler vectorises. The per-keypoint
-//! patch blur works on rows padded to 48 columns and sums 16 outputs at a time, so each pass
-//! is whole AVX2 registers with the sums kept in them.
+//! Both in 8-bit fixed point. The resize runs on AVX2 intrinsics when the CPU has them
+//! (horizontal: byte shuffles, 16 pixels per register; vertical: `pmaddwd`, 32 pixels per
+//! step), with scalar loops as the fallback and for row ends; the blur is slice loops the
+//! compiler vectorises. The per-keypoint patch blur works on rows padded to 48 columns and
+//! sums 16 outputs at a time, so each pass is whole AVX2 registers with the sums kept in them.
 
 /// Source index and weight (of the right/lower neighbour, 0..=256) for each destination pixel
 /// along one axis, with pixel centres at integers: `src = (dst + 0.5) · ratio − 0.5`.
