@@ -10,6 +10,12 @@
 //! with σ² = S²/25 for the S = 31 patch, rounded and clipped to `[−13, 13]`, drawn from a
 //! SplitMix64 stream with a fixed seed, so it is the same on every machine and every run.
 //! Descriptors are therefore **not** interchangeable with OpenCV's.
+//!
+//! Speed (all bit-exact with the straightforward loops): the moments are summed per disc
+//! column in 16-bit lanes (exact, see [`ic_angle`]) and the Harris sums in `i32`, over
+//! fixed-width rows with precomputed disc masks, so they vectorise; with AVX2,
+//! [`steered_brief_avx2`] rotates 8 pattern pairs at a time in registers and fetches their
+//! pixels with two gathers instead of 512 bounds-checked loads.
 
 use std::sync::OnceLock;
 
@@ -74,7 +80,7 @@ pub(crate) fn pattern() -> &'static [Pair; 256] {
 }
 
 /// Half-widths of the orientation disc's rows (OpenCV's symmetric `umax`).
-pub(crate) fn disc_half_widths() -> [usize; HALF_PATCH + 1] {
+fn disc_half_widths() -> [usize; HALF_PATCH + 1] {
     let mut umax = [0usize; HALF_PATCH + 1];
     let r = HALF_PATCH as f64;
     let vmax = (r * std::f64::consts::SQRT_2 / 2.0 + 1.0).floor() as usize;
@@ -94,52 +100,87 @@ pub(crate) fn disc_half_widths() -> [usize; HALF_PATCH + 1] {
     umax
 }
 
-/// Harris corner response at `(x, y)` over a 7x7 block (needs 4 px of margin).
+/// Harris corner response at `(x, y)` over a 7x7 block (needs 4 px of margin, 5 on the right).
+/// Each block row is 8 lanes (the 8th masked off) so that it vectorises; the sums are exact in
+/// `i32` (at most 49 · 1020², below 2³¹).
 #[inline(always)]
 pub(crate) fn harris_response(img: &[u8], width: usize, x: usize, y: usize, k: f32) -> f32 {
     const BLOCK: usize = 7;
+    const LANES: usize = 8;
     let w = width;
-    let (mut a, mut b, mut c) = (0i64, 0i64, 0i64);
+    let (mut a, mut b, mut c) = ([0i32; LANES], [0i32; LANES], [0i32; LANES]);
     for yy in y - BLOCK / 2..=y + BLOCK / 2 {
-        for xx in x - BLOCK / 2..=x + BLOCK / 2 {
-            let p = yy * w + xx;
-            let at = |q: usize| i32::from(img[q]);
-            let ix = (at(p + 1) - at(p - 1)) * 2 + (at(p - w + 1) - at(p - w - 1)) + (at(p + w + 1) - at(p + w - 1));
-            let iy = (at(p + w) - at(p - w)) * 2 + (at(p + w - 1) - at(p - w - 1)) + (at(p + w + 1) - at(p - w + 1));
-            a += i64::from(ix * ix);
-            b += i64::from(iy * iy);
-            c += i64::from(ix * iy);
+        // Rows yy − 1, yy, yy + 1 from column x − 4: lane j is the gradient at x − 3 + j.
+        let row = |r: usize| -> [i32; LANES + 2] {
+            let start = r * w + x - BLOCK / 2 - 1;
+            let px: &[u8; LANES + 2] = img[start..start + LANES + 2].try_into().expect("10 pixels");
+            px.map(i32::from)
+        };
+        let (up, mid, down) = (row(yy - 1), row(yy), row(yy + 1));
+        for j in 0..LANES {
+            let live = i32::from(j < BLOCK);
+            let ix = ((mid[j + 2] - mid[j]) * 2 + (up[j + 2] - up[j]) + (down[j + 2] - down[j])) * live;
+            let iy = ((down[j + 1] - up[j + 1]) * 2 + (down[j] - up[j]) + (down[j + 2] - up[j + 2])) * live;
+            a[j] += ix * ix;
+            b[j] += iy * iy;
+            c[j] += ix * iy;
         }
     }
     let scale = 1.0 / (4.0 * BLOCK as f64 * 255.0);
     let s4 = scale * scale * scale * scale;
-    let (a, b, c) = (a as f64, b as f64, c as f64);
+    let sum = |v: [i32; LANES]| f64::from(v.iter().sum::<i32>());
+    let (a, b, c) = (sum(a), sum(b), sum(c));
     ((a * b - c * c - f64::from(k) * (a + b) * (a + b)) * s4) as f32
 }
 
-/// Intensity-centroid orientation at `(x, y)`, radians, `atan2(m01, m10)` in image axes
-/// (x right, y down). Needs [`HALF_PATCH`] px of margin.
-#[inline(always)]
-pub(crate) fn ic_angle(img: &[u8], width: usize, x: usize, y: usize, umax: &[usize; HALF_PATCH + 1]) -> f32 {
-    let center = y * width + x;
-    let r = HALF_PATCH as i64;
-    let mut m10 = 0i64;
-    let mut m01 = 0i64;
-    for (u, &v) in img[center - HALF_PATCH..=center + HALF_PATCH].iter().enumerate() {
-        m10 += (u as i64 - r) * i64::from(v);
-    }
-    for (dv, &d) in umax.iter().enumerate().skip(1) {
-        let below = &img[center + dv * width - d..=center + dv * width + d];
-        let above = &img[center - dv * width - d..=center - dv * width + d];
-        let mut v_sum = 0i64;
-        for (u, (&p, &m)) in below.iter().zip(above).enumerate() {
-            let (p, m) = (i64::from(p), i64::from(m));
-            v_sum += p - m;
-            m10 += (u as i64 - d as i64) * (p + m);
+/// Columns read per disc row by [`ic_angle`]: the disc's 31 plus one, a whole AVX2 register.
+const DISC_SPAN: usize = 32;
+
+/// The orientation disc over fixed 32-pixel rows starting 15 px left of the centre, so that
+/// [`ic_angle`] is branch-free fixed-length loops: for disc row `dv` (0..=15, above and below
+/// the centre alike), `inside[dv][u]` is all ones inside the disc and 0 outside, and
+/// `dy[dv][u] = dv` inside, 0 outside.
+struct DiscWeights {
+    inside: [[u16; DISC_SPAN]; HALF_PATCH + 1],
+    dy: [[i16; DISC_SPAN]; HALF_PATCH + 1],
+}
+
+fn disc_weights() -> &'static DiscWeights {
+    static DISC: OnceLock<DiscWeights> = OnceLock::new();
+    DISC.get_or_init(|| {
+        let umax = disc_half_widths();
+        let inside = |dv: usize, u: usize| (u as i32 - HALF_PATCH as i32).unsigned_abs() as usize <= umax[dv];
+        DiscWeights {
+            inside: std::array::from_fn(|dv| std::array::from_fn(|u| if inside(dv, u) { u16::MAX } else { 0 })),
+            dy: std::array::from_fn(|dv| std::array::from_fn(|u| if inside(dv, u) { dv as i16 } else { 0 })),
         }
-        m01 += dv as i64 * v_sum;
+    })
+}
+
+/// Intensity-centroid orientation at `(x, y)`, radians, `atan2(m01, m10)` in image axes
+/// (x right, y down). Needs [`HALF_PATCH`] px of margin above, below and left, 16 px right.
+///
+/// Summed per column first, in 16-bit lanes: `Σ_v I` over a disc column is at most
+/// 31 · 255 = 7905 and `Σ_v v · (I(u, v) − I(u, −v))` at most 255 · (1 + … + 15) = 30 600,
+/// both exact in `i16`; then `m10 = Σ_u u · colsum(u)` and `m01 = Σ_u` of the second, in `i32`.
+#[inline(always)]
+pub(crate) fn ic_angle(img: &[u8], width: usize, x: usize, y: usize) -> f32 {
+    let disc = disc_weights();
+    let start = y * width + x - HALF_PATCH;
+    let row = |r: usize| -> &[u8; DISC_SPAN] { img[r..r + DISC_SPAN].try_into().expect("32 pixels") };
+    let mut colsum: [u16; DISC_SPAN] = std::array::from_fn(|u| u16::from(row(start)[u]) & disc.inside[0][u]);
+    let mut coldiff = [0i16; DISC_SPAN];
+    for dv in 1..=HALF_PATCH {
+        let (below, above) = (row(start + dv * width), row(start - dv * width));
+        for u in 0..DISC_SPAN {
+            let (p, q) = (u16::from(below[u]), u16::from(above[u]));
+            colsum[u] += (p + q) & disc.inside[dv][u];
+            coldiff[u] += (p as i16 - q as i16) * disc.dy[dv][u];
+        }
     }
-    (m01 as f64).atan2(m10 as f64) as f32
+    let m10: i32 = colsum.iter().enumerate().map(|(u, &c)| (u as i32 - HALF_PATCH as i32) * i32::from(c)).sum();
+    let m01: i32 = coldiff.iter().map(|&d| i32::from(d)).sum();
+    f64::from(m01).atan2(f64::from(m10)) as f32
 }
 
 /// The pattern as four coordinate arrays (first x, first y, second x, second y), so that the
@@ -166,15 +207,19 @@ fn pattern_soa() -> &'static PatternSoa {
 
 /// Offsets `round(R(angle)·(x, y))` as linear indices for a row stride `w`. Rounds half away
 /// from zero, like `f32::round` (and OpenCV's `cvRound` on these values), by adding ±0.5 and
-/// truncating, which vectorises where a libm `round` call would not.
+/// truncating; the truncated value (|v| ≤ 19) is turned into an integer by adding 1.5 · 2²³,
+/// which puts it in the low mantissa bits, so that the loop vectorises (an `as i32` cast
+/// saturates and is compiled lane by lane).
 #[inline(always)]
 fn rotated_offsets(xs: &[f32; 256], ys: &[f32; 256], cos: f32, sin: f32, w: i32) -> [i32; 256] {
+    const MAGIC: f32 = 12_582_912.0;
+    let to_int = |v: f32| (v.trunc() + MAGIC).to_bits() as i32 - MAGIC.to_bits() as i32;
     let mut out = [0i32; 256];
     for ((o, &x), &y) in out.iter_mut().zip(xs).zip(ys) {
         let fx = x * cos - y * sin;
         let fy = x * sin + y * cos;
-        let rx = (fx + 0.5f32.copysign(fx)) as i32;
-        let ry = (fy + 0.5f32.copysign(fy)) as i32;
+        let rx = to_int(fx + 0.5f32.copysign(fx));
+        let ry = to_int(fy + 0.5f32.copysign(fy));
         *o = ry * w + rx;
     }
     out
@@ -191,10 +236,79 @@ pub(crate) fn steered_brief(blurred: &[u8], width: usize, x: usize, y: usize, an
     let off_b = rotated_offsets(&soa.bx, &soa.by, cos, sin, w);
     let center = y * width + x;
     let mut desc = [0u64; 4];
-    for (i, (&a, &b)) in off_a.iter().zip(&off_b).enumerate() {
-        let va = blurred[center.wrapping_add_signed(a as isize)];
-        let vb = blurred[center.wrapping_add_signed(b as isize)];
-        desc[i / 64] |= u64::from(va < vb) << (i % 64);
+    // Each word built in a register (not or-ed into memory bit by bit).
+    for (word, (a, b)) in desc.iter_mut().zip(off_a.chunks_exact(64).zip(off_b.chunks_exact(64))) {
+        let mut bits = 0u64;
+        for (i, (&a, &b)) in a.iter().zip(b).enumerate() {
+            let va = blurred[center.wrapping_add_signed(a as isize)];
+            let vb = blurred[center.wrapping_add_signed(b as isize)];
+            bits |= u64::from(va < vb) << i;
+        }
+        *word = bits;
+    }
+    desc
+}
+
+/// Bytes [`steered_brief_avx2`] may read past the last pixel it samples (its gathers load
+/// 4 bytes per sample).
+const BRIEF_PAD: usize = 3;
+
+/// Farthest a rotated pattern point lands from the keypoint along either axis, px:
+/// `round(13 · √2)`.
+const PATTERN_REACH: usize = 18;
+
+/// [`steered_brief`] with AVX2: 8 pairs at a time, the rotation and rounding in registers (the
+/// same `f32` operations in the same order, so the same offsets) and the 16 pixels fetched by
+/// two gathers. Needs [`BRIEF_PAD`] readable bytes after the farthest sample (checked).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub(crate) fn steered_brief_avx2(blurred: &[u8], width: usize, x: usize, y: usize, angle: f32) -> [u64; 4] {
+    use std::arch::x86_64::{
+        __m256, __m256i, _MM_FROUND_NO_EXC, _MM_FROUND_TO_ZERO, _mm256_add_epi32, _mm256_add_ps, _mm256_and_ps,
+        _mm256_and_si256, _mm256_castsi256_ps, _mm256_cmpgt_epi32, _mm256_cvttps_epi32, _mm256_i32gather_epi32,
+        _mm256_loadu_ps, _mm256_movemask_ps, _mm256_mul_ps, _mm256_mullo_epi32, _mm256_or_ps, _mm256_round_ps,
+        _mm256_set1_epi32, _mm256_set1_ps, _mm256_sub_ps,
+    };
+    let (sin, cos) = angle.sin_cos();
+    let soa = pattern_soa();
+    let center = y * width + x;
+    let reach = PATTERN_REACH * width + PATTERN_REACH;
+    // Every sample is within `reach` of the centre, and a gather reads 4 bytes from it.
+    assert!(center >= reach && center + reach + BRIEF_PAD < blurred.len(), "BRIEF samples outside the image");
+    let (cos_v, sin_v) = (_mm256_set1_ps(cos), _mm256_set1_ps(sin));
+    let (half, sign) = (_mm256_set1_ps(0.5), _mm256_set1_ps(-0.0));
+    let (w, center_v) = (_mm256_set1_epi32(width as i32), _mm256_set1_epi32(center as i32));
+    // `center + round(R·(x, y))` as a linear index, rounded exactly as `rotated_offsets`.
+    let offsets = |xs: &[f32], ys: &[f32]| -> __m256i {
+        // SAFETY: `xs` and `ys` hold 8 floats each (chunks of 8 below); unaligned loads.
+        let (px, py) = unsafe { (_mm256_loadu_ps(xs.as_ptr()), _mm256_loadu_ps(ys.as_ptr())) };
+        let fx = _mm256_sub_ps(_mm256_mul_ps(px, cos_v), _mm256_mul_ps(py, sin_v));
+        let fy = _mm256_add_ps(_mm256_mul_ps(px, sin_v), _mm256_mul_ps(py, cos_v));
+        let round = |v: __m256| {
+            let shifted = _mm256_add_ps(v, _mm256_or_ps(_mm256_and_ps(v, sign), half));
+            _mm256_cvttps_epi32(_mm256_round_ps::<{ _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC }>(shifted))
+        };
+        _mm256_add_epi32(_mm256_add_epi32(_mm256_mullo_epi32(round(fy), w), round(fx)), center_v)
+    };
+    let byte = _mm256_set1_epi32(0xFF);
+    let base = blurred.as_ptr().cast::<i32>();
+    let mut desc = [0u64; 4];
+    for (g, (((ax, ay), bx), by)) in soa
+        .ax
+        .chunks_exact(8)
+        .zip(soa.ay.chunks_exact(8))
+        .zip(soa.bx.chunks_exact(8))
+        .zip(soa.by.chunks_exact(8))
+        .enumerate()
+    {
+        let (oa, ob) = (offsets(ax, ay), offsets(bx, by));
+        // SAFETY: every index is within `reach` of `center` (|rotated point| ≤ 13·√2 < 18.5,
+        // so each rounded coordinate is within 18 px), and the assertion above keeps
+        // `center ± reach` plus the 3 bytes each 4-byte gather element reads inside `blurred`.
+        let (va, vb) = unsafe { (_mm256_i32gather_epi32::<1>(base, oa), _mm256_i32gather_epi32::<1>(base, ob)) };
+        let less = _mm256_cmpgt_epi32(_mm256_and_si256(vb, byte), _mm256_and_si256(va, byte));
+        let bits = _mm256_movemask_ps(_mm256_castsi256_ps(less)) as u64;
+        desc[g / 8] |= bits << (8 * (g % 8));
     }
     desc
 }
@@ -219,6 +333,37 @@ mod tests {
         assert_eq!(p[0][0].0, first);
     }
 
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn gathered_brief_equals_the_scalar_one() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        // A noise patch laid out as `describe_level` does (37 x 37 plus the padding), and a
+        // wider image sampled near its bottom-right corner, at many angles.
+        let side = 2 * PATTERN_REACH + 1;
+        let mut state = 99u32;
+        let img: Vec<u8> = (0..side * side + BRIEF_PAD)
+            .map(|_| {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (state >> 24) as u8
+            })
+            .collect();
+        let (w, h) = (61usize, 45usize);
+        let wide: Vec<u8> = (0..w * h).map(|i| (i * 37 % 251) as u8 ^ (i / w * 11) as u8).collect();
+        for k in 0..720 {
+            let angle = (k as f32 - 360.0).to_radians() * 0.5 + 0.0123;
+            let r = PATTERN_REACH;
+            let scalar = steered_brief(&img, side, r, r, angle);
+            // SAFETY: AVX2 is available, checked above.
+            let gathered = unsafe { steered_brief_avx2(&img, side, r, r, angle) };
+            assert_eq!(scalar, gathered, "patch, angle {angle}");
+            let (x, y) = (w - 20, h - 20);
+            // SAFETY: as above.
+            assert_eq!(steered_brief(&wide, w, x, y, angle), unsafe { steered_brief_avx2(&wide, w, x, y, angle) });
+        }
+    }
+
     #[test]
     fn disc_matches_opencv_umax() {
         // OpenCV's umax for HALF_PATCH_SIZE = 15.
@@ -228,7 +373,6 @@ mod tests {
     #[test]
     fn orientation_points_to_the_bright_side() {
         let (w, h) = (41usize, 41usize);
-        let umax = disc_half_widths();
         for (dx, dy, expect) in
             [(1i32, 0i32, 0.0f32), (0, 1, std::f32::consts::FRAC_PI_2), (-1, 0, std::f32::consts::PI)]
         {
@@ -238,7 +382,7 @@ mod tests {
                     (128 + 4 * (dx * x + dy * y)).clamp(0, 255) as u8
                 })
                 .collect();
-            let a = ic_angle(&img, w, 20, 20, &umax);
+            let a = ic_angle(&img, w, 20, 20);
             let d = (a - expect).rem_euclid(std::f32::consts::TAU);
             let diff = d.min(std::f32::consts::TAU - d);
             assert!(diff < 1e-3, "gradient ({dx},{dy}): angle {a} vs {expect}");

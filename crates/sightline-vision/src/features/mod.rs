@@ -10,9 +10,9 @@
 //!    [`OrbConfig::features_per_cell`] keypoints each; cells with no corner are searched again at
 //!    [`OrbConfig::min_fast_threshold`] (ORB-SLAM's scheme), and keypoints are taken
 //!    round-robin — every cell's best, then every cell's second best… — first by FAST score to
-//!    `2 × quota` candidates, then by Harris response to the level's quota. OpenCV keeps the
-//!    globally strongest instead, which starves low-contrast regions such as marks at the ends of
-//!    a workbench;
+//!    `2 × quota` candidates, then by Harris response to the level's quota (equal scores in
+//!    raster order). OpenCV keeps the globally strongest instead, which starves low-contrast
+//!    regions such as marks at the ends of a workbench;
 //! 4. intensity-centroid orientation and steered BRIEF (module `describe`).
 //!
 //! Departures from OpenCV, on purpose: keypoints keep 19 px from each level's border (OpenCV:
@@ -21,36 +21,18 @@
 //! to full resolution with pixel centres at integers, `x₀ = (x_k + 0.5)·W/W_k − 0.5` (OpenCV
 //! multiplies by the nominal scale, a ≤ 0.5·(s^k − 1) px shift at coarse levels).
 
-/// Runs `$generic(args)` compiled with AVX2 when the CPU has it.
-macro_rules! with_avx2 {
-    ($avx2:ident, $generic:ident, fn($($arg:ident: $ty:ty),*) -> $ret:ty) => {{
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2")]
-        fn $avx2($($arg: $ty),*) -> $ret {
-            $generic($($arg),*)
-        }
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2, checked on the line above, which is the only
-                // requirement `#[target_feature(enable = "avx2")]` puts on the caller.
-                return unsafe { $avx2($($arg),*) };
-            }
-        }
-        $generic($($arg),*)
-    }};
-}
-
 mod describe;
 mod fast;
 mod pyramid;
 
 use crate::VisionError;
 use crate::preprocess::ensure_not_empty;
-use describe::{HALF_PATCH, disc_half_widths, harris_response, ic_angle, steered_brief};
+#[cfg(target_arch = "x86_64")]
+use describe::steered_brief_avx2;
+use describe::{HALF_PATCH, harris_response, ic_angle, steered_brief};
 use fast::{Corner, PixelRect};
 use image::GrayImage;
-use pyramid::{PATCH, PATCH_RADIUS, ResizeScratch, blur_patch};
+use pyramid::{PATCH, PATCH_RADIUS, PATCH_STRIDE, ResizeScratch, blur_patch};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -190,6 +172,10 @@ struct Grid {
     side: usize,
     cols: usize,
     rows: usize,
+    /// Cell column of each interior column and first cell of each interior row, so that
+    /// [`Grid::cell_of`] (once per corner) needs no integer division.
+    col_of: Vec<u32>,
+    row_start: Vec<u32>,
 }
 
 impl Grid {
@@ -197,7 +183,15 @@ impl Grid {
         let (w, h) = (rect.x1 - rect.x0, rect.y1 - rect.y0);
         let area = (w * h) as f32;
         let side = ((area * per_cell / quota.max(1) as f32).sqrt() as usize).clamp(8, w.max(h).max(8));
-        Self { rect, side, cols: w.div_ceil(side), rows: h.div_ceil(side) }
+        let cols = w.div_ceil(side);
+        Self {
+            rect,
+            side,
+            cols,
+            rows: h.div_ceil(side),
+            col_of: (0..w).map(|x| (x / side) as u32).collect(),
+            row_start: (0..h).map(|y| (y / side * cols) as u32).collect(),
+        }
     }
 
     fn cells(&self) -> usize {
@@ -205,9 +199,7 @@ impl Grid {
     }
 
     fn cell_of(&self, x: u32, y: u32) -> u32 {
-        let cx = (x as usize - self.rect.x0) / self.side;
-        let cy = (y as usize - self.rect.y0) / self.side;
-        (cy * self.cols + cx) as u32
+        self.row_start[y as usize - self.rect.y0] + self.col_of[x as usize - self.rect.x0]
     }
 
     fn cell_rect(&self, cell: usize) -> PixelRect {
@@ -218,8 +210,15 @@ impl Grid {
     }
 }
 
+/// The ranking of candidates: higher score first, ties by raster order (a total order, so the
+/// selection does not depend on how a sort breaks ties).
+fn rank_order(a: &Candidate, b: &Candidate) -> std::cmp::Ordering {
+    b.score.total_cmp(&a.score).then((a.y, a.x).cmp(&(b.y, b.x)))
+}
+
 /// Keeps `n` candidates round-robin over cells: all cells' best first, then all second bests…;
-/// within one round, higher scores first.
+/// within one round, better ranked first ([`rank_order`]). Only the ranks the `n` reach are
+/// sorted in each cell (a selection, then a sort of that prefix), not whole cells.
 fn distribute(cands: Vec<Candidate>, cells: usize, n: usize) -> Vec<Candidate> {
     if cands.len() <= n {
         return cands;
@@ -238,35 +237,40 @@ fn distribute(cands: Vec<Candidate>, cells: usize, n: usize) -> Vec<Candidate> {
         bucketed[*slot] = c;
         *slot += 1;
     }
-    let by_score_desc = |a: &Candidate, b: &Candidate| b.score.total_cmp(&a.score);
-    // Per cell: its best min(len, n), sorted best first.
+    // Ranks taken: rank r holds one candidate of every cell with more than r; add ranks
+    // until they hold `n` (the last one possibly in part).
+    let mut cells_by_len: Vec<usize> = (0..cells).map(|c| starts[c + 1] - starts[c]).collect();
+    cells_by_len.sort_unstable();
+    let (mut ranks, mut taken, mut shorter) = (0usize, 0usize, 0usize);
+    while taken < n {
+        while shorter < cells && cells_by_len[shorter] <= ranks {
+            shorter += 1;
+        }
+        taken += cells - shorter;
+        ranks += 1;
+    }
+    // Per cell: its best `ranks`, sorted best first.
     let mut lens = vec![0usize; cells];
     for (cell, len) in lens.iter_mut().enumerate() {
         let bucket = &mut bucketed[starts[cell]..starts[cell + 1]];
-        if bucket.len() > n {
-            bucket.select_nth_unstable_by(n, by_score_desc);
+        if bucket.len() > ranks {
+            bucket.select_nth_unstable_by(ranks, rank_order);
         }
-        let keep = bucket.len().min(n);
-        bucket[..keep].sort_unstable_by(by_score_desc);
+        let keep = bucket.len().min(ranks);
+        bucket[..keep].sort_unstable_by(rank_order);
         *len = keep;
     }
     let mut out = Vec::with_capacity(n);
     let mut tier = Vec::new();
-    for rank in 0..n {
+    for rank in 0..ranks {
         tier.clear();
         tier.extend((0..cells).filter(|&c| rank < lens[c]).map(|c| bucketed[starts[c] + rank]));
-        if tier.is_empty() {
-            break;
-        }
         let room = n - out.len();
         if tier.len() > room {
-            tier.sort_unstable_by(by_score_desc);
+            tier.sort_unstable_by(rank_order);
             tier.truncate(room);
         }
         out.extend_from_slice(&tier);
-        if out.len() == n {
-            break;
-        }
     }
     out
 }
@@ -318,31 +322,49 @@ fn process_level(level: &Level<'_>, quota: usize, config: &OrbConfig, scratch: &
 
 /// Orientation and steered BRIEF of the chosen keypoints, each from its own blurred patch.
 fn describe_level(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) {
-    with_avx2!(
-        describe_level_avx2,
-        describe_level_generic,
-        fn(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) -> ()
-    )
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked on the line above, which is the only
+            // requirement `#[target_feature(enable = "avx2")]` puts on the caller.
+            unsafe { describe_level_avx2(level, chosen, out) };
+            return;
+        }
+    }
+    describe_level_with(level, chosen, out, steered_brief);
+}
+
+/// [`describe_level_with`] compiled with AVX2, BRIEF by [`steered_brief_avx2`]'s gathers.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn describe_level_avx2(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) {
+    // The closure inherits AVX2 from this function, so it may call `steered_brief_avx2` safely.
+    describe_level_with(level, chosen, out, |img, w, x, y, angle| steered_brief_avx2(img, w, x, y, angle));
 }
 
 #[inline(always)]
-fn describe_level_generic(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) {
+fn describe_level_with(
+    level: &Level<'_>,
+    chosen: &[Candidate],
+    out: &mut Vec<(KeyPoint, Descriptor)>,
+    brief: impl Fn(&[u8], usize, usize, usize, f32) -> Descriptor,
+) {
     let (w, h) = (level.width, level.height);
-    let umax = disc_half_widths();
     let size = 2.0 * HALF_PATCH as f32 + 1.0;
-    let mut patch = [0u8; PATCH * PATCH];
+    // The stride's slack after the last patch pixel also covers what `brief` may read past it.
+    let mut patch = [0u8; PATCH * PATCH_STRIDE];
     // Blurring each keypoint's patch costs about as much per pixel as blurring the level, so
     // dense levels (small images, many keypoints) blur the level once instead: same values.
     let whole = (chosen.len() * PATCH * PATCH > w * h).then(|| pyramid::gaussian_blur(level.data, w, h));
     out.reserve(chosen.len());
     for c in chosen {
         let (x, y) = (c.x as usize, c.y as usize);
-        let angle = ic_angle(level.data, w, x, y, &umax);
+        let angle = ic_angle(level.data, w, x, y);
         let desc = match &whole {
-            Some(blurred) => steered_brief(blurred, w, x, y, angle),
+            Some(blurred) => brief(blurred, w, x, y, angle),
             None => {
                 blur_patch(level.data, w, h, x, y, &mut patch);
-                steered_brief(&patch, PATCH, PATCH_RADIUS, PATCH_RADIUS, angle)
+                brief(&patch, PATCH_STRIDE, PATCH_RADIUS, PATCH_RADIUS, angle)
             }
         };
         let kp = KeyPoint {
@@ -469,14 +491,31 @@ impl OrbDetector {
 /// ORB: detects up to [`OrbConfig::n_features`] keypoints on an 8-bit gray image and computes
 /// their steered BRIEF descriptors.
 ///
+/// Runs an [`OrbDetector`] kept per thread, so that the buffers of the largest image seen on
+/// the thread (about 11 MB for 1920x1080) are reused by the next call instead of being
+/// allocated, page-faulted and zeroed again (a sixth of the time at 1080p). The results are
+/// those of a fresh detector.
+///
 /// Errors: [`VisionError::EmptyImage`]; [`VisionError::ImageTooSmall`] below
 /// [`MIN_IMAGE_SIDE`] (the 31 px patch plus its margin); [`VisionError::InvalidParameter`] for a
 /// bad config; [`VisionError::NoFeatures`] when no corner passes (e.g. a uniform image).
 pub fn detect_and_compute(image: &GrayImage, config: &OrbConfig) -> Result<Features, VisionError> {
+    thread_local! {
+        static DETECTOR: std::cell::RefCell<Option<OrbDetector>> = const { std::cell::RefCell::new(None) };
+    }
     let (width, height) = image.dimensions();
     ensure_not_empty(width, height)?;
     config.validate()?;
-    OrbDetector::unchecked(*config).run(image)
+    DETECTOR.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut slot) => {
+            let detector = slot.get_or_insert_with(|| OrbDetector::unchecked(*config));
+            detector.config = *config;
+            detector.run(image)
+        }
+        // A call made while this thread's detector is busy (a rayon worker that picked up
+        // another job while waiting inside `run`) gets its own.
+        Err(_) => OrbDetector::unchecked(*config).run(image),
+    })
 }
 
 #[cfg(test)]

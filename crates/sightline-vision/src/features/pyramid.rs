@@ -1,6 +1,10 @@
 //! Image pyramid (bilinear downscaling, OpenCV `resize(INTER_LINEAR)` geometry) and the 7x7,
 //! σ = 2 Gaussian that ORB applies before sampling BRIEF pairs (OpenCV `ORB::detectAndCompute`).
-//! Both in 8-bit fixed point, written as slice loops the compiler vectorises.
+//! Both in 8-bit fixed point. The resize runs on AVX2 intrinsics when the CPU has them
+//! (horizontal: byte shuffles, 16 pixels per register; vertical: `pmaddwd`, 32 pixels per
+//! step), with scalar loops as the fallback and for row ends; the blur is slice loops the
+//! compiler vectorises. The per-keypoint patch blur works on rows padded to 48 columns and
+//! sums 16 outputs at a time, so each pass is whole AVX2 registers with the sums kept in them.
 
 /// Source index and weight (of the right/lower neighbour, 0..=256) for each destination pixel
 /// along one axis, with pixel centres at integers: `src = (dst + 0.5) · ratio − 0.5`.
@@ -82,31 +86,49 @@ fn horizontal_scalar(row: &[u8], xs: &[(usize, u32)], out: &mut [u16]) {
     }
 }
 
-/// [`horizontal_scalar`] with the plan's groups done by SSSE3 byte shuffles.
+/// [`horizontal_scalar`] with the plan's groups done by byte shuffles, two groups (16
+/// destination pixels) per AVX2 register: each 128-bit lane shuffles its own group's 16
+/// source bytes.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn horizontal_simd(row: &[u8], xs: &[(usize, u32)], plan: &HorizontalPlan, out: &mut [u16]) {
     use std::arch::x86_64::{
-        __m128i, _mm_add_epi16, _mm_loadu_si128, _mm_mullo_epi16, _mm_shuffle_epi8, _mm_storeu_si128,
+        __m128i, __m256i, _mm_loadu_si128, _mm256_add_epi16, _mm256_loadu_si256, _mm256_mullo_epi16, _mm256_set_m128i,
+        _mm256_shuffle_epi8, _mm256_storeu_si256,
     };
-    let groups = plan.base.len().min(out.len() / 8);
-    for g in 0..groups {
-        let base = plan.base[g];
-        let (Some(src), Some(dst)) = (row.get(base..base + 16), out.get_mut(8 * g..8 * g + 8)) else { break };
-        // SAFETY: `src` is 16 readable bytes and `dst` 8 writable u16 (16 bytes), both checked
-        // by the slicing above; the control and weight arrays are 16 bytes each; unaligned
-        // loads and stores have no alignment requirement; AVX2 (hence SSSE3) is enabled.
+    let pairs = plan.base.len().min(out.len() / 8) / 2;
+    for p in 0..pairs {
+        let g = 2 * p;
+        let (b0, b1) = (plan.base[g], plan.base[g + 1]);
+        let (Some(s0), Some(s1), Some(dst)) =
+            (row.get(b0..b0 + 16), row.get(b1..b1 + 16), out.get_mut(8 * g..8 * g + 16))
+        else {
+            break;
+        };
+        let (Some(left), Some(right), Some(w_left), Some(w_right)) =
+            (plan.left.get(g..g + 2), plan.right.get(g..g + 2), plan.w_left.get(g..g + 2), plan.w_right.get(g..g + 2))
+        else {
+            break;
+        };
+        // SAFETY: `s0`, `s1` are 16 readable bytes each and `dst` 16 writable u16 (32 bytes),
+        // checked by the slicing above; `left`… are two consecutive 16-byte arrays each (32
+        // contiguous bytes); unaligned loads and stores have no alignment requirement.
         unsafe {
-            let v = _mm_loadu_si128(src.as_ptr().cast::<__m128i>());
-            let a = _mm_shuffle_epi8(v, _mm_loadu_si128(plan.left[g].as_ptr().cast::<__m128i>()));
-            let b = _mm_shuffle_epi8(v, _mm_loadu_si128(plan.right[g].as_ptr().cast::<__m128i>()));
-            let wa = _mm_loadu_si128(plan.w_left[g].as_ptr().cast::<__m128i>());
-            let wb = _mm_loadu_si128(plan.w_right[g].as_ptr().cast::<__m128i>());
-            let r = _mm_add_epi16(_mm_mullo_epi16(a, wa), _mm_mullo_epi16(b, wb));
-            _mm_storeu_si128(dst.as_mut_ptr().cast::<__m128i>(), r);
+            let v = _mm256_set_m128i(
+                _mm_loadu_si128(s1.as_ptr().cast::<__m128i>()),
+                _mm_loadu_si128(s0.as_ptr().cast::<__m128i>()),
+            );
+            let load = |p: *const u8| _mm256_loadu_si256(p.cast::<__m256i>());
+            let a = _mm256_shuffle_epi8(v, load(left.as_ptr().cast()));
+            let b = _mm256_shuffle_epi8(v, load(right.as_ptr().cast()));
+            let r = _mm256_add_epi16(
+                _mm256_mullo_epi16(a, load(w_left.as_ptr().cast())),
+                _mm256_mullo_epi16(b, load(w_right.as_ptr().cast())),
+            );
+            _mm256_storeu_si256(dst.as_mut_ptr().cast::<__m256i>(), r);
         }
     }
-    let done = 8 * groups;
+    let done = 16 * pairs;
     horizontal_scalar(row, &xs[done..], &mut out[done..]);
 }
 
@@ -118,10 +140,48 @@ fn vertical_blend(a: &[u16], b: &[u16], wy: u32, out: &mut [u8]) {
     }
 }
 
+/// [`vertical_blend`] 32 pixels at a time with `pmaddwd`, which multiplies signed 16-bit
+/// lanes: with `a' = a − 32768` (flipping the top bit), `a'·(256 − w) + b'·w` is the wanted
+/// sum minus 32768 · 256 = 2²³, exact in `i32`, so adding 2²³ back gives the same integers.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn vertical_blend_avx2(a: &[u16], b: &[u16], wy: u32, out: &mut [u8]) {
-    vertical_blend(a, b, wy, out);
+    use std::arch::x86_64::{
+        __m256i, _mm256_add_epi32, _mm256_loadu_si256, _mm256_madd_epi16, _mm256_packs_epi32, _mm256_packus_epi16,
+        _mm256_permute4x64_epi64, _mm256_set1_epi16, _mm256_set1_epi32, _mm256_srli_epi32, _mm256_storeu_si256,
+        _mm256_unpackhi_epi16, _mm256_unpacklo_epi16, _mm256_xor_si256,
+    };
+    const LANES: usize = 32;
+    let n = out.len().min(a.len()).min(b.len());
+    let blocks = n / LANES;
+    // (256 − w, w) in each pair of 16-bit lanes (little endian: the low lane first).
+    let weights = _mm256_set1_epi32(((wy << 16) | (256 - wy)) as i32);
+    let (flip, bias) = (_mm256_set1_epi16(i16::MIN), _mm256_set1_epi32((1 << 23) + (1 << 15)));
+    // 16 pixels: the rounded blends as i32 lanes, packed back to 16-bit lanes in order.
+    let blend16 = |pa: *const u16, pb: *const u16| {
+        // SAFETY: the caller passes pointers to 16 readable u16 (unaligned loads).
+        let (va, vb) = unsafe { (_mm256_loadu_si256(pa.cast::<__m256i>()), _mm256_loadu_si256(pb.cast::<__m256i>())) };
+        let (va, vb) = (_mm256_xor_si256(va, flip), _mm256_xor_si256(vb, flip));
+        let lo = _mm256_madd_epi16(_mm256_unpacklo_epi16(va, vb), weights);
+        let hi = _mm256_madd_epi16(_mm256_unpackhi_epi16(va, vb), weights);
+        let round = |v: __m256i| _mm256_srli_epi32::<16>(_mm256_add_epi32(v, bias));
+        _mm256_packs_epi32(round(lo), round(hi))
+    };
+    for k in 0..blocks {
+        let i = k * LANES;
+        let (Some(sa), Some(sb), Some(dst)) = (a.get(i..i + LANES), b.get(i..i + LANES), out.get_mut(i..i + LANES))
+        else {
+            break;
+        };
+        let first = blend16(sa.as_ptr(), sb.as_ptr());
+        let second = blend16(sa[16..].as_ptr(), sb[16..].as_ptr());
+        // `packus` interleaves the two registers' 128-bit halves; the permute restores order.
+        let bytes = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packus_epi16(first, second));
+        // SAFETY: `dst` is 32 writable bytes, checked by the slicing above (unaligned store).
+        unsafe { _mm256_storeu_si256(dst.as_mut_ptr().cast::<__m256i>(), bytes) };
+    }
+    let done = blocks * LANES;
+    vertical_blend(&a[done..], &b[done..], wy, &mut out[done..]);
 }
 
 /// Bilinear resize of `src` (`src_w × src_h`) into `dst` (resized to `dst_w × dst_h`; all
@@ -210,49 +270,63 @@ const GAUSS7: [u16; 7] = [18, 34, 49, 54, 49, 34, 18];
 pub(crate) const PATCH_RADIUS: usize = 18;
 /// Side of the blurred patch.
 pub(crate) const PATCH: usize = 2 * PATCH_RADIUS + 1;
-/// Source window of the patch: the patch plus the kernel's half width on each side.
-const WINDOW: usize = PATCH + 6;
+/// Row stride of the blurred patch: its 37 columns and 11 more, so that each row is exactly
+/// three 16-lane vectors of `u16` (no scalar remainder); the extra columns are scratch.
+pub(crate) const PATCH_STRIDE: usize = 48;
+const _: () = assert!(PATCH_STRIDE >= PATCH && PATCH_STRIDE.is_multiple_of(16));
+/// Source window of the patch: its rows and columns plus the kernel's half width each side.
+const WINDOW_ROWS: usize = PATCH + 6;
+const WINDOW_COLS: usize = PATCH_STRIDE + 6;
+
+/// `out[i] = (Σ_k GAUSS7[k] · src[k][i] + 128) >> 8`: one 7-tap pass, rounded, 16 outputs
+/// at a time so that the sums stay in one register each (`N` is a multiple of 16).
+#[inline(always)]
+fn gauss7_pass<const N: usize>(src: [&[u8; N]; 7], out: &mut [u8; N]) {
+    const LANES: usize = 16;
+    for (c, out) in out.chunks_exact_mut(LANES).enumerate() {
+        let mut acc = [128u16; LANES];
+        for (&g, row) in GAUSS7.iter().zip(src) {
+            for (a, &v) in acc.iter_mut().zip(&row[c * LANES..(c + 1) * LANES]) {
+                *a += g * u16::from(v);
+            }
+        }
+        for (o, a) in out.iter_mut().zip(acc) {
+            *o = (a >> 8) as u8;
+        }
+    }
+}
 
 /// The `PATCH × PATCH` block centred on `(x, y)` of the 7x7, σ = 2 Gaussian blur of `src`
-/// (`w × h`, borders replicated), row-major into `out`: the same 8-bit values, rounding and
-/// border handling as blurring the whole level (OpenCV's `GaussianBlur(7x7, 2)` before
-/// sampling BRIEF pairs), computed only where a keypoint samples it. Needs
-/// `PATCH_RADIUS ≤ x < w − PATCH_RADIUS`, likewise `y`.
+/// (`w × h`, borders replicated), row-major into `out` with row stride [`PATCH_STRIDE`]: the
+/// same 8-bit values, rounding and border handling as blurring the whole level (OpenCV's
+/// `GaussianBlur(7x7, 2)` before sampling BRIEF pairs), computed only where a keypoint samples
+/// it. Needs `PATCH_RADIUS ≤ x < w − PATCH_RADIUS`, likewise `y`.
 #[inline(always)]
-pub(crate) fn blur_patch(src: &[u8], w: usize, h: usize, x: usize, y: usize, out: &mut [u8; PATCH * PATCH]) {
+pub(crate) fn blur_patch(src: &[u8], w: usize, h: usize, x: usize, y: usize, out: &mut [u8; PATCH * PATCH_STRIDE]) {
     let x0 = x as isize - (PATCH_RADIUS + 3) as isize;
     let y0 = y as isize - (PATCH_RADIUS + 3) as isize;
     let clamp = |v: isize, len: usize| v.clamp(0, len as isize - 1) as usize;
-    let inside_x = x0 >= 0 && x0 as usize + WINDOW <= w;
-    // Horizontal pass over the WINDOW source rows (rows replicated at the border).
-    let mut rows = [[0u8; PATCH]; WINDOW];
+    let inside_x = x0 >= 0 && x0 as usize + WINDOW_COLS <= w;
+    // Horizontal pass over the source rows (rows replicated at the border), read in place
+    // unless the window crosses the left or right border.
+    let mut rows = [[0u8; PATCH_STRIDE]; WINDOW_ROWS];
     for (r, tmp) in rows.iter_mut().enumerate() {
+        let replicated: [u8; WINDOW_COLS];
         let sy = clamp(y0 + r as isize, h);
         let line = &src[sy * w..(sy + 1) * w];
-        let window: [u8; WINDOW] = match line.get(x0.max(0) as usize..).and_then(|l| l.get(..WINDOW)) {
-            Some(s) if inside_x => std::array::from_fn(|i| s[i]),
-            _ => std::array::from_fn(|i| line[clamp(x0 + i as isize, w)]),
+        let window: &[u8; WINDOW_COLS] = match line.get(x0.max(0) as usize..).and_then(|l| l.first_chunk()) {
+            Some(s) if inside_x => s,
+            _ => {
+                replicated = std::array::from_fn(|i| line[clamp(x0 + i as isize, w)]);
+                &replicated
+            }
         };
-        let mut acc = [128u16; PATCH];
-        for (k, &g) in GAUSS7.iter().enumerate() {
-            for (a, &v) in acc.iter_mut().zip(&window[k..k + PATCH]) {
-                *a += g * u16::from(v);
-            }
-        }
-        for (t, a) in tmp.iter_mut().zip(acc) {
-            *t = (a >> 8) as u8;
-        }
+        let tap = |k: usize| window[k..].first_chunk::<PATCH_STRIDE>().expect("window holds every tap");
+        gauss7_pass(std::array::from_fn(tap), tmp);
     }
-    for (r, out_row) in out.chunks_exact_mut(PATCH).enumerate() {
-        let mut acc = [128u16; PATCH];
-        for (k, &g) in GAUSS7.iter().enumerate() {
-            for (a, &v) in acc.iter_mut().zip(&rows[r + k]) {
-                *a += g * u16::from(v);
-            }
-        }
-        for (o, a) in out_row.iter_mut().zip(acc) {
-            *o = (a >> 8) as u8;
-        }
+    for (r, out_row) in out.chunks_exact_mut(PATCH_STRIDE).enumerate() {
+        let out_row: &mut [u8; PATCH_STRIDE] = out_row.try_into().expect("one row");
+        gauss7_pass(std::array::from_fn(|k| &rows[r + k]), out_row);
     }
 }
 
@@ -312,9 +386,9 @@ mod tests {
     fn blur_keeps_constant_and_downscale_keeps_ramp() {
         let flat = vec![77u8; 40 * 30];
         assert!(gaussian_blur(&flat, 40, 30).iter().all(|&v| v == 77));
-        let mut patch = [0u8; PATCH * PATCH];
+        let mut patch = [0u8; PATCH * PATCH_STRIDE];
         blur_patch(&flat, 40, 30, 20, 18, &mut patch);
-        assert!(patch.iter().all(|&v| v == 77));
+        assert!(patch.chunks_exact(PATCH_STRIDE).all(|row| row[..PATCH].iter().all(|&v| v == 77)));
         // A horizontal ramp I = 2x stays a ramp with slope 2·ratio at the half-pixel positions.
         let ramp: Vec<u8> = (0..30).flat_map(|_| (0..120).map(|x| (2 * x) as u8)).collect();
         let small = downscale(&ramp, 120, 30, 100, 25);
@@ -341,14 +415,14 @@ mod tests {
         let (w, h) = (83usize, 61usize);
         let img = noise(w, h, 7);
         let full = gaussian_blur(&img, w, h);
-        let mut patch = [0u8; PATCH * PATCH];
+        let mut patch = [0u8; PATCH * PATCH_STRIDE];
         for y in PATCH_RADIUS..h - PATCH_RADIUS {
             for x in PATCH_RADIUS..w - PATCH_RADIUS {
                 blur_patch(&img, w, h, x, y, &mut patch);
                 for dy in 0..PATCH {
                     for dx in 0..PATCH {
                         let expect = full[(y + dy - PATCH_RADIUS) * w + x + dx - PATCH_RADIUS];
-                        assert_eq!(patch[dy * PATCH + dx], expect, "({x},{y}) + ({dx},{dy})");
+                        assert_eq!(patch[dy * PATCH_STRIDE + dx], expect, "({x},{y}) + ({dx},{dy})");
                     }
                 }
             }
