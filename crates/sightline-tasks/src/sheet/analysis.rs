@@ -21,7 +21,12 @@
 //!    ray with a σ that grows with z², i.e. is near-constant in `1/z`; the SVD (total least
 //!    squares) treats it as isotropic and tilts the normal towards the ray by
 //!    ≈ σ²/(r²/4)·sin 2α/2 — about 1° for a 4 cm circle at 1.7 m. The SVD tilt is kept in the
-//!    report (`tilt_svd_deg`) so both candidates are visible.
+//!    report (`tilt_svd_deg`) so both candidates are visible. *Second departure:* the plane is
+//!    refit once over the whole part — the points within the threshold of it whose place on it,
+//!    turned flat about its horizontal line through the part centre, lies `edge_margin_m`
+//!    inside the outline — when that holds more points than the circle. Tilt precision grows with
+//!    the spread of the points, so on the 210 mm Table 1 parts at 1.7 m σ over three runs fell
+//!    from 0.46° to 0.33° (seed 3; 0.19–0.31° on seeds 1, 2, 4, 5, 6, were 0.22–0.48°).
 //! 4. **Tilt.** The angle between the part normal `z_n` (oriented upwards) and the sheet normal
 //!    `z_w` (base z); the 2D direction of tilt is the angle of the normal's projection on the
 //!    sheet's xOy plane (the direction the part slopes down to), degrees from base x.
@@ -291,8 +296,11 @@ pub struct PartResult {
     pub circle_pixels: usize,
     /// Valid points among them inside the ROI.
     pub valid_points: usize,
-    /// RANSAC inliers of the plane.
+    /// Points of the final plane fit: the circle's RANSAC inliers, or the whole part's
+    /// (`surface_points`) when that refit has more.
     pub inliers: usize,
+    /// Points of the whole-part refit (step 3 of the module doc), 0 when not used.
+    pub surface_points: usize,
     /// RMS point-to-plane distance of the inliers, millimetres.
     pub rms_mm: Option<f64>,
     /// Empty cut-out: valid points at floor level straight below the cut-out.
@@ -326,6 +334,7 @@ impl PartResult {
             circle_pixels: 0,
             valid_points: 0,
             inliers: 0,
+            surface_points: 0,
             rms_mm: None,
             floor_points: 0,
             floor_height_mm: None,
@@ -379,6 +388,11 @@ struct PartMask {
     landing_pixels: Vec<u32>,
     /// Radius of the measured region around the part centre, metres.
     reach_m: f64,
+    /// The part's outline in the sheet frame and its centre (for the whole-part refit).
+    outline: Vec<[f64; 2]>,
+    centre_xy: [f64; 2],
+    /// Where the whole-part refit may take points: the outline inset by `edge_margin_m`.
+    inset: InsetRaster,
     /// Why the part cannot be seen at all, when so.
     not_visible: Option<String>,
 }
@@ -555,7 +569,7 @@ impl SheetAnalyzer {
             return result;
         }
         let needed = cfg.min_points.max((cfg.min_coverage * inside as f64).ceil() as usize).max(3);
-        if let Err(why) = self.part_in_cut_out(part, mask, needed, scratch, &mut result) {
+        if let Err(why) = self.part_in_cut_out(cloud, part, mask, needed, scratch, &mut result) {
             self.empty_cut_out(cloud, mask, &why, &mut result);
         }
         result
@@ -566,6 +580,7 @@ impl SheetAnalyzer {
     /// at sheet level (the cut-out is empty).
     fn part_in_cut_out(
         &self,
+        cloud: &OrganizedCloud,
         part: &Part,
         mask: &PartMask,
         needed: usize,
@@ -613,8 +628,16 @@ impl SheetAnalyzer {
             }
         }
         // Fall back on the SVD plane.
-        let (normal_cam, d_cam) = plane.unwrap_or((fit.model.normal, fit.model.d));
-        // RMS distance of the inliers to the final plane.
+        let (mut normal_cam, mut d_cam) = plane.unwrap_or((fit.model.normal, fit.model.d));
+        let circle_inliers = result.inliers;
+        if let Some((refit, count)) = self.whole_part_plane(cloud, mask, (normal_cam, d_cam), threshold)
+            && count > circle_inliers
+        {
+            (normal_cam, d_cam) = refit;
+            result.inliers = count;
+            result.surface_points = count;
+        }
+        // RMS distance of the circle's inliers to the final plane.
         let (mut sq, mut count) = (0.0, 0usize);
         for p in points {
             let dist = normal_cam.x * p.x as f64 + normal_cam.y * p.y as f64 + normal_cam.z * p.z as f64 + d_cam;
@@ -638,9 +661,13 @@ impl SheetAnalyzer {
         if tilt_deg > 1e-6 {
             result.tilt_direction_deg = Some(normal.y.atan2(normal.x).to_degrees());
         }
+        let refit = if result.surface_points > 0 {
+            format!(", refit on {} points over the whole part", result.surface_points)
+        } else {
+            String::new()
+        };
         let numbers = format!(
-            "tilt {tilt_deg:.1}°, {} inliers of {} points (threshold {:.1} mm)",
-            result.inliers,
+            "tilt {tilt_deg:.1}°, {circle_inliers} inliers of {} points (threshold {:.1} mm){refit}",
             result.valid_points,
             1000.0 * threshold
         );
@@ -684,6 +711,75 @@ impl SheetAnalyzer {
         }
         result.pickable = true;
         Ok(())
+    }
+
+    /// Refit of a plane found in the measuring region over the whole part (step 3 of the module
+    /// doc): the valid points within `threshold` of `plane` (camera frame, `n·p + d = 0`) whose
+    /// position on that plane, laid back flat about the line where it meets the sheet's normal
+    /// through the part centre, lies at least `edge_margin_m` inside the part's outline. Searched
+    /// in the image box of the outline carried onto the plane. The disparity-space least squares
+    /// of those points and their count; `None` when the plane is too steep to carry the outline.
+    fn whole_part_plane(
+        &self,
+        cloud: &OrganizedCloud,
+        mask: &PartMask,
+        plane: (Vector3<f64>, f64),
+        threshold: f64,
+    ) -> Option<((Vector3<f64>, f64), usize)> {
+        let (n_cam, d_cam) = plane;
+        let mut normal = self.rotation * n_cam;
+        let on_plane = self.base_from_camera.transform_point(&Point3::from(-d_cam * n_cam));
+        if normal.z < 0.0 {
+            normal = -normal;
+        }
+        if normal.z < 0.2 {
+            return None;
+        }
+        // The plane's point above the part centre and the rotation laying the plane flat.
+        let (cx, cy) = (mask.centre_xy[0], mask.centre_xy[1]);
+        let cz = on_plane.z - (normal.x * (cx - on_plane.x) + normal.y * (cy - on_plane.y)) / normal.z;
+        let centre = Point3::new(cx, cy, cz);
+        let flat_from_plane = nalgebra::Rotation3::rotation_between(&normal, &Vector3::z())?;
+        let plane_from_flat = flat_from_plane.inverse();
+        // Image box of the outline carried onto the plane.
+        let camera = self.camera();
+        let camera_from_base = self.base_from_camera.inverse();
+        let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for q in &mask.outline {
+            let p = centre + plane_from_flat * Vector3::new(q[0] - cx, q[1] - cy, 0.0);
+            let px = camera.project(&camera_from_base.transform_point(&p))?;
+            u0 = u0.min(px.x);
+            v0 = v0.min(px.y);
+            u1 = u1.max(px.x);
+            v1 = v1.max(px.y);
+        }
+        let (w, h) = (camera.width as i64, camera.height as i64);
+        let clamp = |x: f64, hi: i64| (x as i64).clamp(0, hi - 1) as usize;
+        let (u0, v0, u1, v1) = (clamp(u0.floor(), w), clamp(v0.floor(), h), clamp(u1.ceil(), w), clamp(v1.ceil(), h));
+        // Camera point → laid-flat sheet coordinates in one affine map (its x and y rows).
+        let flat_from_camera = flat_from_plane.matrix() * self.rotation;
+        let shift = flat_from_plane * (self.translation - centre.coords);
+        let (mut sums, mut count) = (DisparitySums::default(), 0usize);
+        for v in v0..=v1 {
+            let row = v * camera.width as usize;
+            for (valid, p) in cloud.valid[row + u0..=row + u1].iter().zip(&cloud.points[row + u0..=row + u1]) {
+                if !valid {
+                    continue;
+                }
+                let (x, y, z) = (p.x as f64, p.y as f64, p.z as f64);
+                if (n_cam.x * x + n_cam.y * y + n_cam.z * z + d_cam).abs() > threshold {
+                    continue;
+                }
+                let m = &flat_from_camera;
+                let fx = m[(0, 0)] * x + m[(0, 1)] * y + m[(0, 2)] * z + shift.x;
+                let fy = m[(1, 0)] * x + m[(1, 1)] * y + m[(1, 2)] * z + shift.y;
+                if mask.inset.contains(cx + fx, cy + fy) {
+                    sums.add(p);
+                    count += 1;
+                }
+            }
+        }
+        Some((sums.solve()?, count))
     }
 
     /// The verdict for an empty cut-out (`why`), step 6 of the module doc: the points seen on the
@@ -819,6 +915,9 @@ fn part_mask(
         floor_pixels: Vec::new(),
         landing_pixels: Vec::new(),
         reach_m,
+        outline: Vec::new(),
+        centre_xy: [part.x_m, part.y_m],
+        inset: InsetRaster::new(&outline, cfg.edge_margin_m),
         not_visible: None,
     };
     let centre_cam = camera_from_base.transform_point(&Point3::new(centre[0], centre[1], cfg.sheet_z_m));
@@ -857,7 +956,54 @@ fn part_mask(
     };
     mask.landing_pixels =
         landing.pixels(camera, base_from_camera, camera_from_base).map(|(p, _)| p).unwrap_or_default();
+    mask.outline = outline;
     mask
+}
+
+/// A polygon's inside less a margin on a 2 mm grid (sheet frame): one lookup per point where
+/// [`signed_edge_distance`] walks every edge, for the whole-part refit that tests a few thousand
+/// pixels per part and frame.
+#[derive(Debug, Clone)]
+struct InsetRaster {
+    origin: [f64; 2],
+    cols: usize,
+    rows: usize,
+    inside: Vec<bool>,
+}
+
+impl InsetRaster {
+    const CELL_M: f64 = 0.002;
+
+    fn new(outline: &[[f64; 2]], margin_m: f64) -> Self {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for q in outline {
+            for k in 0..2 {
+                lo[k] = lo[k].min(q[k]);
+                hi[k] = hi[k].max(q[k]);
+            }
+        }
+        if !(lo[0].is_finite() && hi[0].is_finite()) {
+            return Self { origin: [0.0; 2], cols: 0, rows: 0, inside: Vec::new() };
+        }
+        let cols = ((hi[0] - lo[0]) / Self::CELL_M).ceil() as usize + 1;
+        let rows = ((hi[1] - lo[1]) / Self::CELL_M).ceil() as usize + 1;
+        let inside = (0..rows)
+            .flat_map(|j| (0..cols).map(move |i| (i, j)))
+            .map(|(i, j)| {
+                let p = [lo[0] + (i as f64 + 0.5) * Self::CELL_M, lo[1] + (j as f64 + 0.5) * Self::CELL_M];
+                signed_edge_distance(outline, p) >= margin_m
+            })
+            .collect();
+        Self { origin: lo, cols, rows, inside }
+    }
+
+    #[inline]
+    fn contains(&self, x: f64, y: f64) -> bool {
+        let (i, j) = ((x - self.origin[0]) / Self::CELL_M, (y - self.origin[1]) / Self::CELL_M);
+        i >= 0.0 && j >= 0.0 && (i as usize) < self.cols && (j as usize) < self.rows && {
+            self.inside[j as usize * self.cols + i as usize]
+        }
+    }
 }
 
 /// A region of a horizontal plane: the points at least `inset_m` inside `outline` (negative: up to

@@ -130,6 +130,7 @@ fn part_target(p: &PartResult) -> TargetReport {
     put("circle_pixels", Some(p.circle_pixels as f64));
     put("valid_points", Some(p.valid_points as f64));
     put("inliers", Some(p.inliers as f64));
+    put("surface_points", Some(p.surface_points as f64));
     put("floor_points", Some(p.floor_points as f64));
     put("floor_height_mm", p.floor_height_mm);
     put("landing_seen", p.landing_seen);
