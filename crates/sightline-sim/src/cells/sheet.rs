@@ -209,9 +209,9 @@ fn slat_outline(teeth: usize, tooth: f64, height: f64, cap: impl Fn(f64) -> Opti
 }
 
 /// Height (base z) of a placed part's underside above the point (x, `y`) for x at either face
-/// `xs` of a slat, the lower one; `None` where neither meets the part (its outline grown by 2 mm).
+/// `xs` of a slat, the lower one; `None` where neither meets `outline` (part coordinates).
 fn underside_z(
-    part: &LayoutPart,
+    outline: &[[f64; 2]],
     base_from_part: &RigidTransform,
     thickness: f64,
     xs: [f64; 2],
@@ -224,13 +224,12 @@ fn underside_z(
     if det.abs() < 1e-9 {
         return None;
     }
-    let outline = part.outline(0.002);
     xs.iter()
         .filter_map(|&x| {
             let (dx, dy) = (x - origin.x, y - origin.y);
             let u = (dx * e2.y - e2.x * dy) / det;
             let v = (e1.x * dy - dx * e1.y) / det;
-            (signed_edge_distance(&outline, [u, v]) >= 0.0).then(|| origin.z + u * e1.z + v * e2.z)
+            (signed_edge_distance(outline, [u, v]) >= 0.0).then(|| origin.z + u * e1.z + v * e2.z)
         })
         .reduce(f64::min)
 }
@@ -459,11 +458,12 @@ impl SheetConfig {
             Vector3::zeros(),
         )?;
         let teeth = (h / tooth).ceil() as usize;
-        let tilted: Vec<(&LayoutPart, &RigidTransform)> = parts
+        // Tilted parts' outlines grown by 2 mm (what a tooth must keep clear of) and poses.
+        let tilted: Vec<(Vec<[f64; 2]>, &RigidTransform)> = parts
             .iter()
             .zip(&placed)
             .filter(|(_, p)| p.state == "tilted")
-            .map(|(part, p)| (part, &p.base_from_part))
+            .map(|(part, p)| (part.outline(0.002), &p.base_from_part))
             .collect();
         let mut x = self.slat_pitch_m / 2.0;
         while x < w {
@@ -471,7 +471,7 @@ impl SheetConfig {
             let outline = slat_outline(teeth, tooth, slat_h, |y| {
                 tilted
                     .iter()
-                    .filter_map(|(part, pose)| underside_z(part, pose, t, [x, x + slat_t], y))
+                    .filter_map(|(outline, pose)| underside_z(outline, pose, t, [x, x + slat_t], y))
                     .reduce(f64::min)
                     .map(|z| z - 0.001 + t + slat_h)
             });

@@ -718,7 +718,8 @@ impl SheetAnalyzer {
     /// position on that plane, laid back flat about the line where it meets the sheet's normal
     /// through the part centre, lies at least `edge_margin_m` inside the part's outline. Searched
     /// in the image box of the outline carried onto the plane. The disparity-space least squares
-    /// of those points and their count; `None` when the plane is too steep to carry the outline.
+    /// of those points and their count; `None` when the plane is too steep to carry the outline or
+    /// spreads it over more than 16 times the footprint's pixels.
     fn whole_part_plane(
         &self,
         cloud: &OrganizedCloud,
@@ -756,6 +757,11 @@ impl SheetAnalyzer {
         let (w, h) = (camera.width as i64, camera.height as i64);
         let clamp = |x: f64, hi: i64| (x as i64).clamp(0, hi - 1) as usize;
         let (u0, v0, u1, v1) = (clamp(u0.floor(), w), clamp(v0.floor(), h), clamp(u1.ceil(), w), clamp(v1.ceil(), h));
+        // A plane seen edge-on spreads the outline over the image: keep the scan to a few times
+        // the footprint's own pixels.
+        if (u1 - u0 + 1) * (v1 - v0 + 1) > 16 * mask.pixels.len().max(256) {
+            return None;
+        }
         // Camera point → laid-flat sheet coordinates in one affine map (its x and y rows).
         let flat_from_camera = flat_from_plane.matrix() * self.rotation;
         let shift = flat_from_plane * (self.translation - centre.coords);
