@@ -86,7 +86,7 @@ impl SheetReport {
     /// The per-part table as text: id, state, tilt, direction, pose (mm, quaternion w x y z).
     pub fn to_table(&self) -> String {
         let mut out = format!(
-            "{:>4}  {:<11}  {:>7}  {:>7}  {:>8} {:>8} {:>8}  {:>7} {:>7} {:>7} {:>7}  reason\n",
+            "{:>4}  {:<16}  {:>7}  {:>7}  {:>8} {:>8} {:>8}  {:>7} {:>7} {:>7} {:>7}  reason\n",
             "id", "state", "tilt°", "dir°", "x mm", "y mm", "z mm", "qw", "qx", "qy", "qz"
         );
         for p in &self.parts {
@@ -102,7 +102,7 @@ impl SheetReport {
                 None => format!("{:>8} {:>8} {:>8}  {:>7} {:>7} {:>7} {:>7}", "-", "-", "-", "-", "-", "-", "-"),
             };
             out.push_str(&format!(
-                "{:>4}  {:<11}  {:>7}  {:>7}  {pose}  {}\n",
+                "{:>4}  {:<16}  {:>7}  {:>7}  {pose}  {}\n",
                 p.id,
                 p.state.name(),
                 opt(p.tilt_deg),
