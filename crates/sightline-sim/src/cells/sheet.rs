@@ -554,3 +554,49 @@ impl SheetConfig {
         Ok(CellScene { desc: d, color, sensor, depth: Some(depth), items, noise_seed: fseed, frame_index })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::CompiledScene;
+
+    /// A tilted part lies on the slats: straight down through its cut-out, the first surface a
+    /// ray meets is the part's top, on the plane of its ground-truth pose, over its whole
+    /// outline but a 5 mm margin (before the teeth were cut down, they poked through the lower
+    /// half of every steeply tilted part).
+    #[test]
+    fn no_tooth_passes_through_a_tilted_part() {
+        let config = SheetConfig {
+            states: vec!["tilted".into(); 12],
+            tilt_deg: 30.0,
+            noise: false,
+            depth_model: "ideal".into(),
+            ..SheetConfig::default()
+        };
+        let cell = config.scene(7, 0).unwrap();
+        let scene = CompiledScene::new(&cell.desc).unwrap();
+        let parts = config.parts().unwrap();
+        let mut checked = 0;
+        for (part, item) in parts.iter().zip(&cell.items) {
+            let pose = item.gt.base_from_object;
+            let (normal, origin) = (pose.transform_vector(&Vector3::z()), pose.transform_point(&Point3::origin()));
+            let outline = part.outline(-0.005);
+            for [u, v] in floor_grid(&outline, 0.0).step_by(7) {
+                // The top surface point of part coordinates (u, v) and the vertical ray onto it.
+                let top = pose.transform_point(&Point3::new(u, v, 0.0));
+                let from = Point3::new(top.x, top.y, 1.0);
+                let hit = scene.tracer.intersect(&from, &-Vector3::z(), 2.0).expect("a surface below");
+                let expected = origin.z - (normal.x * (top.x - origin.x) + normal.y * (top.y - origin.y)) / normal.z;
+                assert!(
+                    (hit.point.z - expected).abs() < 1e-6,
+                    "part {} at ({u:.3}, {v:.3}): first surface at z = {:.4} m, its top at {:.4} m",
+                    part.id,
+                    hit.point.z,
+                    expected
+                );
+                checked += 1;
+            }
+        }
+        assert!(checked > 1000, "{checked} rays");
+    }
+}
