@@ -166,8 +166,9 @@ pub fn confusion_scenarios(seed: u64, count: usize) -> Vec<SheetScenario> {
                 tilts.push((rng.random_range(8.0..30.0f64) * 10.0).round() / 10.0);
             }
             let distance_m = (rng.random_range(1.4..1.6f64) * 100.0).round() / 100.0;
-            // Every third sheet seen from nearly overhead (80–88°), where the floor below a
-            // cut-out is in view and `absent` can be told from `fallen`.
+            // Every third sheet seen from nearly overhead (80–88°), where more of the floor
+            // below a cut-out is in view (still under half of its landing zone: the sheet
+            // hides the ring around the cut-out, the slats the rest).
             let oblique = rng.random_range(50.0..70.0f64);
             SheetScenario {
                 name: format!("random sheet {k}"),
