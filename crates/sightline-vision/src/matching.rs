@@ -321,6 +321,20 @@ mod tests {
         })
     }
 
+    /// 100 queries: `train[stride · k]` with `bits` bits flipped (bit `b` at position
+    /// `b · step mod 64` of word `b mod 4`), so each lies exactly `bits` from its source.
+    fn perturbed_copies(train: &[Descriptor], stride: usize, bits: usize, step: usize) -> Vec<Descriptor> {
+        (0..100)
+            .map(|k| {
+                let mut d = train[stride * k];
+                for bit in 0..bits {
+                    d[bit % 4] ^= 1 << (bit * step % 64);
+                }
+                d
+            })
+            .collect()
+    }
+
     #[test]
     fn orientation_index_agrees_with_brute_force_within_the_bound() {
         let train: Vec<Descriptor> = (0..400).map(desc).collect();
@@ -330,15 +344,7 @@ mod tests {
         let bound = KeypointBound { max_rotation_rad: 30f32.to_radians(), same_level: true };
         let index = OrientationIndex::new(&train, &train_keypoints, bound).expect("index");
         // Queries: copies of train[k] with 12 bits flipped, seen rotated by up to ±25°.
-        let query: Vec<Descriptor> = (0..100)
-            .map(|k| {
-                let mut d = train[4 * k];
-                for bit in 0..12 {
-                    d[bit % 4] ^= 1 << (bit * 5 % 64);
-                }
-                d
-            })
-            .collect();
+        let query = perturbed_copies(&train, 4, 12, 5);
         let rotated = |k: usize, extra: f32| {
             let t = train_keypoints[4 * k];
             keypoint(t.angle + ((k as f32 / 99.0) * 50.0 - 25.0).to_radians() + extra, t.level)
@@ -377,15 +383,7 @@ mod tests {
     fn finds_perturbed_copies_and_rejects_ambiguous() {
         let train: Vec<Descriptor> = (0..300).map(desc).collect();
         // Queries: copies of train[3k] with 10 bits flipped.
-        let query: Vec<Descriptor> = (0..100)
-            .map(|k| {
-                let mut d = train[3 * k];
-                for bit in 0..10 {
-                    d[bit % 4] ^= 1 << (bit * 7 % 64);
-                }
-                d
-            })
-            .collect();
+        let query = perturbed_copies(&train, 3, 10, 7);
         let m = match_descriptors(&query, &train, &MatchConfig { cross_check: true, ..MatchConfig::default() })
             .expect("match");
         assert_eq!(m.len(), 100);

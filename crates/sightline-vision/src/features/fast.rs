@@ -485,18 +485,23 @@ mod tests {
         (0..16).any(|s| (0..9).all(|k| vals[(s + k) % 16] > c + t) || (0..9).all(|k| vals[(s + k) % 16] < c - t))
     }
 
-    #[test]
-    fn detection_matches_brute_force_before_suppression() {
-        // Pseudo-random blocky image so that corners of both polarities exist.
-        let (w, h) = (97usize, 61usize);
-        let mut state = 12345u32;
-        let img: Vec<u8> = (0..w * h)
+    /// A `w × h` image of blocks (`x / bx + y / by`, times `gain`, mod 256) with seeded noise of
+    /// `32 − shift` bits XORed in, so corners of both polarities exist.
+    fn blocky_image(w: usize, h: usize, seed: u32, [bx, by, gain]: [usize; 3], shift: u32) -> Vec<u8> {
+        let mut state = seed;
+        (0..w * h)
             .map(|i| {
                 let (x, y) = (i % w, i / w);
                 state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-                (((x / 5 + y / 7) * 37 % 256) as u32 ^ (state >> 28)) as u8
+                (((x / bx + y / by) * gain % 256) as u32 ^ (state >> shift)) as u8
             })
-            .collect();
+            .collect()
+    }
+
+    #[test]
+    fn detection_matches_brute_force_before_suppression() {
+        let (w, h) = (97usize, 61usize);
+        let img = blocky_image(w, h, 12345, [5, 7, 37], 28);
         let rect = PixelRect { x0: 3, y0: 3, x1: w - 3, y1: h - 3 };
         for t in [5u8, 20, 60] {
             let offsets: [isize; 16] = CIRCLE.map(|(dx, dy)| dy * w as isize + dx);
@@ -539,14 +544,7 @@ mod tests {
     #[test]
     fn simd_and_generic_kernels_agree_and_suppression_matches_brute_force() {
         let (w, h) = (131usize, 77usize);
-        let mut state = 777u32;
-        let img: Vec<u8> = (0..w * h)
-            .map(|i| {
-                let (x, y) = (i % w, i / w);
-                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-                (((x / 4 + y / 3) * 53 % 256) as u32 ^ (state >> 26)) as u8
-            })
-            .collect();
+        let img = blocky_image(w, h, 777, [4, 3, 53], 26);
         // A first pass over a wide rectangle (full chunks and a tail), then a lower threshold
         // on a narrow one and on one just wider than a chunk, as `process_level` retries cells.
         let passes = [
