@@ -76,6 +76,11 @@ impl BackProjector {
         &self.camera
     }
 
+    /// The undistorted normalized ray `(x, y)` (at z = 1) of every pixel, row-major.
+    pub fn rays(&self) -> &[(f32, f32)] {
+        &self.rays
+    }
+
     /// Back-projects one depth image (which must have the camera's size) into `out`, reusing its
     /// buffers.
     pub fn project_into(&self, depth: &DepthImage, out: &mut OrganizedCloud) -> Result<(), GeometryError> {

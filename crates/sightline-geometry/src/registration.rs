@@ -56,6 +56,27 @@ pub struct DepthRegistration {
     z_in_color: Vec<f32>,
 }
 
+/// Bounds `[x_min, x_max, y_min, y_max]` of the undistorted normalized coordinates of the color
+/// pixels in `window`, widened by two pixels: the extremes of a smooth lens map lie on the
+/// window's edge, sampled every 4 pixels.
+fn normalized_bounds(camera: &PinholeCamera, window: PixelWindow) -> [f64; 4] {
+    let [x0, y0, x1, y1] = window.map(|v| f64::from(v) - 0.5);
+    let edge = |a: f64, b: f64| {
+        let steps = ((b - a) / 4.0).ceil().max(1.0) as usize;
+        (0..=steps).map(move |i| a + (b - a) * i as f64 / steps as f64)
+    };
+    let boundary = edge(x0, x1)
+        .flat_map(|x| [Pixel::new(x, y0), Pixel::new(x, y1)])
+        .chain(edge(y0, y1).flat_map(|y| [Pixel::new(x0, y), Pixel::new(x1, y)]));
+    let mut b = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+    for p in boundary {
+        let (x, y) = camera.normalized(&p);
+        b = [b[0].min(x), b[1].max(x), b[2].min(y), b[3].max(y)];
+    }
+    let (mx, my) = (2.0 / camera.fx, 2.0 / camera.fy);
+    [b[0] - mx, b[1] + mx, b[2] - my, b[3] + my]
+}
+
 /// Distances at which a color ray is tested against the depth camera's view.
 const VIEW_TEST_DEPTHS_M: [f64; 5] = [0.5, 1.0, 2.0, 4.0, 8.0];
 
@@ -112,18 +133,27 @@ impl DepthRegistration {
         let (x0, y0) = (f64::from(window[0]), f64::from(window[1]));
         let (ww, wh) = ((window[2] - window[0]) as usize, (window[3] - window[1]) as usize);
         let mut z_in_color = vec![f32::NAN; ww * wh];
-        let cloud = projector.project(depth)?;
-        let m = color_from_depth.to_matrix().cast::<f32>();
-        for p in cloud.valid_points() {
-            let q = m.transform_point(p);
-            let Some(px) = color_camera.project(&q.cast::<f64>()) else { continue };
-            let (u, v) = (px.x.round() - x0, px.y.round() - y0);
-            if u < 0.0 || v < 0.0 || u >= ww as f64 || v >= wh as f64 {
-                continue;
-            }
-            let slot = &mut z_in_color[v as usize * ww + u as usize];
-            if slot.is_nan() || q.z < *slot {
-                *slot = q.z;
+        if ww > 0 && wh > 0 {
+            // Most points land outside a small window: a test on the undistorted ray (no division,
+            // no distortion polynomial) sheds them before the exact projection.
+            let [xa, xb, ya, yb] = normalized_bounds(color_camera, window).map(|v| v as f32);
+            let m = color_from_depth.to_matrix().cast::<f32>();
+            for (&z, &(rx, ry)) in depth.as_slice().iter().zip(projector.rays()) {
+                let q = m.transform_point(&nalgebra::Point3::new(rx * z, ry * z, z));
+                // False for NaN depth as well.
+                if !(q.z > 0.0 && q.x >= xa * q.z && q.x <= xb * q.z && q.y >= ya * q.z && q.y <= yb * q.z) {
+                    continue;
+                }
+                let Some(px) = color_camera.project(&q.cast::<f64>()) else { continue };
+                // Nearest pixel, as `round`, without the libm call.
+                let (u, v) = (px.x - x0 + 0.5, px.y - y0 + 0.5);
+                if !(u >= 0.0 && v >= 0.0 && u < ww as f64 && v < wh as f64) {
+                    continue;
+                }
+                let slot = &mut z_in_color[v as usize * ww + u as usize];
+                if slot.is_nan() || q.z < *slot {
+                    *slot = q.z;
+                }
             }
         }
         Ok(Self {

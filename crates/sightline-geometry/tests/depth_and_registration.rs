@@ -135,3 +135,47 @@ fn registration_finds_the_point_behind_a_color_pixel() {
     .unwrap();
     assert!(clipped.point_at(&Pixel::new(1200.0, 1070.0), 1).is_ok());
 }
+
+/// A window's registration holds, pixel for pixel, what the whole frame's holds there — with
+/// lens distortion on both cameras, a rotated baseline and a slanted, stepped surface, so that
+/// the shortcut which skips points far from the window must not skip one that lands in it.
+#[test]
+fn a_window_registers_what_the_whole_frame_registers_there() {
+    use sightline_geometry::Distortion;
+    let lens = Distortion { k1: 0.09, k2: -0.25, p1: 0.002, p2: -0.001, k3: 0.09 };
+    let depth_camera = PinholeCamera::from_fov(512, 424, 70.6, 60.0).with_distortion(lens);
+    let color_camera = PinholeCamera::from_fov(1920, 1080, 84.1, 53.8).with_distortion(Distortion {
+        k1: 0.02,
+        k2: -0.03,
+        p1: 0.001,
+        ..Distortion::default()
+    });
+    let color_from_depth = RigidTransform::from_parts(
+        nalgebra::UnitQuaternion::from_euler_angles(0.01, -0.02, 0.005),
+        Vector3::new(0.052, 0.003, -0.002),
+    );
+    let metres: Vec<f32> = (0..424 * 512)
+        .map(|i| {
+            let (u, v) = ((i % 512) as f32, (i / 512) as f32);
+            let step = if (200.0..260.0).contains(&u) && (150.0..230.0).contains(&v) { -0.4 } else { 0.0 };
+            if i % 97 == 0 { f32::NAN } else { 1.2 + 0.002 * u + 0.001 * v + step }
+        })
+        .collect();
+    let depth = DepthImage::new(512, 424, metres).unwrap();
+    let projector = BackProjector::new(&depth_camera);
+    let whole = DepthRegistration::with_projector(&depth, &projector, &color_camera, &color_from_depth).unwrap();
+    for window in [[700, 300, 1150, 720], [0, 0, 240, 200], [1700, 900, 1920, 1080]] {
+        let part =
+            DepthRegistration::with_projector_in(&depth, &projector, &color_camera, &color_from_depth, window).unwrap();
+        let mut seen = 0;
+        for v in window[1]..window[3] {
+            for u in window[0]..window[2] {
+                let pixel = Pixel::new(f64::from(u), f64::from(v));
+                let (a, b) = (part.median_z(&pixel, 0).ok(), whole.median_z(&pixel, 0).ok());
+                assert_eq!(a, b, "window {window:?}, pixel ({u}, {v})");
+                seen += usize::from(a.is_some());
+            }
+        }
+        assert!(seen > 0, "window {window:?} registered nothing");
+    }
+}

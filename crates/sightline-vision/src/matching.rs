@@ -1,14 +1,15 @@
 //! Brute-force Hamming matching of binary descriptors (OpenCV `BFMatcher(NORM_HAMMING)` with
 //! `knnMatch(k = 2)`), with Lowe's ratio test (Lowe, IJCV 2004, §7.1) and an optional
 //! cross-check (mutual nearest neighbours, OpenCV's `crossCheck`). Queries run in parallel with
-//! rayon. Distances use `u64::count_ones`; on x86-64 the scan is compiled a second time with the
-//! `popcnt` instruction enabled and chosen at run time: the default x86-64 target has no
-//! `popcnt`, and its software fallback took 2.1x as long for 2000x2000 descriptors in a
-//! standalone check on this machine (45 vs 21 ms; enabling AVX-512 `vpopcntq` as well gained
-//! nothing), see BENCH_NOTES.md.
+//! rayon. The nearest-two scan is [`blocks`]: eight train descriptors per AVX-512 `vpopcntq`
+//! step where the CPU has it, scalar hardware `popcnt` otherwise (the default x86-64 target has
+//! no `popcnt`; its software fallback took 2.1x as long, BENCH_NOTES.md).
+
+mod blocks;
 
 use crate::VisionError;
 use crate::features::{Descriptor, KeyPoint};
+use blocks::DescriptorBlocks;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -49,42 +50,6 @@ impl Default for MatchConfig {
     }
 }
 
-/// Nearest and second-nearest neighbour of `q` in `train`: `(index, best, second)`.
-#[inline(always)]
-fn best_two_generic(q: &Descriptor, train: &[Descriptor]) -> (usize, u32, u32) {
-    let (mut best_i, mut best, mut second) = (0usize, u32::MAX, u32::MAX);
-    for (i, t) in train.iter().enumerate() {
-        let d = hamming(q, t);
-        if d < best {
-            second = best;
-            best = d;
-            best_i = i;
-        } else if d < second {
-            second = d;
-        }
-    }
-    (best_i, best, second)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "popcnt")]
-fn best_two_popcnt(q: &Descriptor, train: &[Descriptor]) -> (usize, u32, u32) {
-    best_two_generic(q, train)
-}
-
-/// Nearest and second-nearest neighbour, with hardware popcount where the CPU has it.
-fn best_two(q: &Descriptor, train: &[Descriptor]) -> (usize, u32, u32) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("popcnt") {
-            // SAFETY: the CPU supports `popcnt`, checked on the line above, which is the only
-            // requirement `#[target_feature(enable = "popcnt")]` puts on the caller.
-            return unsafe { best_two_popcnt(q, train) };
-        }
-    }
-    best_two_generic(q, train)
-}
-
 /// Matches every query descriptor to its nearest train descriptor and filters by the ratio
 /// test, the distance limit and (optionally) the cross-check. Output is sorted by query index.
 ///
@@ -102,13 +67,16 @@ pub fn match_descriptors(
         return Err(VisionError::EmptyFeatureSet { which: "train" });
     }
     check_ratio(config)?;
-    let reverse: Option<Vec<usize>> =
-        config.cross_check.then(|| train.par_iter().map(|t| best_two(t, query).0).collect());
+    let reverse: Option<Vec<usize>> = config.cross_check.then(|| {
+        let query = DescriptorBlocks::new(query);
+        train.par_iter().map(|t| query.best_two(t).0).collect()
+    });
+    let train = DescriptorBlocks::new(train);
     let matches = query
         .par_iter()
         .enumerate()
         .filter_map(|(qi, q)| {
-            let (ti, best, second) = best_two(q, train);
+            let (ti, best, second) = train.best_two(q);
             if let Some(rev) = &reverse
                 && rev[ti] != qi
             {
@@ -143,10 +111,11 @@ pub struct OrientationIndex {
     bin_width: f32,
     /// Train indices, bin by bin.
     order: Vec<usize>,
-    /// `descriptors[order[i]]`, contiguous per bin.
-    sorted: Vec<Descriptor>,
-    /// Bin `b` is `sorted[starts[b]..starts[b + 1]]`; bins are level-major.
+    /// Bin `b` holds `descriptors[order[i]]` for `i` in `starts[b]..starts[b + 1]`; bins are
+    /// level-major.
     starts: Vec<usize>,
+    /// Each bin's descriptors, for the scan.
+    bins: Vec<DescriptorBlocks>,
 }
 
 impl OrientationIndex {
@@ -181,8 +150,8 @@ impl OrientationIndex {
             angle_bins,
             bin_width: tau / angle_bins as f32,
             order: (0..descriptors.len()).collect(),
-            sorted: Vec::new(),
             starts: vec![0usize; levels * angle_bins + 1],
+            bins: Vec::new(),
         };
         let bins: Vec<usize> = keypoints.iter().map(|k| index.bin_of(k)).collect();
         index.order.sort_by_key(|&i| bins[i]);
@@ -192,7 +161,8 @@ impl OrientationIndex {
         for b in 0..levels * angle_bins {
             index.starts[b + 1] += index.starts[b];
         }
-        index.sorted = index.order.iter().map(|&i| descriptors[i]).collect();
+        let sorted: Vec<Descriptor> = index.order.iter().map(|&i| descriptors[i]).collect();
+        index.bins = index.starts.windows(2).map(|r| DescriptorBlocks::new(&sorted[r[0]..r[1]])).collect();
         Ok(index)
     }
 
@@ -222,15 +192,14 @@ impl OrientationIndex {
         // this runs once per scene keypoint.
         let neighbours = [(own + n - 1) % n, own, (own + 1) % n];
         for b in neighbours[..if n == 1 { 1 } else { 3 }].iter().map(|a| base + a) {
-            let (start, end) = (self.starts[b], self.starts[b + 1]);
-            if start == end {
+            if self.bins[b].len() == 0 {
                 continue;
             }
-            let (i, d1, d2) = best_two(q, &self.sorted[start..end]);
+            let (i, d1, d2) = self.bins[b].best_two(q);
             if d1 < best {
                 second = best.min(d2);
                 best = d1;
-                best_i = start + i;
+                best_i = self.starts[b] + i;
             } else {
                 second = second.min(d1);
             }
@@ -254,7 +223,7 @@ pub fn match_by_orientation(
     if query.is_empty() {
         return Err(VisionError::EmptyFeatureSet { which: "query" });
     }
-    if index.sorted.is_empty() {
+    if index.order.is_empty() {
         return Err(VisionError::EmptyFeatureSet { which: "train" });
     }
     if query.len() != query_keypoints.len() {
