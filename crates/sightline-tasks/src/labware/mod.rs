@@ -187,32 +187,31 @@ impl LabwareLocator {
         &self.config
     }
 
-    /// The detection image of a frame (the top view, or the band), before preprocessing — for
-    /// debugging and for teaching a reference from a scene.
-    pub fn detection_view(&self, frame: &Frame) -> Result<image::RgbImage, TaskError> {
-        Ok(self.detection_image(frame)?.0)
-    }
-
     /// The detection image of a frame after the preprocessing chain: what ORB sees.
     pub fn preprocessed_view(&self, frame: &Frame) -> Result<image::GrayImage, TaskError> {
-        let (image, space) = self.detection_image(frame)?;
+        let (image, space) = self.detection_image(frame, self.config.preprocess.starts_gray())?;
         self.preprocess(image, &space)
             .map_err(|e| TaskError::BadFrame { index: frame.index, what: format!("preprocessing: {e}") })
     }
 
     /// Runs the chain on each region of the detection image apart (each strip of the top view),
     /// as the paper runs it on its ROI crop: a histogram equalization then spreads the grey
-    /// levels of the bench band where the marks are, not those of the whole view.
-    fn preprocess(&self, image: image::RgbImage, space: &DetectionSpace) -> Result<image::GrayImage, VisionError> {
+    /// levels of the bench band where the marks are, not those of the whole view. A chain of
+    /// per-pixel steps gives the same either way and runs once on the whole image.
+    fn preprocess(&self, image: WorkImage, space: &DetectionSpace) -> Result<image::GrayImage, VisionError> {
         let chain = &self.config.preprocess;
-        let regions = space.row_regions(image.height());
-        if let [_] = regions.as_slice() {
-            return chain.apply(WorkImage::Rgb(image))?.image.into_gray();
+        let regions = space.row_regions(image.dimensions().1);
+        if regions.len() == 1 || chain.is_pointwise() {
+            return chain.apply(image)?.image.into_gray();
         }
-        let mut out = image::GrayImage::new(image.width(), image.height());
+        let (width, height) = image.dimensions();
+        let mut out = image::GrayImage::new(width, height);
         for (y0, y1) in regions {
-            let band = image::imageops::crop_imm(&image, 0, y0, image.width(), y1 - y0).to_image();
-            let gray = chain.apply(WorkImage::Rgb(band))?.image.into_gray()?;
+            let band = match &image {
+                WorkImage::Rgb(c) => WorkImage::Rgb(image::imageops::crop_imm(c, 0, y0, width, y1 - y0).to_image()),
+                WorkImage::Gray(g) => WorkImage::Gray(image::imageops::crop_imm(g, 0, y0, width, y1 - y0).to_image()),
+            };
+            let gray = chain.apply(band)?.image.into_gray()?;
             image::imageops::replace(&mut out, &gray, 0, i64::from(y0));
         }
         Ok(out)
@@ -249,8 +248,9 @@ impl LabwareLocator {
         Ok(marks)
     }
 
-    /// The detection image and how it maps to colour pixels.
-    fn detection_image(&self, frame: &Frame) -> Result<(image::RgbImage, DetectionSpace), TaskError> {
+    /// The detection image and how it maps to colour pixels; a top view comes grey when `gray`
+    /// (resampled and converted in one pass).
+    fn detection_image(&self, frame: &Frame, gray: bool) -> Result<(WorkImage, DetectionSpace), TaskError> {
         let bad = |what: String| TaskError::BadFrame { index: frame.index, what };
         let (cw, ch) = frame.color.dimensions();
         if cw != frame.rig.color.width || ch != frame.rig.color.height {
@@ -271,16 +271,21 @@ impl LabwareLocator {
                     }
                 }
             };
-            return Ok((view.warp(&frame.color), DetectionSpace::TopView(view)));
+            let image = if gray {
+                WorkImage::Gray(view.warp_gray(&frame.color))
+            } else {
+                WorkImage::Rgb(view.warp(&frame.color))
+            };
+            return Ok((image, DetectionSpace::TopView(view)));
         }
         match self.config.roi_band_px {
             Some([y0, rows]) => {
                 let rows = rows.min(ch.saturating_sub(y0));
                 let roi = crop(&frame.color, Rect::band_y(y0, rows, cw))
                     .map_err(|e| bad(format!("ROI band rows {y0}+{rows}: {e}")))?;
-                Ok((roi.image, DetectionSpace::Crop { offset: roi.offset }))
+                Ok((WorkImage::Rgb(roi.image), DetectionSpace::Crop { offset: roi.offset }))
             }
-            None => Ok((frame.color.clone(), DetectionSpace::Crop { offset: (0, 0) })),
+            None => Ok((WorkImage::Rgb(frame.color.clone()), DetectionSpace::Crop { offset: (0, 0) })),
         }
     }
 }
@@ -303,7 +308,7 @@ impl Locator for LabwareLocator {
         let marks = self.select(query)?;
         let mut timings = Vec::new();
         let t = Instant::now();
-        let (image, space) = self.detection_image(frame)?;
+        let (image, space) = self.detection_image(frame, self.config.preprocess.starts_gray())?;
         timings.push(("roi".to_string(), ms(t)));
         let t = Instant::now();
         let gray = self

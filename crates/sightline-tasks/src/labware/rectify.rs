@@ -2,7 +2,7 @@
 //! of the colour image, and the mapping of its pixels back to colour pixels.
 
 use super::config::RectifyConfig;
-use image::RgbImage;
+use image::{GrayImage, ImageBuffer, Pixel as ImagePixel, Rgb, RgbImage};
 use sightline_geometry::{PinholeCamera, Pixel, Point3, RigidTransform};
 use std::sync::Arc;
 
@@ -96,25 +96,44 @@ impl TopView {
 
     /// Resamples the colour image into the top view (bilinear; black outside the image).
     pub fn warp(&self, color: &RgbImage) -> RgbImage {
-        let mut out = RgbImage::new(self.width, self.height);
-        let cw = color.width() as usize;
-        let src: &[u8] = color.as_raw();
+        self.warp_with(color, |rgb, out| out.copy_from_slice(&rgb))
+    }
+
+    /// The top view in grey: per pixel the luma of [`TopView::warp`]'s colour (the same as
+    /// converting that image, in one pass and a third of the memory).
+    pub fn warp_gray(&self, color: &RgbImage) -> GrayImage {
+        self.warp_with(color, |rgb, out| out[0] = Rgb(rgb).to_luma().0[0])
+    }
+
+    /// The bilinear resampling, each sampled colour written into its output pixel by `write`.
+    fn warp_with<P: ImagePixel<Subpixel = u8>>(
+        &self,
+        color: &RgbImage,
+        write: impl Fn([u8; 3], &mut [u8]),
+    ) -> ImageBuffer<P, Vec<u8>> {
+        let mut out = ImageBuffer::<P, Vec<u8>>::new(self.width, self.height);
         if color.width() != self.camera.width || color.height() != self.camera.height {
             return out;
         }
+        let row = color.width() as usize * 3;
+        let src: &[u8] = color.as_raw();
         let dst: &mut [u8] = &mut out;
-        for (px, &(idx, fx, fy)) in dst.chunks_exact_mut(3).zip(&self.lut) {
+        for (px, &(idx, fx, fy)) in dst.chunks_exact_mut(usize::from(P::CHANNEL_COUNT)).zip(&self.lut) {
             if idx == u32::MAX {
                 continue;
             }
             let i = idx as usize * 3;
-            let j = i + cw * 3;
+            // The LUT keeps the 2×2 neighbourhood inside the image.
+            let (top, bottom) = (&src[i..i + 6], &src[i + row..i + row + 6]);
             let (wx, wy) = (u32::from(fx), u32::from(fy));
-            for c in 0..3 {
-                let top = u32::from(src[i + c]) * (256 - wx) + u32::from(src[i + 3 + c]) * wx;
-                let bottom = u32::from(src[j + c]) * (256 - wx) + u32::from(src[j + 3 + c]) * wx;
-                px[c] = ((top * (256 - wy) + bottom * wy + (1 << 15)) >> 16) as u8;
+            // A plain loop: `std::array::from_fn` here was not inlined and cost as much again.
+            let mut sample = [0u8; 3];
+            for (c, out) in sample.iter_mut().enumerate() {
+                let t = u32::from(top[c]) * (256 - wx) + u32::from(top[c + 3]) * wx;
+                let b = u32::from(bottom[c]) * (256 - wx) + u32::from(bottom[c + 3]) * wx;
+                *out = ((t * (256 - wy) + b * wy + (1 << 15)) >> 16) as u8;
             }
+            write(sample, px);
         }
         out
     }
@@ -147,5 +166,21 @@ impl DetectionSpace {
             DetectionSpace::TopView(view) => view.to_color(x, y),
             DetectionSpace::Crop { offset } => Some(Pixel::new(x + f64::from(offset.0), y + f64::from(offset.1))),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sightline_sim::{CellKind, render_cell};
+
+    /// The grey top view is the conversion of the colour one, byte for byte.
+    #[test]
+    fn the_grey_top_view_is_the_colour_one_converted() {
+        let (frame, _) = render_cell(CellKind::Labware, 3, 0, &[]).expect("render");
+        let view = TopView::new(RectifyConfig::default(), &frame.rig.color, &frame.base_from_camera);
+        let colour = view.warp(&frame.color);
+        assert!(colour.pixels().filter(|p| p.0 != [0; 3]).count() > colour.len() / 6);
+        assert_eq!(view.warp_gray(&frame.color), image::imageops::grayscale(&colour));
     }
 }

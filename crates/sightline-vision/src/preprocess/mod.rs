@@ -214,6 +214,23 @@ pub struct PreprocessChain {
 }
 
 impl PreprocessChain {
+    /// True when every step maps each pixel on its own (no histogram, no crop): the chain
+    /// then gives the same pixels on a whole image as on any of its parts.
+    pub fn is_pointwise(&self) -> bool {
+        self.steps.iter().all(|s| {
+            matches!(
+                s,
+                PreprocessStep::BrightnessContrast { .. } | PreprocessStep::Grayscale | PreprocessStep::HsvSegment(_)
+            )
+        })
+    }
+
+    /// True when the chain has no step or begins by going grey: it then gives the same output
+    /// for a colour image and for its grey conversion.
+    pub fn starts_gray(&self) -> bool {
+        matches!(self.steps.first(), None | Some(PreprocessStep::Grayscale))
+    }
+
     /// Applies the steps in order.
     pub fn apply(&self, input: WorkImage) -> Result<Preprocessed, VisionError> {
         let (w, h) = input.dimensions();
