@@ -66,6 +66,7 @@ use sightline_scene::Frame;
 use sightline_sim::MarkKind;
 use sightline_vision::VisionError;
 use sightline_vision::features::{Features, detect_and_compute};
+use sightline_vision::homography::Homography;
 use sightline_vision::preprocess::{Rect, WorkImage, crop};
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
@@ -486,8 +487,25 @@ impl LabwareLocator {
     ) -> Result<TargetReport, detect::Rejection> {
         let mark = &self.catalog.marks()[catalog_index];
         let size_px = mark.size_px_f64();
+        let gates = &self.config.gates;
+        let appearance = &self.appearances[catalog_index];
+        let compare =
+            |h: &Homography| verify::compare_cells(appearance, h, scene, gates.appearance_grid, gates.min_cell_ncc);
+        let (mut homography, mut cells) = (hit.homography, compare(&hit.homography));
+        let mut realigned = false;
+        if gates.realign_max_shift_px > 0.0 && verify::judge(&cells, |_| false, gates.max_contradicting).is_err() {
+            let contradicting =
+                |cells: &[verify::Cell]| cells.iter().filter(|c| c.verdict == verify::CellVerdict::Contradict).count();
+            if let Some(refined) = verify::align_photometric(appearance, &homography, scene, gates.realign_max_shift_px)
+            {
+                let again = compare(&refined);
+                if contradicting(&again) < contradicting(&cells) {
+                    (homography, cells, realigned) = (refined, again, true);
+                }
+            }
+        }
         let image =
-            localize::image_mark(&hit.homography, space, size_px.0, size_px.1).ok_or(detect::Rejection::NotConvex)?;
+            localize::image_mark(&homography, space, size_px.0, size_px.1).ok_or(detect::Rejection::NotConvex)?;
         let min_inliers = self.config.gates.min_inliers;
         let score = hit.inliers as f64 / (hit.inliers + min_inliers) as f64;
         let mut details = BTreeMap::new();
@@ -517,12 +535,13 @@ impl LabwareLocator {
             approach_pose: None,
             details,
         };
-        let gates = &self.config.gates;
-        let appearance = &self.appearances[catalog_index];
-        let cells =
-            verify::compare_cells(appearance, &hit.homography, scene, gates.appearance_grid, gates.min_cell_ncc);
+        details.insert("realigned".to_string(), if realigned { 1.0 } else { 0.0 });
         let judged = |hidden: &dyn Fn(&verify::Cell) -> bool| {
-            verify::judge(&cells, hidden, gates.max_contradicting).map(|a| {
+            // A realigned hit had a second chance: it must agree twice as clearly (a look-alike
+            // "124" for mark 24 went from 8 contradicting cells of 24 to 6 when realigned, true
+            // marks misregistered by 5 px from 7 to 0).
+            let allowance = if realigned { gates.max_contradicting / 2.0 } else { gates.max_contradicting };
+            verify::judge(&cells, hidden, allowance).map(|a| {
                 let mut d = details.clone();
                 d.insert("cells_agreeing".to_string(), a.agreeing as f64);
                 d.insert("cells_contradicting".to_string(), a.contradicting as f64);
@@ -542,7 +561,7 @@ impl LabwareLocator {
         };
         let seed = self.config.ransac.seed ^ u64::from(mark.id);
         let space_mark = match localize::space_mark(
-            &hit.homography,
+            &homography,
             space,
             size_px,
             &image,
@@ -559,7 +578,7 @@ impl LabwareLocator {
         };
         // A cell contradicting because something stands in front of the mark is excused.
         let mut details = judged(&|c: &verify::Cell| {
-            localize::mark_to_color(&hit.homography, space, c.centre.x, c.centre.y)
+            localize::mark_to_color(&homography, space, c.centre.x, c.centre.y)
                 .and_then(|px| registration.point_at(&px, 2).ok())
                 .is_some_and(|p| space_mark.plane.signed_distance(&p) > gates.occluder_margin_m)
         })?;

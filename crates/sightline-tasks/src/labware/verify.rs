@@ -10,11 +10,20 @@
 //! cell is excused when it borders a covered cell (it straddles the cover's edge) or when
 //! something stands in front of the mark there (its depth is nearer than the mark's plane:
 //! Fig. 17's half-hidden mark); see `LabwareLocator::localize`.
+//!
+//! A homography fitted to keypoints bunched in part of a mark can be several pixels off at its
+//! far edge (5 px seen on a holder mark under the lamp), which thin strokes do not forgive. A hit that fails the comparison is therefore
+//! aligned once more on the pixels themselves ([`align_photometric`]: Gauss–Newton on the
+//! homography and a gain and offset, Lucas & Kanade 1981 in Baker & Matthews' forward-additive
+//! form) and compared again, and then must agree twice as clearly. The alignment moves the whole
+//! mark, 8 degrees of freedom for thousands of pixels, so a look-alike's different digit still
+//! disagrees after it: in the decoy condition (200 look-alike lids) realigned look-alikes kept
+//! 6–9 contradicting cells of 24, true marks 0–4.
 
 use super::catalog::TaughtMark;
 use super::detect::Rejection;
 use image::GrayImage;
-use nalgebra::Point2;
+use nalgebra::{Matrix3, Point2, SMatrix, SVector};
 use sightline_vision::homography::Homography;
 
 /// What one cell of the mark says.
@@ -183,6 +192,146 @@ pub(crate) fn compare_cells(
     cells
 }
 
+/// Most Gauss–Newton steps of [`align_photometric`].
+const ALIGN_ITERATIONS: usize = 15;
+/// Reference pixels sampled by [`align_photometric`]: every `ALIGN_STRIDE`-th, each way.
+const ALIGN_STRIDE: u32 = 3;
+
+/// Refines `homography` (reference → scene pixels) so that the smoothed reference, under a
+/// gain and offset, matches the scene: minimises `Σ (S(H·x) − a·R(x) − b)²` over the reference
+/// pixels `x` by Gauss–Newton with a Levenberg–Marquardt damping (steps that do not lower the
+/// cost are refused). The warp is `H · N⁻¹ · (I + P) · N` with `N` normalizing the reference
+/// to `[−1, 1]²` and `P` the 8 parameters, so that they are of comparable size.
+///
+/// `None` when the alignment leaves the scene, does not converge to something lower than the
+/// start, or moves a corner of the mark more than `max_corner_shift_px` (a small correction,
+/// not a new detection).
+pub(crate) fn align_photometric(
+    reference: &SmoothedReference,
+    homography: &Homography,
+    scene: &GrayImage,
+    max_corner_shift_px: f64,
+) -> Option<Homography> {
+    let [w, h] = reference.size_px.map(f64::from);
+    let normalize = Matrix3::new(2.0 / w, 0.0, -1.0, 0.0, 2.0 / h, -1.0, 0.0, 0.0, 1.0);
+    let start = homography.matrix * normalize.try_inverse()?;
+    let samples: Vec<(Point2<f64>, f64)> = (0..reference.size_px[1])
+        .step_by(ALIGN_STRIDE as usize)
+        .flat_map(|y| (0..reference.size_px[0]).step_by(ALIGN_STRIDE as usize).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            let p = normalize * nalgebra::Vector3::new(f64::from(x) + 0.5, f64::from(y) + 0.5, 1.0);
+            (Point2::new(p.x, p.y), reference.values[(y * reference.size_px[0] + x) as usize])
+        })
+        .collect();
+    let warp =
+        |p: &SVector<f64, 8>| start * Matrix3::new(1.0 + p[0], p[1], p[2], p[3], 1.0 + p[4], p[5], p[6], p[7], 1.0);
+    // Cost, and the normal equations over the 8 warp parameters, gain and offset.
+    let cost = |p: &SVector<f64, 8>,
+                ab: [f64; 2],
+                normal: Option<(&mut SMatrix<f64, 10, 10>, &mut SVector<f64, 10>)>| {
+        let m = warp(p);
+        let mut sum = 0.0;
+        let mut normal = normal;
+        for (x, r) in &samples {
+            let q = m * nalgebra::Vector3::new(x.x, x.y, 1.0);
+            if q.z.abs() < 1e-12 {
+                return None;
+            }
+            let (u, v) = (q.x / q.z, q.y / q.z);
+            let s = bilinear(scene, u, v)?;
+            let residual = s - ab[0] * r - ab[1];
+            sum += residual * residual;
+            if let Some((jtj, jtr)) = normal.as_mut() {
+                let gx = (bilinear(scene, u + 1.0, v)? - bilinear(scene, u - 1.0, v)?) / 2.0;
+                let gy = (bilinear(scene, u, v + 1.0)? - bilinear(scene, u, v - 1.0)?) / 2.0;
+                // d(u, v)/dq, then dq/dP: q = start · (I + P) · x, so dq/dP_ij = start[:, i] · x_j.
+                let (du, dv) = ([1.0 / q.z, 0.0, -u / q.z], [0.0, 1.0 / q.z, -v / q.z]);
+                let xh = [x.x, x.y, 1.0];
+                let mut j = SVector::<f64, 10>::zeros();
+                for k in 0..8 {
+                    let (row, col) = (k / 3, k % 3);
+                    let dq = start.column(row) * xh[col];
+                    let (dqu, dqv) =
+                        (du[0] * dq[0] + du[1] * dq[1] + du[2] * dq[2], dv[0] * dq[0] + dv[1] * dq[1] + dv[2] * dq[2]);
+                    j[k] = gx * dqu + gy * dqv;
+                }
+                j[8] = -r;
+                j[9] = -1.0;
+                jtj.ger(1.0, &j, &j, 1.0);
+                **jtr += j * residual;
+            }
+        }
+        Some(sum)
+    };
+    // Gain and offset to start from: least squares of the scene on the reference in place.
+    let (mut p, mut ab) = (
+        SVector::<f64, 8>::zeros(),
+        gain_offset(&samples, |x| {
+            let q = start * nalgebra::Vector3::new(x.x, x.y, 1.0);
+            bilinear(scene, q.x / q.z, q.y / q.z)
+        })?,
+    );
+    let initial = cost(&p, ab, None)?;
+    let mut current = initial;
+    let mut damping = 1e-3;
+    for _ in 0..ALIGN_ITERATIONS {
+        let (mut jtj, mut jtr) = (SMatrix::<f64, 10, 10>::zeros(), SVector::<f64, 10>::zeros());
+        cost(&p, ab, Some((&mut jtj, &mut jtr)))?;
+        let mut improved = false;
+        while damping < 1e6 {
+            let mut a = jtj;
+            for i in 0..10 {
+                a[(i, i)] *= 1.0 + damping;
+            }
+            let Some(step) = a.cholesky().map(|c| c.solve(&(-jtr))) else {
+                damping *= 10.0;
+                continue;
+            };
+            let trial_p = p + step.fixed_rows::<8>(0);
+            let trial_ab = [ab[0] + step[8], ab[1] + step[9]];
+            match cost(&trial_p, trial_ab, None) {
+                Some(c) if c < current => {
+                    let gain = (current - c) / current;
+                    (p, ab, current) = (trial_p, trial_ab, c);
+                    damping = (damping / 10.0).max(1e-9);
+                    improved = gain > 1e-4;
+                    break;
+                }
+                _ => damping *= 10.0,
+            }
+        }
+        if !improved {
+            break;
+        }
+    }
+    if current >= initial {
+        return None;
+    }
+    let refined = Homography::from_matrix(warp(&p) * normalize)?;
+    let corners = [[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]].map(|[x, y]| Point2::new(x, y));
+    let moved = corners.iter().map(|c| Some((refined.project(*c)? - homography.project(*c)?).norm()));
+    moved.collect::<Option<Vec<f64>>>()?.iter().all(|&d| d <= max_corner_shift_px).then_some(refined)
+}
+
+/// Least-squares gain and offset `[a, b]` of `scene(x) ≈ a · r + b` over the samples.
+fn gain_offset(samples: &[(Point2<f64>, f64)], scene: impl Fn(&Point2<f64>) -> Option<f64>) -> Option<[f64; 2]> {
+    let (mut n, mut sr, mut ss, mut srr, mut srs) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for (x, r) in samples {
+        let s = scene(x)?;
+        n += 1.0;
+        sr += r;
+        ss += s;
+        srr += r * r;
+        srs += r * s;
+    }
+    let var = srr - sr * sr / n;
+    if !(n >= 4.0 && var > 0.0) {
+        return None;
+    }
+    let a = (srs - sr * ss / n) / var;
+    Some([a, (ss - a * sr) / n])
+}
+
 /// 3×3 box mean of a `w × h` image (edges replicated).
 fn box3(pixels: &[u8], w: usize, h: usize) -> Vec<f64> {
     let at = |x: usize, y: usize| f64::from(pixels[y * w + x]);
@@ -202,6 +351,7 @@ fn box3(pixels: &[u8], w: usize, h: usize) -> Vec<f64> {
 }
 
 /// Mean of four bilinear samples around `(x, y)`, about a 3×3 px box.
+#[inline]
 fn smoothed(image: &GrayImage, x: f64, y: f64) -> Option<f64> {
     const D: f64 = 0.75;
     let mut sum = 0.0;
@@ -212,16 +362,64 @@ fn smoothed(image: &GrayImage, x: f64, y: f64) -> Option<f64> {
 }
 
 /// Bilinear sample at pixel-centre coordinates; `None` outside the image.
+#[inline]
 fn bilinear(image: &GrayImage, x: f64, y: f64) -> Option<f64> {
     let (w, h) = image.dimensions();
     if w < 2 || h < 2 || !(x >= 0.0 && y >= 0.0 && x < f64::from(w - 1) && y < f64::from(h - 1)) {
         return None;
     }
-    let (x0, y0) = (x.floor(), y.floor());
-    let (fx, fy) = (x - x0, y - y0);
-    let (xi, yi) = (x0 as u32, y0 as u32);
-    let p = |dx: u32, dy: u32| f64::from(image.get_pixel(xi + dx, yi + dy)[0]);
-    let top = p(0, 0) * (1.0 - fx) + p(1, 0) * fx;
-    let bottom = p(0, 1) * (1.0 - fx) + p(1, 1) * fx;
+    // Non-negative here, so truncation is the floor (without the libm call).
+    let (xi, yi) = (x as usize, y as usize);
+    let (fx, fy) = (x - xi as f64, y - yi as f64);
+    let (row, i) = (w as usize, yi * w as usize + xi);
+    let p = image.as_raw();
+    let at = |k: usize| f64::from(p[k]);
+    let top = at(i) * (1.0 - fx) + at(i + 1) * fx;
+    let bottom = at(i + row) * (1.0 - fx) + at(i + row + 1) * fx;
     Some(top * (1.0 - fy) + bottom * fy)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A smooth texture with strokes of several sizes, defined everywhere.
+    fn texture(x: f64, y: f64) -> f64 {
+        let waves = (x * 0.31).sin() * (y * 0.23).cos() + 0.6 * ((x + 2.0 * y) * 0.17).sin();
+        let blobs = ((x * 0.09).sin() * (y * 0.11).sin()).powi(3);
+        128.0 + 60.0 * waves + 50.0 * blobs
+    }
+
+    #[test]
+    fn photometric_alignment_recovers_a_homography_several_pixels_off() {
+        let (w, h) = (120u32, 80u32);
+        let reference = SmoothedReference {
+            size_px: [w, h],
+            values: (0..w * h).map(|i| texture(f64::from(i % w) + 0.5, f64::from(i / w) + 0.5)).collect(),
+        };
+        // The scene: the mark under a perspective homography, 0.8 gain and +20 offset.
+        let truth = Homography::from_matrix(Matrix3::new(1.3, 0.12, 60.0, -0.05, 1.2, 40.0, 0.0006, -0.0004, 1.0))
+            .expect("homography");
+        let inverse = Homography::from_matrix(truth.matrix.try_inverse().expect("invertible")).expect("inverse");
+        let scene = GrayImage::from_fn(300, 200, |u, v| {
+            let p = inverse.project(Point2::new(f64::from(u), f64::from(v))).expect("finite");
+            image::Luma([(0.8 * texture(p.x, p.y) + 20.0).round().clamp(0.0, 255.0) as u8])
+        });
+        let corners = [[0.0, 0.0], [120.0, 0.0], [120.0, 80.0], [0.0, 80.0]].map(|[x, y]| Point2::new(x, y));
+        let error = |hm: &Homography| {
+            corners.iter().map(|c| (hm.project(*c).unwrap() - truth.project(*c).unwrap()).norm()).fold(0.0, f64::max)
+        };
+        // Off by a shift, a scale and a perspective term: 3–5 px at the corners.
+        let start = Homography::from_matrix(
+            Matrix3::new(1.0, 0.0, 2.5, 0.0, 1.0, -1.5, 0.00001, 0.0, 1.0)
+                * truth.matrix
+                * Matrix3::new(1.02, 0.0, 0.0, 0.0, 0.99, 0.0, 0.0, 0.0, 1.0),
+        )
+        .expect("start");
+        assert!((3.0..6.0).contains(&error(&start)), "start error {}", error(&start));
+        let aligned = align_photometric(&reference, &start, &scene, 8.0).expect("aligned");
+        assert!(error(&aligned) < 0.3, "aligned error {} px", error(&aligned));
+        // A correction beyond the bound is refused.
+        assert!(align_photometric(&reference, &start, &scene, 1.0).is_none());
+    }
 }
