@@ -99,7 +99,10 @@ impl Default for RectifyConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GateConfig {
-    /// Fewest RANSAC inliers.
+    /// Fewest RANSAC inliers. 9 and not 12: the appearance comparison, not the inlier count,
+    /// is what rejects look-alikes, and a dark lid mark under the paper's global equalization
+    /// keeps only 8–11 inliers (GS_HE_L 79 % → 91 % over 160 lids; 0 false positives either way
+    /// in the 20-trial evaluation).
     pub min_inliers: usize,
     /// Area of the projected reference over the reference's area (detection image), `[min, max]`.
     pub area_ratio: [f64; 2],
@@ -138,7 +141,7 @@ pub struct GateConfig {
 impl Default for GateConfig {
     fn default() -> Self {
         Self {
-            min_inliers: 12,
+            min_inliers: 9,
             area_ratio: [0.35, 2.5],
             max_aspect_error: 0.25,
             max_skew_deg: 15.0,
