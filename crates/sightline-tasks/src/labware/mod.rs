@@ -492,16 +492,18 @@ impl LabwareLocator {
         let compare =
             |h: &Homography| verify::compare_cells(appearance, h, scene, gates.appearance_grid, gates.min_cell_ncc);
         let (mut homography, mut cells) = (hit.homography, compare(&hit.homography));
+        // A hit that fails in place gets a second chance, realigned on the pixels, and is kept
+        // only if it then agrees twice as clearly (module `verify`). Otherwise the hit goes on as
+        // it was: cells hidden behind something nearer are excused further down.
+        let strict = gates.max_contradicting / 2.0;
         let mut realigned = false;
-        if gates.realign_max_shift_px > 0.0 && verify::judge(&cells, |_| false, gates.max_contradicting).is_err() {
-            let contradicting =
-                |cells: &[verify::Cell]| cells.iter().filter(|c| c.verdict == verify::CellVerdict::Contradict).count();
-            if let Some(refined) = verify::align_photometric(appearance, &homography, scene, gates.realign_max_shift_px)
-            {
-                let again = compare(&refined);
-                if contradicting(&again) < contradicting(&cells) {
-                    (homography, cells, realigned) = (refined, again, true);
-                }
+        if gates.realign_max_shift_px > 0.0
+            && verify::judge(&cells, |_| false, gates.max_contradicting).is_err()
+            && let Some(refined) = verify::align_photometric(appearance, &homography, scene, gates.realign_max_shift_px)
+        {
+            let again = compare(&refined);
+            if verify::judge(&again, |_| false, strict).is_ok() {
+                (homography, cells, realigned) = (refined, again, true);
             }
         }
         let image =
@@ -537,10 +539,7 @@ impl LabwareLocator {
         };
         details.insert("realigned".to_string(), if realigned { 1.0 } else { 0.0 });
         let judged = |hidden: &dyn Fn(&verify::Cell) -> bool| {
-            // A realigned hit had a second chance: it must agree twice as clearly (a look-alike
-            // "124" for mark 24 went from 8 contradicting cells of 24 to 6 when realigned, true
-            // marks misregistered by 5 px from 7 to 0).
-            let allowance = if realigned { gates.max_contradicting / 2.0 } else { gates.max_contradicting };
+            let allowance = if realigned { strict } else { gates.max_contradicting };
             verify::judge(&cells, hidden, allowance).map(|a| {
                 let mut d = details.clone();
                 d.insert("cells_agreeing".to_string(), a.agreeing as f64);

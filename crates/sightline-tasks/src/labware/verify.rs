@@ -12,13 +12,15 @@
 //! Fig. 17's half-hidden mark); see `LabwareLocator::localize`.
 //!
 //! A homography fitted to keypoints bunched in part of a mark can be several pixels off at its
-//! far edge (5 px seen on a holder mark under the lamp), which thin strokes do not forgive. A hit that fails the comparison is therefore
-//! aligned once more on the pixels themselves ([`align_photometric`]: Gauss–Newton on the
-//! homography and a gain and offset, Lucas & Kanade 1981 in Baker & Matthews' forward-additive
-//! form) and compared again, and then must agree twice as clearly. The alignment moves the whole
-//! mark, 8 degrees of freedom for thousands of pixels, so a look-alike's different digit still
-//! disagrees after it: in the decoy condition (200 look-alike lids) realigned look-alikes kept
-//! 6–9 contradicting cells of 24, true marks 0–4.
+//! corners (4–7 px seen on a holder mark under the lamp), which thin strokes do not forgive. A
+//! hit that fails the comparison is therefore aligned once more on the pixels themselves
+//! ([`align_photometric`]: Gauss–Newton on the homography and a gain and offset, Lucas & Kanade
+//! 1981 in Baker & Matthews' forward-additive form) and compared again, and kept only if it then
+//! agrees twice as clearly (a look-alike "124" for mark 24 went from 8 contradicting cells of 24
+//! to 6 when realigned). The alignment moves the whole mark, 8 degrees of freedom for thousands
+//! of pixels, so a look-alike's different digit still disagrees after it: in the decoy condition
+//! (200 look-alike lids) realigned look-alikes kept 6–9 contradicting cells of 24, true marks
+//! 0–4.
 
 use super::catalog::TaughtMark;
 use super::detect::Rejection;
@@ -228,10 +230,9 @@ pub(crate) fn align_photometric(
     // Cost, and the normal equations over the 8 warp parameters, gain and offset.
     let cost = |p: &SVector<f64, 8>,
                 ab: [f64; 2],
-                normal: Option<(&mut SMatrix<f64, 10, 10>, &mut SVector<f64, 10>)>| {
+                mut normal: Option<(&mut SMatrix<f64, 10, 10>, &mut SVector<f64, 10>)>| {
         let m = warp(p);
         let mut sum = 0.0;
-        let mut normal = normal;
         for (x, r) in &samples {
             let q = m * nalgebra::Vector3::new(x.x, x.y, 1.0);
             if q.z.abs() < 1e-12 {
@@ -291,10 +292,10 @@ pub(crate) fn align_photometric(
             let trial_ab = [ab[0] + step[8], ab[1] + step[9]];
             match cost(&trial_p, trial_ab, None) {
                 Some(c) if c < current => {
-                    let gain = (current - c) / current;
+                    let relative_drop = (current - c) / current;
                     (p, ab, current) = (trial_p, trial_ab, c);
                     damping = (damping / 10.0).max(1e-9);
-                    improved = gain > 1e-4;
+                    improved = relative_drop > 1e-4;
                     break;
                 }
                 _ => damping *= 10.0,
