@@ -197,7 +197,7 @@ pub(crate) fn compare_cells(
 /// Most Gauss–Newton steps of [`align_photometric`].
 const ALIGN_ITERATIONS: usize = 15;
 /// Reference pixels sampled by [`align_photometric`]: every `ALIGN_STRIDE`-th, each way.
-const ALIGN_STRIDE: u32 = 3;
+const ALIGN_STRIDE: u32 = 2;
 
 /// Refines `homography` (reference → scene pixels) so that the smoothed reference, under a
 /// gain and offset, matches the scene: minimises `Σ (S(H·x) − a·R(x) − b)²` over the reference
