@@ -137,6 +137,10 @@ impl SmoothedReference {
     }
 }
 
+/// Reference pixels compared per cell: every `COMPARE_STRIDE`-th each way. Both sides are
+/// smoothed over about 3×3 px, so every second pixel carries nearly all the information.
+const COMPARE_STRIDE: usize = 2;
+
 /// Compares the reference with `scene` (the preprocessed detection image) on a `grid` of cells.
 pub(crate) fn compare_cells(
     reference: &SmoothedReference,
@@ -155,8 +159,8 @@ pub(crate) fn compare_cells(
             let (y0, y1) = (h * cy / gy, h * (cy + 1) / gy);
             let (mut n, mut sr, mut ss, mut srr, mut sss, mut srs) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
             let mut outside = false;
-            'rows: for y in y0..y1 {
-                for x in x0..x1 {
+            'rows: for y in (y0..y1).step_by(COMPARE_STRIDE) {
+                for x in (x0..x1).step_by(COMPARE_STRIDE) {
                     let r = reference[(y * w + x) as usize];
                     let Some(s) = homography
                         .project(Point2::new(f64::from(x) + 0.5, f64::from(y) + 0.5))
