@@ -208,10 +208,7 @@ impl LabwareLocator {
         let (width, height) = image.dimensions();
         let mut out = image::GrayImage::new(width, height);
         for (y0, y1) in regions {
-            let band = match &image {
-                WorkImage::Rgb(c) => WorkImage::Rgb(image::imageops::crop_imm(c, 0, y0, width, y1 - y0).to_image()),
-                WorkImage::Gray(g) => WorkImage::Gray(image::imageops::crop_imm(g, 0, y0, width, y1 - y0).to_image()),
-            };
+            let (band, _) = image.crop(Rect::band_y(y0, y1 - y0, width))?;
             let gray = chain.apply(band)?.image.into_gray()?;
             image::imageops::replace(&mut out, &gray, 0, i64::from(y0));
         }

@@ -151,6 +151,20 @@ impl WorkImage {
         }
     }
 
+    /// The pixels of `rect`, of either kind, see [`crop`]; with the rectangle's offset.
+    pub fn crop(&self, rect: Rect) -> Result<(WorkImage, (u32, u32)), VisionError> {
+        Ok(match self {
+            WorkImage::Gray(g) => {
+                let roi = crop(g, rect)?;
+                (WorkImage::Gray(roi.image), roi.offset)
+            }
+            WorkImage::Rgb(c) => {
+                let roi = crop(c, rect)?;
+                (WorkImage::Rgb(roi.image), roi.offset)
+            }
+        })
+    }
+
     /// The image as grayscale (converted with [`grayscale`] when it is colour).
     pub fn into_gray(self) -> Result<GrayImage, VisionError> {
         match self {
@@ -257,16 +271,7 @@ impl PreprocessChain {
                     return Err(VisionError::WrongImageKind { step: "hsv_segment", expected: "rgb" });
                 }
                 (PreprocessStep::Crop(rect), img) => {
-                    let (cropped, off) = match img {
-                        WorkImage::Gray(g) => {
-                            let roi = crop(&g, *rect)?;
-                            (WorkImage::Gray(roi.image), roi.offset)
-                        }
-                        WorkImage::Rgb(c) => {
-                            let roi = crop(&c, *rect)?;
-                            (WorkImage::Rgb(roi.image), roi.offset)
-                        }
-                    };
+                    let (cropped, off) = img.crop(*rect)?;
                     offset = (offset.0 + off.0, offset.1 + off.1);
                     cropped
                 }

@@ -200,3 +200,36 @@ fn value_channel_equalization_keeps_hue() {
     }
     assert_eq!(out.get_pixel(31, 0)[0], 255);
 }
+
+/// `is_pointwise` says which chains may run on a whole image instead of strip by strip: for
+/// those, the two halves processed apart must give the whole processed at once; the histogram
+/// steps, which it must not call pointwise, do not on an image whose halves differ.
+#[test]
+fn pointwise_chains_give_the_same_pixels_on_parts_as_on_the_whole() {
+    let (w, h) = (40u32, 30u32);
+    // A dark top half and a bright, reddish bottom half.
+    let image = RgbImage::from_fn(w, h, |x, y| {
+        let v = ((x * 7 + y * 3) % 40) as u8;
+        if y < h / 2 { Rgb([v, v / 2, v]) } else { Rgb([150 + v, 60 + v, 50]) }
+    });
+    let steps = [
+        PreprocessStep::BrightnessContrast { alpha: 1.3, beta: -10.0 },
+        PreprocessStep::Grayscale,
+        PreprocessStep::HsvSegment(HsvSegmentation::red()),
+        PreprocessStep::Equalize,
+        PreprocessStep::Clahe(ClaheConfig::default()),
+    ];
+    for step in steps {
+        let chain = PreprocessChain { steps: vec![step.clone()] };
+        let run = |img: WorkImage| chain.apply(img).expect("apply").image.into_gray().expect("gray");
+        let whole = run(WorkImage::Rgb(image.clone()));
+        let half = |y0: u32| {
+            let (band, _) = WorkImage::Rgb(image.clone()).crop(Rect::band_y(y0, h / 2, w)).expect("band");
+            run(band)
+        };
+        let mut parts = GrayImage::new(w, h);
+        image::imageops::replace(&mut parts, &half(0), 0, 0);
+        image::imageops::replace(&mut parts, &half(h / 2), 0, i64::from(h / 2));
+        assert_eq!(chain.is_pointwise(), parts == whole, "{step:?}");
+    }
+}
