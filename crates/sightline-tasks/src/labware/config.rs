@@ -129,7 +129,8 @@ pub struct GateConfig {
     pub min_cell_ncc: f64,
     /// A hit that fails the appearance comparison is aligned on the pixels and compared again
     /// (then allowed half of `max_contradicting`) when the alignment moves no corner of the
-    /// mark more than this, detection-image pixels (0: never).
+    /// mark more than this, detection-image pixels (0: never). 24 px is about a fifth of a
+    /// mark's width in the top view: red-path hits were seen 18–22 px off at a corner.
     pub realign_max_shift_px: f64,
     /// Largest fraction of the cells with evidence that may contradict the reference (cells
     /// hidden behind something nearer than the mark are excused).
@@ -150,7 +151,7 @@ impl Default for GateConfig {
             suppress_overlaps: true,
             appearance_grid: [6, 4],
             min_cell_ncc: 0.5,
-            realign_max_shift_px: 8.0,
+            realign_max_shift_px: 24.0,
             max_contradicting: 0.25,
             occluder_margin_m: 0.01,
         }

@@ -496,7 +496,7 @@ impl LabwareLocator {
         let mut realigned = false;
         if gates.realign_max_shift_px > 0.0
             && verify::judge(&cells, |_| false, gates.max_contradicting).is_err()
-            && let Some(refined) = verify::align_photometric(appearance, &homography, scene, gates.realign_max_shift_px)
+            && let Some(refined) = verify::realign(appearance, &homography, scene, gates.realign_max_shift_px)
         {
             let again = compare(&refined);
             if verify::judge(&again, |_| false, strict).is_ok() {

@@ -12,14 +12,16 @@
 //! Fig. 17's half-hidden mark); see `LabwareLocator::localize`.
 //!
 //! A homography fitted to keypoints bunched in part of a mark can be several pixels off at its
-//! corners (4–7 px seen on a holder mark under the lamp), which thin strokes do not forgive. A
-//! hit that fails the comparison is therefore aligned once more on the pixels themselves
-//! ([`align_photometric`]: Gauss–Newton on the homography and a gain and offset, Lucas & Kanade
-//! 1981 in Baker & Matthews' forward-additive form) and compared again, and kept only if it then
-//! agrees twice as clearly (a look-alike "124" for mark 24 went from 8 contradicting cells of 24
+//! corners (4–7 px seen on a holder mark under the lamp; up to 22 px on red-path marks, whose
+//! binary image has its keypoints in the text of the top half, so the homography came out 9 %
+//! too large), which thin strokes do not forgive. A hit that fails the comparison is therefore
+//! aligned once more on the pixels themselves ([`realign`]: Gauss–Newton on the homography and a
+//! gain and offset, Lucas & Kanade 1981 in Baker & Matthews' forward-additive form, first at
+//! quarter scale so that the basin reaches a dozen pixels, then at full scale) and compared
+//! again, and kept only if it then agrees twice as clearly (a look-alike "124" for mark 24 went from 8 contradicting cells of 24
 //! to 6 when realigned). The alignment moves the whole mark, 8 degrees of freedom for thousands
 //! of pixels, so a look-alike's different digit still disagrees after it: in the decoy condition
-//! (200 look-alike lids) realigned look-alikes kept 6–9 contradicting cells of 24, true marks
+//! (200 look-alike lids) realigned look-alikes kept 6–13 contradicting cells of 24, true marks
 //! 0–4.
 
 use super::catalog::TaughtMark;
@@ -135,6 +137,25 @@ impl SmoothedReference {
         let [w, h] = mark.size_px;
         Self { size_px: mark.size_px, values: box3(&mark.appearance, w as usize, h as usize) }
     }
+
+    /// The reference at 1/`k` scale: means of `k`×`k` blocks, smoothed again over 3×3 (the
+    /// coarse level of [`realign`]). `None` when that leaves fewer than 8 pixels a side.
+    fn coarse(&self, k: u32) -> Option<Self> {
+        let [w, h] = self.size_px.map(|v| v / k);
+        if w < 8 || h < 8 {
+            return None;
+        }
+        let blocks: Vec<u8> = (0..w * h)
+            .map(|i| {
+                let (cx, cy) = (i % w, i / w);
+                let sum: f64 = (0..k * k)
+                    .map(|j| self.values[((cy * k + j / k) * self.size_px[0] + cx * k + j % k) as usize])
+                    .sum();
+                (sum / f64::from(k * k)).round().clamp(0.0, 255.0) as u8
+            })
+            .collect();
+        Some(Self { size_px: [w, h], values: box3(&blocks, w as usize, h as usize) })
+    }
 }
 
 /// Reference pixels compared per cell: every `COMPARE_STRIDE`-th each way. Both sides are
@@ -209,21 +230,20 @@ const ALIGN_STRIDE: u32 = 2;
 /// cost are refused). The warp is `H · N⁻¹ · (I + P) · N` with `N` normalizing the reference
 /// to `[−1, 1]²` and `P` the 8 parameters, so that they are of comparable size.
 ///
-/// `None` when the alignment leaves the scene, does not converge to something lower than the
-/// start, or moves a corner of the mark more than `max_corner_shift_px` (a small correction,
-/// not a new detection).
-pub(crate) fn align_photometric(
+/// `None` when the alignment leaves the scene or does not converge to something lower than
+/// the start.
+fn align_photometric(
     reference: &SmoothedReference,
     homography: &Homography,
     scene: &GrayImage,
-    max_corner_shift_px: f64,
+    stride: u32,
 ) -> Option<Homography> {
     let [w, h] = reference.size_px.map(f64::from);
     let normalize = Matrix3::new(2.0 / w, 0.0, -1.0, 0.0, 2.0 / h, -1.0, 0.0, 0.0, 1.0);
     let start = homography.matrix * normalize.try_inverse()?;
     let samples: Vec<(Point2<f64>, f64)> = (0..reference.size_px[1])
-        .step_by(ALIGN_STRIDE as usize)
-        .flat_map(|y| (0..reference.size_px[0]).step_by(ALIGN_STRIDE as usize).map(move |x| (x, y)))
+        .step_by(stride as usize)
+        .flat_map(|y| (0..reference.size_px[0]).step_by(stride as usize).map(move |x| (x, y)))
         .map(|(x, y)| {
             let p = normalize * nalgebra::Vector3::new(f64::from(x) + 0.5, f64::from(y) + 0.5, 1.0);
             (Point2::new(p.x, p.y), reference.values[(y * reference.size_px[0] + x) as usize])
@@ -312,10 +332,82 @@ pub(crate) fn align_photometric(
     if current >= initial {
         return None;
     }
-    let refined = Homography::from_matrix(warp(&p) * normalize)?;
+    Homography::from_matrix(warp(&p) * normalize)
+}
+
+/// Scale of the coarse level of [`realign`].
+const COARSE_FACTOR: u32 = 4;
+
+/// Aligns the mark under `homography` on the pixels, coarse to fine: first the reference and
+/// the scene around the mark at 1/[`COARSE_FACTOR`] scale (both smoothed, so an error of
+/// 8–12 px is 2–3 coarse pixels, inside the basin), then [`align_photometric`] at full scale
+/// from there. A homography extrapolated from keypoints bunched in the top half of a mark is
+/// off most at the far edge; the full-scale basin (about 3 px of smoothing) does not reach it.
+///
+/// `None` when the alignment fails or moves a corner of the mark more than
+/// `max_corner_shift_px` from where `homography` puts it (a correction, not a new detection).
+pub(crate) fn realign(
+    reference: &SmoothedReference,
+    homography: &Homography,
+    scene: &GrayImage,
+    max_corner_shift_px: f64,
+) -> Option<Homography> {
+    let [w, h] = reference.size_px.map(f64::from);
     let corners = [[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]].map(|[x, y]| Point2::new(x, y));
+    let start = coarse_alignment(reference, homography, scene, &corners, max_corner_shift_px).unwrap_or(*homography);
+    let refined = align_photometric(reference, &start, scene, ALIGN_STRIDE)?;
     let moved = corners.iter().map(|c| Some((refined.project(*c)? - homography.project(*c)?).norm()));
     moved.collect::<Option<Vec<f64>>>()?.iter().all(|&d| d <= max_corner_shift_px).then_some(refined)
+}
+
+/// The coarse level of [`realign`], mapped back to full scale. A coarse pixel `c` of the
+/// reference covers reference pixels `k·c … k·c + k` (the reference's corner convention); a
+/// coarse scene pixel `i` is the block of scene pixels whose centre is `k·i + (k − 1)/2`
+/// (the scene's centre convention), plus the patch's origin.
+fn coarse_alignment(
+    reference: &SmoothedReference,
+    homography: &Homography,
+    scene: &GrayImage,
+    corners: &[Point2<f64>; 4],
+    margin_px: f64,
+) -> Option<Homography> {
+    let k = COARSE_FACTOR;
+    let coarse_reference = reference.coarse(k)?;
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for c in corners {
+        let p = homography.project(*c)?;
+        (lo, hi) = ([lo[0].min(p.x), lo[1].min(p.y)], [hi[0].max(p.x), hi[1].max(p.y)]);
+    }
+    let (sw, sh) = scene.dimensions();
+    let pad = margin_px + f64::from(4 * k);
+    let x0 = (lo[0] - pad).max(0.0) as u32 / k * k;
+    let y0 = (lo[1] - pad).max(0.0) as u32 / k * k;
+    let x1 = ((hi[0] + pad).max(0.0) as u32).min(sw);
+    let y1 = ((hi[1] + pad).max(0.0) as u32).min(sh);
+    let (pw, ph) = ((x1.saturating_sub(x0)) / k, (y1.saturating_sub(y0)) / k);
+    if pw < 8 || ph < 8 {
+        return None;
+    }
+    let raw = scene.as_raw();
+    let blocks: Vec<u8> = (0..pw * ph)
+        .map(|i| {
+            let (cx, cy) = (i % pw, i / pw);
+            let sum: u32 =
+                (0..k * k).map(|j| u32::from(raw[((y0 + cy * k + j / k) * sw + x0 + cx * k + j % k) as usize])).sum();
+            ((sum + k * k / 2) / (k * k)) as u8
+        })
+        .collect();
+    let smoothed_blocks: Vec<u8> =
+        box3(&blocks, pw as usize, ph as usize).into_iter().map(|v| v.round().clamp(0.0, 255.0) as u8).collect();
+    let patch = GrayImage::from_raw(pw, ph, smoothed_blocks)?;
+    let kf = f64::from(k);
+    let half = (kf - 1.0) / 2.0;
+    let reference_up = Matrix3::new(kf, 0.0, 0.0, 0.0, kf, 0.0, 0.0, 0.0, 1.0);
+    let scene_up = Matrix3::new(kf, 0.0, half + f64::from(x0), 0.0, kf, half + f64::from(y0), 0.0, 0.0, 1.0);
+    let scene_down = scene_up.try_inverse()?;
+    let coarse = Homography::from_matrix(scene_down * homography.matrix * reference_up)?;
+    let aligned = align_photometric(&coarse_reference, &coarse, &patch, 1)?;
+    Homography::from_matrix(scene_up * aligned.matrix * reference_up.try_inverse()?)
 }
 
 /// Least-squares gain and offset `[a, b]` of `scene(x) ≈ a · r + b` over the samples.
@@ -422,9 +514,48 @@ mod tests {
         )
         .expect("start");
         assert!((3.0..6.0).contains(&error(&start)), "start error {}", error(&start));
-        let aligned = align_photometric(&reference, &start, &scene, 8.0).expect("aligned");
+        let aligned = realign(&reference, &start, &scene, 8.0).expect("aligned");
         assert!(error(&aligned) < 0.3, "aligned error {} px", error(&aligned));
         // A correction beyond the bound is refused.
-        assert!(align_photometric(&reference, &start, &scene, 1.0).is_none());
+        assert!(realign(&reference, &start, &scene, 1.0).is_none());
+    }
+
+    /// A binary mark like the red path's (a thin border, blocks in its top half) whose start
+    /// homography is stretched 12 % downwards from its top edge, as one extrapolated from
+    /// keypoints in the top half: the bottom corners are 11–13 px off. Full scale alone does
+    /// not reach (its basin is the 3 px of smoothing); coarse to fine does.
+    #[test]
+    fn coarse_to_fine_realignment_recovers_a_binary_mark_a_dozen_pixels_off() {
+        let (w, h) = (120u32, 80u32);
+        let white = |x: u32, y: u32| {
+            let border = x < 3 || y < 3 || x >= w - 3 || y >= h - 3;
+            let blocks =
+                (10..34).contains(&y) && ((12..40).contains(&x) || (70..84).contains(&x) || (96..104).contains(&x));
+            border || blocks
+        };
+        let binary: Vec<u8> = (0..w * h).map(|i| if white(i % w, i / w) { 255 } else { 0 }).collect();
+        let reference = SmoothedReference { size_px: [w, h], values: box3(&binary, w as usize, h as usize) };
+        let truth = Homography::from_matrix(Matrix3::new(1.2, 0.05, 50.0, -0.03, 1.15, 30.0, 0.0004, -0.0003, 1.0))
+            .expect("homography");
+        let inverse = Homography::from_matrix(truth.matrix.try_inverse().expect("invertible")).expect("inverse");
+        let scene = GrayImage::from_fn(260, 180, |u, v| {
+            let p = inverse.project(Point2::new(f64::from(u), f64::from(v))).expect("finite");
+            let inside = p.x >= 0.0 && p.y >= 0.0 && p.x < f64::from(w) && p.y < f64::from(h);
+            image::Luma([if inside && white(p.x as u32, p.y as u32) { 255 } else { 0 }])
+        });
+        let corners = [[0.0, 0.0], [120.0, 0.0], [120.0, 80.0], [0.0, 80.0]].map(|[x, y]| Point2::new(x, y));
+        let error = |hm: &Homography| {
+            corners.iter().map(|c| (hm.project(*c).unwrap() - truth.project(*c).unwrap()).norm()).fold(0.0, f64::max)
+        };
+        let start = Homography::from_matrix(truth.matrix * Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.12, 0.0, 0.0, 0.0, 1.0))
+            .expect("start");
+        assert!((10.0..14.0).contains(&error(&start)), "start error {}", error(&start));
+        let fine_only =
+            align_photometric(&reference, &start, &scene, ALIGN_STRIDE).map_or(f64::INFINITY, |a| error(&a));
+        assert!(fine_only > 2.0, "full scale alone reached {fine_only} px");
+        // The scene's edges are whole pixels (binary, unsmoothed): about a pixel at the corners.
+        let aligned = realign(&reference, &start, &scene, 24.0).expect("aligned");
+        assert!(error(&aligned) < 1.5, "aligned error {} px", error(&aligned));
+        assert!(realign(&reference, &start, &scene, 8.0).is_none());
     }
 }
