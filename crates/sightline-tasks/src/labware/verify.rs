@@ -145,15 +145,7 @@ impl SmoothedReference {
         if w < 8 || h < 8 {
             return None;
         }
-        let blocks: Vec<u8> = (0..w * h)
-            .map(|i| {
-                let (cx, cy) = (i % w, i / w);
-                let sum: f64 = (0..k * k)
-                    .map(|j| self.values[((cy * k + j / k) * self.size_px[0] + cx * k + j % k) as usize])
-                    .sum();
-                (sum / f64::from(k * k)).round().clamp(0.0, 255.0) as u8
-            })
-            .collect();
+        let blocks = block_means([w, h], k, |x, y| self.values[(y * self.size_px[0] + x) as usize]);
         Some(Self { size_px: [w, h], values: box3(&blocks, w as usize, h as usize) })
     }
 }
@@ -389,14 +381,7 @@ fn coarse_alignment(
         return None;
     }
     let raw = scene.as_raw();
-    let blocks: Vec<u8> = (0..pw * ph)
-        .map(|i| {
-            let (cx, cy) = (i % pw, i / pw);
-            let sum: u32 =
-                (0..k * k).map(|j| u32::from(raw[((y0 + cy * k + j / k) * sw + x0 + cx * k + j % k) as usize])).sum();
-            ((sum + k * k / 2) / (k * k)) as u8
-        })
-        .collect();
+    let blocks = block_means([pw, ph], k, |x, y| f64::from(raw[((y0 + y) * sw + x0 + x) as usize]));
     let smoothed_blocks: Vec<u8> =
         box3(&blocks, pw as usize, ph as usize).into_iter().map(|v| v.round().clamp(0.0, 255.0) as u8).collect();
     let patch = GrayImage::from_raw(pw, ph, smoothed_blocks)?;
@@ -408,6 +393,19 @@ fn coarse_alignment(
     let coarse = Homography::from_matrix(scene_down * homography.matrix * reference_up)?;
     let aligned = align_photometric(&coarse_reference, &coarse, &patch, 1)?;
     Homography::from_matrix(scene_up * aligned.matrix * reference_up.try_inverse()?)
+}
+
+/// Means of `k`×`k` blocks of the values `at(x, y)`: a `size` image at 1/`k` scale, rounded to
+/// grey levels.
+fn block_means(size: [u32; 2], k: u32, at: impl Fn(u32, u32) -> f64) -> Vec<u8> {
+    let [w, h] = size;
+    (0..w * h)
+        .map(|i| {
+            let (cx, cy) = (i % w, i / w);
+            let sum: f64 = (0..k * k).map(|j| at(cx * k + j % k, cy * k + j / k)).sum();
+            (sum / f64::from(k * k)).round().clamp(0.0, 255.0) as u8
+        })
+        .collect()
 }
 
 /// Least-squares gain and offset `[a, b]` of `scene(x) ≈ a · r + b` over the samples.
