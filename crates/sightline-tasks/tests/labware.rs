@@ -207,3 +207,30 @@ fn catalog_round_trip_and_corrupt_files() {
         .expect_err("blank mark");
     assert!(err.to_string().contains("labware:5"), "{err}");
 }
+
+/// Under the paper's global equalization with the ceiling lamp (GS_HE_L), the lid at P1 of
+/// seed 2017's first frame keeps fewer homography inliers than the 9 needed. In the top view it
+/// is found as a weak hit, a similarity from fewer inliers that agrees with its reference over
+/// most of the mark; with weak hits disabled it is lost.
+#[test]
+fn a_washed_out_lid_is_found_as_a_weak_similarity_hit() {
+    let overrides = vec![("lighting".to_string(), "N_L".to_string())];
+    let (frame, gt) = render_cell(CellKind::Labware, 2017, 0, &overrides).expect("render");
+    let g = gt.iter().find(|g| g.class == "labware_mark" && g.attributes["position"] == "P1").expect("lid at P1");
+    let query = TargetQuery::One { kind: "labware".into(), id: g.obj_id };
+    let config = LabwareConfig { preprocess: paper_chain("GS_HE").expect("chain"), ..LabwareConfig::default() };
+    let catalog = default_catalog(&config, false).expect("catalog");
+    let locator = LabwareLocator::new(catalog.clone(), config.clone()).expect("locator");
+    let report = locator.locate(&frame, &query).expect("locate");
+    let err = error_mm(&report, "labware", g).unwrap_or_else(|| panic!("not found: {:?}", report.targets[0]));
+    assert!(err <= TOLERANCE_MM, "weak hit error {err:.2} mm");
+    let details = &report.targets[0].details;
+    assert!(details["inliers"] < f64::from(config.gates.min_inliers as u32), "{details:?}");
+    assert_eq!(details["similarity_model"], 1.0);
+    assert!(details["cells_agreeing"] >= 12.0, "{details:?}");
+
+    let mut strict = config;
+    strict.gates.min_similarity_inliers = strict.gates.min_inliers;
+    let report = LabwareLocator::new(catalog, strict).expect("locator").locate(&frame, &query).expect("locate");
+    assert_eq!(report.targets[0].state, "not_found", "{:?}", report.targets[0]);
+}

@@ -122,6 +122,10 @@ pub struct GateConfig {
     /// Two detections whose centres lie inside each other's polygon: the one with fewer
     /// inliers is rejected.
     pub suppress_overlaps: bool,
+    /// Inliers a similarity fit in the top view needs when the homography found too few
+    /// (module `detect`); such a weak hit must then agree with its reference over half the
+    /// cells, with half the contradicting allowance. At or above `min_inliers`: never.
+    pub min_similarity_inliers: usize,
     /// Appearance verification (module `verify`): cells across and down the mark.
     pub appearance_grid: [u32; 2],
     /// A textured cell agrees when its normalized cross-correlation with the reference is at
@@ -143,6 +147,7 @@ impl Default for GateConfig {
     fn default() -> Self {
         Self {
             min_inliers: 9,
+            min_similarity_inliers: 6,
             area_ratio: [0.35, 2.5],
             max_aspect_error: 0.25,
             max_skew_deg: 15.0,

@@ -2,12 +2,21 @@
 //! ratio test over all of them), a seeded RANSAC homography per mark, then the acceptance
 //! gates. Several instances of a mark are found by removing an accepted instance's matches and
 //! searching again.
+//!
+//! **Weak hits.** In a top view a mark lies parallel to the view, so it is a similarity of its
+//! reference (4 degrees of freedom, 2 points a sample) where the homography has 8 (4 points).
+//! When no homography gathers `min_inliers` (9), a similarity is tried with
+//! `min_similarity_inliers` (6): random matches line up with a 2-point model far less often than
+//! with a 4-point one. Under the paper's global equalization a washed-out lid keeps 5–8
+//! homography inliers (seed 2017, GS_HE_L at P1: 11 of 20 lost). A weak hit is not trusted on
+//! its inliers: the appearance comparison must then agree over at least half of the mark's
+//! cells and allow only half the contradicting cells (`LabwareLocator::localize`).
 
 use super::catalog::TaughtMark;
 use super::config::{GateConfig, LabwareConfig};
 use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
-use sightline_geometry::{Estimator, RansacError, ransac};
+use sightline_geometry::{Estimator, RansacError, RansacFit, ransac};
 use sightline_vision::VisionError;
 use sightline_vision::features::Descriptor;
 use sightline_vision::features::Features;
@@ -38,6 +47,14 @@ pub enum Rejection {
         /// Best consensus found (0 when RANSAC found no model at all).
         found: usize,
         /// Inliers needed.
+        needed: usize,
+    },
+    /// A weak hit (a similarity from fewer inliers than a homography needs) whose appearance
+    /// agrees over too few cells.
+    TooFewAgreeing {
+        /// Cells that agree.
+        agreeing: usize,
+        /// Cells that must.
         needed: usize,
     },
     /// The projected mark is not a convex quadrilateral (or maps to infinity).
@@ -147,6 +164,10 @@ impl fmt::Display for Rejection {
                     100.0 * tolerance
                 )
             }
+            Rejection::TooFewAgreeing { agreeing, needed } => write!(
+                f,
+                "fitted from fewer inliers than a homography needs, so at least {needed} cells must agree; {agreeing} do"
+            ),
             Rejection::Appearance { agreeing, contradicting, hidden, max_fraction } => write!(
                 f,
                 "looks unlike its reference: {contradicting} cells contradict, {agreeing} agree ({hidden} hidden excused), at most {:.0} % may contradict",
@@ -289,19 +310,7 @@ pub(crate) fn search(
                     break;
                 }
             };
-            let (w, h) = mark.size_px_f64();
-            let make_hit = |model: Homography, inliers: &[usize], iterations: usize, similarity: bool| Hit {
-                mark: k,
-                instance,
-                homography: model,
-                tentative: corr.len(),
-                inliers: inliers.len(),
-                iterations,
-                quad: model.check_rectangle(w, h),
-                extent: inlier_extent(&corr, inliers, w, h),
-                similarity,
-            };
-            let mut hit = make_hit(fit.model, &fit.inliers, fit.iterations, false);
+            let mut hit = Hit::new(mark, [k, instance], &corr, &fit, false);
             let mut inliers = fit.inliers;
             let geometric = matches!(
                 gate_2d(&hit, &config.gates),
@@ -311,7 +320,7 @@ pub(crate) fn search(
                 // Top view: the mark is a similarity of its reference; a partly hidden mark's
                 // homography can be ill-conditioned where the similarity is not.
                 if let Ok(sim) = ransac(&SimilarityEstimator, &corr, &ransac_config, needed) {
-                    let candidate = make_hit(sim.model, &sim.inliers, sim.iterations, true);
+                    let candidate = Hit::new(mark, [k, instance], &corr, &sim, true);
                     if gate_2d(&candidate, &config.gates).is_ok() {
                         hit = candidate;
                         inliers = sim.inliers;
@@ -344,8 +353,45 @@ pub(crate) fn search(
                 }
             }
         }
+        // Top view, nothing found: a weak hit, a similarity from fewer inliers (module doc).
+        let weak = config.gates.min_similarity_inliers;
+        if result.hits.is_empty() && similarity_fallback && weak < needed && corr.len() >= weak {
+            let mut ransac_config = config.ransac;
+            ransac_config.seed = ransac_config.seed ^ (u64::from(mark.id) << 8) ^ ((mark.kind as u64) << 40) ^ 0x51;
+            if let Ok(sim) = ransac(&SimilarityEstimator, &corr, &ransac_config, weak) {
+                let candidate = Hit::new(mark, [k, 0], &corr, &sim, true);
+                if gate_2d(&candidate, &config.gates).is_ok() {
+                    result.hits.push(candidate);
+                }
+            }
+        }
     }
     out
+}
+
+impl Hit {
+    /// The hit of `fit` (a homography, or a similarity when `similarity`) over the
+    /// correspondences `corr` of `mark`, the `[searched index, instance]` given by `slot`.
+    fn new(
+        mark: &TaughtMark,
+        slot: [usize; 2],
+        corr: &[Correspondence],
+        fit: &RansacFit<Homography>,
+        similarity: bool,
+    ) -> Self {
+        let (w, h) = mark.size_px_f64();
+        Hit {
+            mark: slot[0],
+            instance: slot[1],
+            homography: fit.model,
+            tentative: corr.len(),
+            inliers: fit.inliers.len(),
+            iterations: fit.iterations,
+            quad: fit.model.check_rectangle(w, h),
+            extent: inlier_extent(corr, &fit.inliers, w, h),
+            similarity,
+        }
+    }
 }
 
 /// A similarity (rotation, uniform scale, translation) as a homography, estimated from point
@@ -355,6 +401,17 @@ pub(crate) fn search(
 pub(crate) struct SimilarityEstimator;
 
 impl SimilarityEstimator {
+    /// The similarity nearest `homography` over the corners of a `w` × `h` mark: where a
+    /// top-view mark must lie (module doc of `verify`).
+    pub(crate) fn nearest(homography: &Homography, w: f64, h: f64) -> Option<Homography> {
+        let corners = [[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]].map(|[x, y]| Point2::new(x, y));
+        let pairs: Vec<Correspondence> = corners
+            .iter()
+            .map(|&src| Some(Correspondence { src, dst: homography.project(src)? }))
+            .collect::<Option<_>>()?;
+        Self::fit(&pairs.iter().collect::<Vec<_>>())
+    }
+
     /// Least squares (Umeyama in the complex plane): `q = s·p + t`, s complex.
     fn fit(points: &[&Correspondence]) -> Option<Homography> {
         let n = points.len() as f64;
@@ -423,8 +480,9 @@ fn inlier_extent(corr: &[Correspondence], inliers: &[usize], w: f64, h: f64) -> 
 /// The gates that need no depth.
 pub(crate) fn gate_2d(hit: &Hit, gates: &GateConfig) -> Result<(), Rejection> {
     let q = &hit.quad;
-    if hit.inliers < gates.min_inliers {
-        return Err(Rejection::TooFewInliers { found: hit.inliers, needed: gates.min_inliers });
+    let needed = if hit.similarity { gates.min_inliers.min(gates.min_similarity_inliers) } else { gates.min_inliers };
+    if hit.inliers < needed {
+        return Err(Rejection::TooFewInliers { found: hit.inliers, needed });
     }
     if !q.finite || !q.convex {
         return Err(Rejection::NotConvex);

@@ -494,13 +494,37 @@ impl LabwareLocator {
         // it was: cells hidden behind something nearer are excused further down.
         let strict = gates.max_contradicting / 2.0;
         let mut realigned = false;
+        // A similarity fit from fewer inliers than a homography needs (module `detect`) must
+        // look like its reference twice as clearly, over at least half of the mark.
+        let weak = hit.inliers < gates.min_inliers;
+        let min_agreeing =
+            if weak { (gates.appearance_grid[0] * gates.appearance_grid[1]).div_ceil(2) as usize } else { 0 };
         if gates.realign_max_shift_px > 0.0
-            && verify::judge(&cells, |_| false, gates.max_contradicting).is_err()
-            && let Some(refined) = verify::realign(appearance, &homography, scene, gates.realign_max_shift_px)
+            && verify::judge(&cells, |_| false, if weak { strict } else { gates.max_contradicting }, min_agreeing)
+                .is_err()
         {
-            let again = compare(&refined);
-            if verify::judge(&again, |_| false, strict).is_ok() {
-                (homography, cells, realigned) = (refined, again, true);
+            // In a top view the mark is a similarity of its reference: a similarity hit is
+            // realigned as one at the coarse level, and a skewed homography (a corner more than
+            // 3 px from the nearest similarity's) also from that similarity.
+            let top_view = matches!(space, DetectionSpace::TopView(_));
+            let first =
+                if top_view && hit.similarity { verify::Motion::Similarity } else { verify::Motion::Homography };
+            let nearest = (top_view && !hit.similarity)
+                .then(|| detect::SimilarityEstimator::nearest(&hit.homography, size_px.0, size_px.1))
+                .flatten()
+                .filter(|s| verify::corner_shift(&hit.homography, s, size_px).is_some_and(|d| d > 3.0))
+                .map(|s| (s, verify::Motion::Similarity));
+            let starts = [Some((hit.homography, first)), nearest];
+            for (start, motion) in starts.into_iter().flatten() {
+                let Some(refined) = verify::realign(appearance, &start, scene, gates.realign_max_shift_px, motion)
+                else {
+                    continue;
+                };
+                let again = compare(&refined);
+                if verify::judge(&again, |_| false, strict, min_agreeing).is_ok() {
+                    (homography, cells, realigned) = (refined, again, true);
+                    break;
+                }
             }
         }
         let image =
@@ -536,8 +560,8 @@ impl LabwareLocator {
         };
         details.insert("realigned".to_string(), if realigned { 1.0 } else { 0.0 });
         let judged = |hidden: &dyn Fn(&verify::Cell) -> bool| {
-            let allowance = if realigned { strict } else { gates.max_contradicting };
-            verify::judge(&cells, hidden, allowance).map(|a| {
+            let allowance = if realigned || weak { strict } else { gates.max_contradicting };
+            verify::judge(&cells, hidden, allowance, min_agreeing).map(|a| {
                 let mut d = details.clone();
                 d.insert("cells_agreeing".to_string(), a.agreeing as f64);
                 d.insert("cells_contradicting".to_string(), a.contradicting as f64);

@@ -18,11 +18,16 @@
 //! aligned once more on the pixels themselves ([`realign`]: Gauss–Newton on the homography and a
 //! gain and offset, Lucas & Kanade 1981 in Baker & Matthews' forward-additive form, first at
 //! quarter scale so that the basin reaches a dozen pixels, then at full scale) and compared
-//! again, and kept only if it then agrees twice as clearly (a look-alike "124" for mark 24 went from 8 contradicting cells of 24
-//! to 6 when realigned). The alignment moves the whole mark, 8 degrees of freedom for thousands
-//! of pixels, so a look-alike's different digit still disagrees after it: in the decoy condition
-//! (200 look-alike lids) realigned look-alikes kept 6–13 contradicting cells of 24, true marks
-//! 0–4.
+//! again, and kept only if it then agrees twice as clearly (a look-alike "124" for mark 24 went
+//! from 8 contradicting cells of 24 to 6 when realigned). The alignment moves the whole mark, 8
+//! degrees of freedom for thousands of pixels, so a look-alike's different digit still
+//! disagrees after it: in the decoy condition (200 look-alike lids) realigned look-alikes kept
+//! 6–13 contradicting cells of 24, true marks 0–4.
+//!
+//! In a top view, where a mark is a similarity of its reference, the coarse level of a
+//! similarity hit moves it as a similarity ([`Motion::Similarity`]; with all 8 parameters a
+//! blurred, washed-out mark folded onto flat scene), and a skewed homography is realigned from
+//! its nearest similarity as well.
 
 use super::catalog::TaughtMark;
 use super::detect::Rejection;
@@ -77,11 +82,13 @@ pub(crate) struct Appearance {
 
 /// Judges the cells: a contradicting cell beside a covered one, or one for which `hidden` says
 /// something stands in front of the mark, is excused; more than `max_contradicting` of the
-/// cells with evidence contradicting rejects the hit.
+/// cells with evidence contradicting rejects the hit, and so do fewer than `min_agreeing`
+/// agreeing cells.
 pub(crate) fn judge(
     cells: &[Cell],
     hidden: impl Fn(&Cell) -> bool,
     max_contradicting: f64,
+    min_agreeing: usize,
 ) -> Result<Appearance, Rejection> {
     let count = |v: CellVerdict| cells.iter().filter(|c| c.verdict == v).count();
     let covered: Vec<&Cell> = cells.iter().filter(|c| c.verdict == CellVerdict::Covered).collect();
@@ -116,6 +123,9 @@ pub(crate) fn judge(
             hidden: hidden_cells,
             max_fraction: max_contradicting,
         });
+    }
+    if appearance.agreeing < min_agreeing {
+        return Err(Rejection::TooFewAgreeing { agreeing: appearance.agreeing, needed: min_agreeing });
     }
     Ok(appearance)
 }
@@ -229,6 +239,7 @@ fn align_photometric(
     homography: &Homography,
     scene: &GrayImage,
     stride: u32,
+    motion: Motion,
 ) -> Option<Homography> {
     let [w, h] = reference.size_px.map(f64::from);
     let normalize = Matrix3::new(2.0 / w, 0.0, -1.0, 0.0, 2.0 / h, -1.0, 0.0, 0.0, 1.0);
@@ -289,6 +300,8 @@ fn align_photometric(
         })?,
     );
     let initial = cost(&p, ab, None)?;
+    let min_gain = ab[0];
+    let (basis, free) = warp_basis(motion, w / h);
     let mut current = initial;
     let mut damping = 1e-3;
     for _ in 0..ALIGN_ITERATIONS {
@@ -296,17 +309,19 @@ fn align_photometric(
         cost(&p, ab, Some((&mut jtj, &mut jtr)))?;
         let mut improved = false;
         while damping < 1e6 {
-            let mut a = jtj;
+            let mut a = basis.transpose() * jtj * basis;
             for i in 0..10 {
-                a[(i, i)] *= 1.0 + damping;
+                a[(i, i)] = if free[i] { a[(i, i)] * (1.0 + damping) } else { 1.0 };
             }
-            let Some(step) = a.cholesky().map(|c| c.solve(&(-jtr))) else {
+            let Some(step) = a.cholesky().map(|c| basis * c.solve(&(-(basis.transpose() * jtr)))) else {
                 damping *= 10.0;
                 continue;
             };
             let trial_p = p + step.fixed_rows::<8>(0);
             let trial_ab = [ab[0] + step[8], ab[1] + step[9]];
-            match cost(&trial_p, trial_ab, None) {
+            // A gain falling below half its start is the warp collapsing onto flat scene, not
+            // the mark lining up (misalignment only lowers the fitted gain).
+            match cost(&trial_p, trial_ab, None).filter(|_| trial_ab[0] >= 0.5 * min_gain) {
                 Some(c) if c < current => {
                     let relative_drop = (current - c) / current;
                     (p, ab, current) = (trial_p, trial_ab, c);
@@ -327,6 +342,33 @@ fn align_photometric(
     Homography::from_matrix(warp(&p) * normalize)
 }
 
+/// The corrections [`align_photometric`] may make to its start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Motion {
+    /// Any homography.
+    Homography,
+    /// Scale, rotation and shift about the mark's centre: a mark in a top view lies parallel to
+    /// it, and on a blurred coarse level the full 8 parameters can fold the mark onto flat scene.
+    Similarity,
+}
+
+/// The map from the solved parameters to the 10 of the normal equations (8 warp, gain,
+/// offset), and which of the solved ones are used. The warp's update `I + P` acts on
+/// reference coordinates normalized by the mark's size, so a similarity of pixels is
+/// `P = [[s, −θ/aspect, tx], [θ·aspect, s, ty], [0, 0]]`, `aspect = w / h`.
+fn warp_basis(motion: Motion, aspect: f64) -> (SMatrix<f64, 10, 10>, [bool; 10]) {
+    match motion {
+        Motion::Homography => (SMatrix::identity(), [true; 10]),
+        Motion::Similarity => {
+            let mut b = SMatrix::<f64, 10, 10>::zeros();
+            (b[(0, 0)], b[(4, 0)]) = (1.0, 1.0);
+            (b[(1, 1)], b[(3, 1)]) = (-1.0 / aspect, aspect);
+            (b[(2, 2)], b[(5, 3)], b[(8, 4)], b[(9, 5)]) = (1.0, 1.0, 1.0, 1.0);
+            (b, [true, true, true, true, true, true, false, false, false, false])
+        }
+    }
+}
+
 /// Scale of the coarse level of [`realign`].
 const COARSE_FACTOR: u32 = 4;
 
@@ -343,13 +385,24 @@ pub(crate) fn realign(
     homography: &Homography,
     scene: &GrayImage,
     max_corner_shift_px: f64,
+    coarse_motion: Motion,
 ) -> Option<Homography> {
     let [w, h] = reference.size_px.map(f64::from);
     let corners = [[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]].map(|[x, y]| Point2::new(x, y));
-    let start = coarse_alignment(reference, homography, scene, &corners, max_corner_shift_px).unwrap_or(*homography);
-    let refined = align_photometric(reference, &start, scene, ALIGN_STRIDE)?;
-    let moved = corners.iter().map(|c| Some((refined.project(*c)? - homography.project(*c)?).norm()));
-    moved.collect::<Option<Vec<f64>>>()?.iter().all(|&d| d <= max_corner_shift_px).then_some(refined)
+    let start = coarse_alignment(reference, homography, scene, &corners, max_corner_shift_px, coarse_motion)
+        .unwrap_or(*homography);
+    let refined = align_photometric(reference, &start, scene, ALIGN_STRIDE, Motion::Homography)?;
+    (corner_shift(homography, &refined, (w, h))? <= max_corner_shift_px).then_some(refined)
+}
+
+/// How far apart `a` and `b` put the corners of a `size` mark at most, pixels.
+pub(crate) fn corner_shift(a: &Homography, b: &Homography, size: (f64, f64)) -> Option<f64> {
+    let (w, h) = size;
+    [[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]]
+        .map(|[x, y]| Point2::new(x, y))
+        .iter()
+        .map(|c| Some((a.project(*c)? - b.project(*c)?).norm()))
+        .try_fold(0.0, |m: f64, d| Some(m.max(d?)))
 }
 
 /// The coarse level of [`realign`], mapped back to full scale. A coarse pixel `c` of the
@@ -362,6 +415,7 @@ fn coarse_alignment(
     scene: &GrayImage,
     corners: &[Point2<f64>; 4],
     margin_px: f64,
+    motion: Motion,
 ) -> Option<Homography> {
     let k = COARSE_FACTOR;
     let coarse_reference = reference.coarse(k)?;
@@ -391,7 +445,7 @@ fn coarse_alignment(
     let scene_up = Matrix3::new(kf, 0.0, half + f64::from(x0), 0.0, kf, half + f64::from(y0), 0.0, 0.0, 1.0);
     let scene_down = scene_up.try_inverse()?;
     let coarse = Homography::from_matrix(scene_down * homography.matrix * reference_up)?;
-    let aligned = align_photometric(&coarse_reference, &coarse, &patch, 1)?;
+    let aligned = align_photometric(&coarse_reference, &coarse, &patch, 1, motion)?;
     Homography::from_matrix(scene_up * aligned.matrix * reference_up.try_inverse()?)
 }
 
@@ -512,10 +566,10 @@ mod tests {
         )
         .expect("start");
         assert!((3.0..6.0).contains(&error(&start)), "start error {}", error(&start));
-        let aligned = realign(&reference, &start, &scene, 8.0).expect("aligned");
+        let aligned = realign(&reference, &start, &scene, 8.0, Motion::Homography).expect("aligned");
         assert!(error(&aligned) < 0.3, "aligned error {} px", error(&aligned));
         // A correction beyond the bound is refused.
-        assert!(realign(&reference, &start, &scene, 1.0).is_none());
+        assert!(realign(&reference, &start, &scene, 1.0, Motion::Homography).is_none());
     }
 
     /// A binary mark like the red path's (a thin border, blocks in its top half) whose start
@@ -548,12 +602,64 @@ mod tests {
         let start = Homography::from_matrix(truth.matrix * Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.12, 0.0, 0.0, 0.0, 1.0))
             .expect("start");
         assert!((10.0..14.0).contains(&error(&start)), "start error {}", error(&start));
-        let fine_only =
-            align_photometric(&reference, &start, &scene, ALIGN_STRIDE).map_or(f64::INFINITY, |a| error(&a));
+        let fine_only = align_photometric(&reference, &start, &scene, ALIGN_STRIDE, Motion::Homography)
+            .map_or(f64::INFINITY, |a| error(&a));
         assert!(fine_only > 2.0, "full scale alone reached {fine_only} px");
         // The scene's edges are whole pixels (binary, unsmoothed): about a pixel at the corners.
-        let aligned = realign(&reference, &start, &scene, 24.0).expect("aligned");
+        let aligned = realign(&reference, &start, &scene, 24.0, Motion::Homography).expect("aligned");
         assert!(error(&aligned) < 1.5, "aligned error {} px", error(&aligned));
-        assert!(realign(&reference, &start, &scene, 8.0).is_none());
+        assert!(realign(&reference, &start, &scene, 8.0, Motion::Homography).is_none());
+    }
+
+    /// Under `Motion::Similarity` the correction stays a similarity of pixels: a textured mark
+    /// placed by a similarity is recovered from a start 3–5 px off, and the result has no
+    /// perspective or shear (fails with the rotation column's aspect factors swapped).
+    #[test]
+    fn similarity_motion_recovers_a_similarity_and_stays_one() {
+        let (w, h) = (120u32, 80u32);
+        let reference = SmoothedReference {
+            size_px: [w, h],
+            values: (0..w * h).map(|i| texture(f64::from(i % w) + 0.5, f64::from(i / w) + 0.5)).collect(),
+        };
+        let similarity = |scale: f64, degrees: f64, tx: f64, ty: f64| {
+            let (s, c) = degrees.to_radians().sin_cos();
+            Homography::from_matrix(Matrix3::new(scale * c, -scale * s, tx, scale * s, scale * c, ty, 0.0, 0.0, 1.0))
+                .expect("similarity")
+        };
+        let truth = similarity(1.15, 6.0, 70.0, 40.0);
+        let inverse = Homography::from_matrix(truth.matrix.try_inverse().expect("invertible")).expect("inverse");
+        let scene = GrayImage::from_fn(300, 220, |u, v| {
+            let p = inverse.project(Point2::new(f64::from(u), f64::from(v))).expect("finite");
+            image::Luma([(0.9 * texture(p.x, p.y) + 10.0).round().clamp(0.0, 255.0) as u8])
+        });
+        let start = similarity(1.17, 7.2, 72.0, 38.5);
+        let size = (f64::from(w), f64::from(h));
+        let before = corner_shift(&start, &truth, size).expect("finite");
+        assert!((3.0..6.0).contains(&before), "start error {before}");
+        let aligned = align_photometric(&reference, &start, &scene, ALIGN_STRIDE, Motion::Similarity).expect("aligned");
+        let after = corner_shift(&aligned, &truth, size).expect("finite");
+        assert!(after < 0.3, "aligned error {after} px");
+        let m = aligned.matrix / aligned.matrix[(2, 2)];
+        assert!(m[(2, 0)].abs() < 1e-12 && m[(2, 1)].abs() < 1e-12, "perspective {m}");
+        assert!((m[(0, 0)] - m[(1, 1)]).abs() < 1e-9 && (m[(0, 1)] + m[(1, 0)]).abs() < 1e-9, "not a similarity {m}");
+    }
+
+    /// A weak hit needs agreeing cells, not only few contradicting ones: one agreeing cell among
+    /// covered ones passes the plain judgement and fails with half the grid required.
+    #[test]
+    fn judging_a_weak_hit_needs_half_the_cells_to_agree() {
+        let cells: Vec<Cell> = (0..24u32)
+            .map(|i| Cell {
+                centre: Point2::new(f64::from(i % 6), f64::from(i / 6)),
+                ncc: if i == 0 { 0.9 } else { 0.0 },
+                verdict: if i == 0 { CellVerdict::Agree } else { CellVerdict::Covered },
+                grid: [i % 6, i / 6],
+            })
+            .collect();
+        assert!(judge(&cells, |_| false, 0.125, 0).is_ok());
+        assert_eq!(
+            judge(&cells, |_| false, 0.125, 12).err(),
+            Some(Rejection::TooFewAgreeing { agreeing: 1, needed: 12 })
+        );
     }
 }
