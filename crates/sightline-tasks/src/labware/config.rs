@@ -304,8 +304,11 @@ impl LabwareConfig {
         if !(g.area_ratio[0] > 0.0 && g.area_ratio[1] > g.area_ratio[0]) {
             return Err(format!("gates.area_ratio {:?} must be 0 < min < max", g.area_ratio));
         }
-        if self.max_instances == 0 {
-            return Err("max_instances must be at least 1".to_string());
+        if g.min_similarity_inliers < 4 {
+            return Err(format!("gates.min_similarity_inliers {} must be at least 4", g.min_similarity_inliers));
+        }
+        if !(1..255).contains(&self.max_instances) {
+            return Err(format!("max_instances {} must be 1 to 254", self.max_instances));
         }
         if self.depth.window_radius_px > 10 {
             return Err(format!("depth.window_radius_px {} must be at most 10", self.depth.window_radius_px));

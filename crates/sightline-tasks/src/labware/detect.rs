@@ -16,7 +16,7 @@ use super::catalog::TaughtMark;
 use super::config::{GateConfig, LabwareConfig};
 use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
-use sightline_geometry::{Estimator, RansacError, RansacFit, ransac};
+use sightline_geometry::{Estimator, RansacConfig, RansacError, RansacFit, ransac};
 use sightline_vision::VisionError;
 use sightline_vision::features::Descriptor;
 use sightline_vision::features::Features;
@@ -294,9 +294,7 @@ pub(crate) fn search(
                 }
                 break;
             }
-            let mut ransac_config = config.ransac;
-            ransac_config.seed =
-                ransac_config.seed ^ (u64::from(mark.id) << 8) ^ ((mark.kind as u64) << 40) ^ instance as u64;
+            let ransac_config = RansacConfig { seed: ransac_seed(config, mark, instance as u64), ..config.ransac };
             let fit = match estimate_homography(&corr, &ransac_config, needed) {
                 Ok(fit) => fit,
                 Err(e) => {
@@ -356,8 +354,8 @@ pub(crate) fn search(
         // Top view, nothing found: a weak hit, a similarity from fewer inliers (module doc).
         let weak = config.gates.min_similarity_inliers;
         if result.hits.is_empty() && similarity_fallback && weak < needed && corr.len() >= weak {
-            let mut ransac_config = config.ransac;
-            ransac_config.seed = ransac_config.seed ^ (u64::from(mark.id) << 8) ^ ((mark.kind as u64) << 40) ^ 0x51;
+            // A stream of its own, apart from the instances' (at most 255 of them).
+            let ransac_config = RansacConfig { seed: ransac_seed(config, mark, 0xFF), ..config.ransac };
             if let Ok(sim) = ransac(&SimilarityEstimator, &corr, &ransac_config, weak) {
                 let candidate = Hit::new(mark, [k, 0], &corr, &sim, true);
                 if gate_2d(&candidate, &config.gates).is_ok() {
@@ -367,6 +365,11 @@ pub(crate) fn search(
         }
     }
     out
+}
+
+/// The RANSAC seed of a mark's search `stream` (its instance), from the configured one.
+fn ransac_seed(config: &LabwareConfig, mark: &TaughtMark, stream: u64) -> u64 {
+    config.ransac.seed ^ (u64::from(mark.id) << 8) ^ ((mark.kind as u64) << 40) ^ stream
 }
 
 impl Hit {

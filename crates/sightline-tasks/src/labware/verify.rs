@@ -140,23 +140,32 @@ const MIN_TEXTURE_STD: f64 = 6.0;
 pub(crate) struct SmoothedReference {
     size_px: [u32; 2],
     values: Vec<f64>,
+    /// The same at 1/[`COARSE_FACTOR`] scale, the coarse level of [`realign`]; `None` when that
+    /// would leave fewer than 8 pixels a side.
+    coarse: Option<Box<SmoothedReference>>,
 }
 
 impl SmoothedReference {
     pub fn new(mark: &TaughtMark) -> Self {
         let [w, h] = mark.size_px;
-        Self { size_px: mark.size_px, values: box3(&mark.appearance, w as usize, h as usize) }
+        Self::from_values(mark.size_px, box3(&mark.appearance, w as usize, h as usize))
     }
 
-    /// The reference at 1/`k` scale: means of `k`×`k` blocks, smoothed again over 3×3 (the
-    /// coarse level of [`realign`]). `None` when that leaves fewer than 8 pixels a side.
-    fn coarse(&self, k: u32) -> Option<Self> {
+    /// The reference of smoothed `values`, row by row, with its coarse level.
+    fn from_values(size_px: [u32; 2], values: Vec<f64>) -> Self {
+        let mut reference = Self { size_px, values, coarse: None };
+        reference.coarse = reference.downsampled(COARSE_FACTOR).map(Box::new);
+        reference
+    }
+
+    /// The reference at 1/`k` scale: means of `k`×`k` blocks, smoothed again over 3×3.
+    fn downsampled(&self, k: u32) -> Option<Self> {
         let [w, h] = self.size_px.map(|v| v / k);
         if w < 8 || h < 8 {
             return None;
         }
         let blocks = block_means([w, h], k, |x, y| self.values[(y * self.size_px[0] + x) as usize]);
-        Some(Self { size_px: [w, h], values: box3(&blocks, w as usize, h as usize) })
+        Some(Self { size_px: [w, h], values: box3(&blocks, w as usize, h as usize), coarse: None })
     }
 }
 
@@ -300,7 +309,6 @@ fn align_photometric(
         })?,
     );
     let initial = cost(&p, ab, None)?;
-    let min_gain = ab[0];
     let (basis, free) = warp_basis(motion, w / h);
     let mut current = initial;
     let mut damping = 1e-3;
@@ -319,9 +327,7 @@ fn align_photometric(
             };
             let trial_p = p + step.fixed_rows::<8>(0);
             let trial_ab = [ab[0] + step[8], ab[1] + step[9]];
-            // A gain falling below half its start is the warp collapsing onto flat scene, not
-            // the mark lining up (misalignment only lowers the fitted gain).
-            match cost(&trial_p, trial_ab, None).filter(|_| trial_ab[0] >= 0.5 * min_gain) {
+            match cost(&trial_p, trial_ab, None) {
                 Some(c) if c < current => {
                     let relative_drop = (current - c) / current;
                     (p, ab, current) = (trial_p, trial_ab, c);
@@ -418,7 +424,7 @@ fn coarse_alignment(
     motion: Motion,
 ) -> Option<Homography> {
     let k = COARSE_FACTOR;
-    let coarse_reference = reference.coarse(k)?;
+    let coarse_reference = reference.coarse.as_deref()?;
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for c in corners {
         let p = homography.project(*c)?;
@@ -445,7 +451,7 @@ fn coarse_alignment(
     let scene_up = Matrix3::new(kf, 0.0, half + f64::from(x0), 0.0, kf, half + f64::from(y0), 0.0, 0.0, 1.0);
     let scene_down = scene_up.try_inverse()?;
     let coarse = Homography::from_matrix(scene_down * homography.matrix * reference_up)?;
-    let aligned = align_photometric(&coarse_reference, &coarse, &patch, 1, motion)?;
+    let aligned = align_photometric(coarse_reference, &coarse, &patch, 1, motion)?;
     Homography::from_matrix(scene_up * aligned.matrix * reference_up.try_inverse()?)
 }
 
@@ -539,25 +545,38 @@ mod tests {
         128.0 + 60.0 * waves + 50.0 * blobs
     }
 
+    /// A 120 × 80 reference of [`texture`].
+    fn textured_reference() -> SmoothedReference {
+        let (w, h) = (120u32, 80u32);
+        SmoothedReference::from_values(
+            [w, h],
+            (0..w * h).map(|i| texture(f64::from(i % w) + 0.5, f64::from(i / w) + 0.5)).collect(),
+        )
+    }
+
+    /// A `width` × `height` scene of the mark under `truth`: each pixel is `value` at its
+    /// place in mark coordinates.
+    fn scene_under(truth: &Homography, width: u32, height: u32, value: impl Fn(f64, f64) -> u8) -> GrayImage {
+        let inverse = Homography::from_matrix(truth.matrix.try_inverse().expect("invertible")).expect("inverse");
+        GrayImage::from_fn(width, height, |u, v| {
+            let p = inverse.project(Point2::new(f64::from(u), f64::from(v))).expect("finite");
+            image::Luma([value(p.x, p.y)])
+        })
+    }
+
+    /// The 120 × 80 mark's largest corner error of `h` against `truth`, pixels.
+    fn corner_error(h: &Homography, truth: &Homography) -> f64 {
+        corner_shift(h, truth, (120.0, 80.0)).expect("finite")
+    }
+
     #[test]
     fn photometric_alignment_recovers_a_homography_several_pixels_off() {
-        let (w, h) = (120u32, 80u32);
-        let reference = SmoothedReference {
-            size_px: [w, h],
-            values: (0..w * h).map(|i| texture(f64::from(i % w) + 0.5, f64::from(i / w) + 0.5)).collect(),
-        };
+        let reference = textured_reference();
         // The scene: the mark under a perspective homography, 0.8 gain and +20 offset.
         let truth = Homography::from_matrix(Matrix3::new(1.3, 0.12, 60.0, -0.05, 1.2, 40.0, 0.0006, -0.0004, 1.0))
             .expect("homography");
-        let inverse = Homography::from_matrix(truth.matrix.try_inverse().expect("invertible")).expect("inverse");
-        let scene = GrayImage::from_fn(300, 200, |u, v| {
-            let p = inverse.project(Point2::new(f64::from(u), f64::from(v))).expect("finite");
-            image::Luma([(0.8 * texture(p.x, p.y) + 20.0).round().clamp(0.0, 255.0) as u8])
-        });
-        let corners = [[0.0, 0.0], [120.0, 0.0], [120.0, 80.0], [0.0, 80.0]].map(|[x, y]| Point2::new(x, y));
-        let error = |hm: &Homography| {
-            corners.iter().map(|c| (hm.project(*c).unwrap() - truth.project(*c).unwrap()).norm()).fold(0.0, f64::max)
-        };
+        let scene = scene_under(&truth, 300, 200, |x, y| (0.8 * texture(x, y) + 20.0).round().clamp(0.0, 255.0) as u8);
+        let error = |hm: &Homography| corner_error(hm, &truth);
         // Off by a shift, a scale and a perspective term: 3–5 px at the corners.
         let start = Homography::from_matrix(
             Matrix3::new(1.0, 0.0, 2.5, 0.0, 1.0, -1.5, 0.00001, 0.0, 1.0)
@@ -586,19 +605,14 @@ mod tests {
             border || blocks
         };
         let binary: Vec<u8> = (0..w * h).map(|i| if white(i % w, i / w) { 255 } else { 0 }).collect();
-        let reference = SmoothedReference { size_px: [w, h], values: box3(&binary, w as usize, h as usize) };
+        let reference = SmoothedReference::from_values([w, h], box3(&binary, w as usize, h as usize));
         let truth = Homography::from_matrix(Matrix3::new(1.2, 0.05, 50.0, -0.03, 1.15, 30.0, 0.0004, -0.0003, 1.0))
             .expect("homography");
-        let inverse = Homography::from_matrix(truth.matrix.try_inverse().expect("invertible")).expect("inverse");
-        let scene = GrayImage::from_fn(260, 180, |u, v| {
-            let p = inverse.project(Point2::new(f64::from(u), f64::from(v))).expect("finite");
-            let inside = p.x >= 0.0 && p.y >= 0.0 && p.x < f64::from(w) && p.y < f64::from(h);
-            image::Luma([if inside && white(p.x as u32, p.y as u32) { 255 } else { 0 }])
+        let scene = scene_under(&truth, 260, 180, |x, y| {
+            let inside = x >= 0.0 && y >= 0.0 && x < f64::from(w) && y < f64::from(h);
+            if inside && white(x as u32, y as u32) { 255 } else { 0 }
         });
-        let corners = [[0.0, 0.0], [120.0, 0.0], [120.0, 80.0], [0.0, 80.0]].map(|[x, y]| Point2::new(x, y));
-        let error = |hm: &Homography| {
-            corners.iter().map(|c| (hm.project(*c).unwrap() - truth.project(*c).unwrap()).norm()).fold(0.0, f64::max)
-        };
+        let error = |hm: &Homography| corner_error(hm, &truth);
         let start = Homography::from_matrix(truth.matrix * Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.12, 0.0, 0.0, 0.0, 1.0))
             .expect("start");
         assert!((10.0..14.0).contains(&error(&start)), "start error {}", error(&start));
@@ -616,28 +630,19 @@ mod tests {
     /// perspective or shear (fails with the rotation column's aspect factors swapped).
     #[test]
     fn similarity_motion_recovers_a_similarity_and_stays_one() {
-        let (w, h) = (120u32, 80u32);
-        let reference = SmoothedReference {
-            size_px: [w, h],
-            values: (0..w * h).map(|i| texture(f64::from(i % w) + 0.5, f64::from(i / w) + 0.5)).collect(),
-        };
+        let reference = textured_reference();
         let similarity = |scale: f64, degrees: f64, tx: f64, ty: f64| {
             let (s, c) = degrees.to_radians().sin_cos();
             Homography::from_matrix(Matrix3::new(scale * c, -scale * s, tx, scale * s, scale * c, ty, 0.0, 0.0, 1.0))
                 .expect("similarity")
         };
         let truth = similarity(1.15, 6.0, 70.0, 40.0);
-        let inverse = Homography::from_matrix(truth.matrix.try_inverse().expect("invertible")).expect("inverse");
-        let scene = GrayImage::from_fn(300, 220, |u, v| {
-            let p = inverse.project(Point2::new(f64::from(u), f64::from(v))).expect("finite");
-            image::Luma([(0.9 * texture(p.x, p.y) + 10.0).round().clamp(0.0, 255.0) as u8])
-        });
+        let scene = scene_under(&truth, 300, 220, |x, y| (0.9 * texture(x, y) + 10.0).round().clamp(0.0, 255.0) as u8);
         let start = similarity(1.17, 7.2, 72.0, 38.5);
-        let size = (f64::from(w), f64::from(h));
-        let before = corner_shift(&start, &truth, size).expect("finite");
+        let before = corner_error(&start, &truth);
         assert!((3.0..6.0).contains(&before), "start error {before}");
         let aligned = align_photometric(&reference, &start, &scene, ALIGN_STRIDE, Motion::Similarity).expect("aligned");
-        let after = corner_shift(&aligned, &truth, size).expect("finite");
+        let after = corner_error(&aligned, &truth);
         assert!(after < 0.3, "aligned error {after} px");
         let m = aligned.matrix / aligned.matrix[(2, 2)];
         assert!(m[(2, 0)].abs() < 1e-12 && m[(2, 1)].abs() < 1e-12, "perspective {m}");
