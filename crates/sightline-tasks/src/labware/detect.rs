@@ -6,8 +6,9 @@
 //! **Weak hits.** In a top view a mark lies parallel to the view, so it is a similarity of its
 //! reference (4 degrees of freedom, 2 points a sample) where the homography has 8 (4 points).
 //! When no homography gathers `min_inliers` (9), a similarity is tried with
-//! `min_similarity_inliers` (6): random matches line up with a 2-point model far less often than
-//! with a 4-point one. Under the paper's global equalization a washed-out lid keeps 5–8
+//! `min_similarity_inliers` (6), and its inliers need to span only half the `min_inlier_extent`
+//! (a 4-parameter model extrapolates from a compact cluster far better than an 8-parameter one):
+//! random matches line up with a 2-point model far less often than with a 4-point one. Under the paper's global equalization a washed-out lid keeps 5–8
 //! homography inliers (seed 2017, GS_HE_L at P1: 11 of 20 lost). A weak hit is not trusted on
 //! its inliers: the appearance comparison must then agree over at least half of the mark's
 //! cells and allow only half the contradicting cells (`LabwareLocator::localize`).
@@ -49,8 +50,8 @@ pub enum Rejection {
         /// Inliers needed.
         needed: usize,
     },
-    /// A weak hit (a similarity from fewer inliers than a homography needs) whose appearance
-    /// agrees over too few cells.
+    /// A weak hit (a similarity that passed on lower bars than a homography's) whose
+    /// appearance agrees over too few cells.
     TooFewAgreeing {
         /// Cells that agree.
         agreeing: usize,
@@ -166,7 +167,7 @@ impl fmt::Display for Rejection {
             }
             Rejection::TooFewAgreeing { agreeing, needed } => write!(
                 f,
-                "fitted from fewer inliers than a homography needs, so at least {needed} cells must agree; {agreeing} do"
+                "a weak hit (a similarity on lower bars than a homography's), so at least {needed} cells must agree; {agreeing} do"
             ),
             Rejection::Appearance { agreeing, contradicting, hidden, max_fraction } => write!(
                 f,
@@ -373,6 +374,14 @@ fn ransac_seed(config: &LabwareConfig, mark: &TaughtMark, stream: u64) -> u64 {
 }
 
 impl Hit {
+    /// A similarity that passed [`gate_2d`] only on the similarity's lower bars: fewer inliers,
+    /// or inliers spread over less of the mark, than a homography needs. Its appearance must
+    /// then speak for it (module doc).
+    pub fn is_weak(&self, gates: &GateConfig) -> bool {
+        let narrow = self.extent[0].min(self.extent[1]) < gates.min_inlier_extent;
+        self.similarity && (self.inliers < gates.min_inliers || narrow)
+    }
+
     /// The hit of `fit` (a homography, or a similarity when `similarity`) over the
     /// correspondences `corr` of `mark`, the `[searched index, instance]` given by `slot`.
     fn new(
@@ -483,6 +492,7 @@ fn inlier_extent(corr: &[Correspondence], inliers: &[usize], w: f64, h: f64) -> 
 /// The gates that need no depth.
 pub(crate) fn gate_2d(hit: &Hit, gates: &GateConfig) -> Result<(), Rejection> {
     let q = &hit.quad;
+    // A similarity may pass on lower bars than a homography (module doc: weak hits).
     let needed = if hit.similarity { gates.min_inliers.min(gates.min_similarity_inliers) } else { gates.min_inliers };
     if hit.inliers < needed {
         return Err(Rejection::TooFewInliers { found: hit.inliers, needed });
@@ -509,8 +519,9 @@ pub(crate) fn gate_2d(hit: &Hit, gates: &GateConfig) -> Result<(), Rejection> {
         return Err(Rejection::Skew { deg: q.max_skew_deg, max: gates.max_skew_deg });
     }
     let [ew, eh] = hit.extent;
-    if ew < gates.min_inlier_extent || eh < gates.min_inlier_extent {
-        return Err(Rejection::InlierExtent { width: ew, height: eh, min: gates.min_inlier_extent });
+    let min_extent = if hit.similarity { 0.5 * gates.min_inlier_extent } else { gates.min_inlier_extent };
+    if ew < min_extent || eh < min_extent {
+        return Err(Rejection::InlierExtent { width: ew, height: eh, min: min_extent });
     }
     Ok(())
 }

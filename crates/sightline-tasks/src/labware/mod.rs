@@ -494,9 +494,9 @@ impl LabwareLocator {
         // it was: cells hidden behind something nearer are excused further down.
         let strict = gates.max_contradicting / 2.0;
         let mut realigned = false;
-        // A similarity fit from fewer inliers than a homography needs (module `detect`) must
-        // look like its reference twice as clearly, over at least half of the mark.
-        let weak = hit.inliers < gates.min_inliers;
+        // A weak hit (module `detect`) must look like its reference twice as clearly, over at
+        // least half of the mark.
+        let weak = hit.is_weak(gates);
         let min_agreeing =
             if weak { (gates.appearance_grid[0] * gates.appearance_grid[1]).div_ceil(2) as usize } else { 0 };
         if gates.realign_max_shift_px > 0.0
