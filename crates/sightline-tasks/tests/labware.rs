@@ -234,3 +234,24 @@ fn a_washed_out_lid_is_found_as_a_weak_similarity_hit() {
     let report = LabwareLocator::new(catalog, strict).expect("locator").locate(&frame, &query).expect("locate");
     assert_eq!(report.targets[0].state, "not_found", "{:?}", report.targets[0]);
 }
+
+/// Look-alike lids that fooled the similarity fallback at the normal appearance allowance (6
+/// of 24 cells contradicting passed): seed 5 frame 32 and seed 11 frames 2 and 17, three
+/// decoys each. Every detection must be a mark of the ground truth, within 25 px of it.
+#[test]
+fn look_alike_lids_do_not_pass_as_similarities() {
+    for (seed, index) in [(5, 32), (11, 2), (11, 17)] {
+        let overrides = vec![("decoys".to_string(), "3".to_string())];
+        let (frame, gt) = render_cell(CellKind::Labware, seed, index, &overrides).expect("render");
+        let report = locator().locate(&frame, &TargetQuery::All).expect("locate");
+        for t in found(&report) {
+            let class = if t.kind == "labware" { "labware_mark" } else { "holder_mark" };
+            let c = t.centre_px.expect("centre");
+            let near = gt.iter().any(|g| {
+                let p = g.pixels_of_interest.get("mark_centre");
+                g.class == class && g.obj_id == t.id && p.is_some_and(|p| (c[0] - p[0]).hypot(c[1] - p[1]) < 25.0)
+            });
+            assert!(near, "seed {seed} frame {index}: false positive {}:{} at {c:?} ({})", t.kind, t.id, t.reason);
+        }
+    }
+}

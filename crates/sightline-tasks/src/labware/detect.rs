@@ -11,7 +11,11 @@
 //! random matches line up with a 2-point model far less often than with a 4-point one. Under the paper's global equalization a washed-out lid keeps 5–8
 //! homography inliers (seed 2017, GS_HE_L at P1: 11 of 20 lost). A weak hit is not trusted on
 //! its inliers: the appearance comparison must then agree over at least half of the mark's
-//! cells and allow only half the contradicting cells (`LabwareLocator::localize`).
+//! cells and allow only half the contradicting cells (`LabwareLocator::localize`). Every hit of
+//! that search is weak, however many inliers it has: at seed 7 a look-alike lid gave a
+//! 14-inlier similarity where no homography passed, and the normal allowance (6 of 24 cells
+//! contradicting) let it through. A similarity from the homography's own fallback (a partly
+//! hidden mark) is weak when it passes only on the lower bars.
 
 use super::catalog::TaughtMark;
 use super::config::{GateConfig, LabwareConfig};
@@ -197,6 +201,8 @@ pub(crate) struct Hit {
     pub extent: [f64; 2],
     /// The model is the similarity fallback, not the full homography.
     pub similarity: bool,
+    /// A weak hit (module doc): its appearance must speak for it.
+    pub weak: bool,
 }
 
 /// The outcome of the search for one mark: its hits and, when none, the best rejection.
@@ -319,7 +325,8 @@ pub(crate) fn search(
                 // Top view: the mark is a similarity of its reference; a partly hidden mark's
                 // homography can be ill-conditioned where the similarity is not.
                 if let Ok(sim) = ransac(&SimilarityEstimator, &corr, &ransac_config, needed) {
-                    let candidate = Hit::new(mark, [k, instance], &corr, &sim, true);
+                    let mut candidate = Hit::new(mark, [k, instance], &corr, &sim, true);
+                    candidate.weak = candidate.on_lower_bars(&config.gates);
                     if gate_2d(&candidate, &config.gates).is_ok() {
                         hit = candidate;
                         inliers = sim.inliers;
@@ -358,7 +365,8 @@ pub(crate) fn search(
             // A stream of its own, apart from the instances' (at most 255 of them).
             let ransac_config = RansacConfig { seed: ransac_seed(config, mark, 0xFF), ..config.ransac };
             if let Ok(sim) = ransac(&SimilarityEstimator, &corr, &ransac_config, weak) {
-                let candidate = Hit::new(mark, [k, 0], &corr, &sim, true);
+                // Weak whatever its inliers: the homography found none that passed.
+                let candidate = Hit { weak: true, ..Hit::new(mark, [k, 0], &corr, &sim, true) };
                 if gate_2d(&candidate, &config.gates).is_ok() {
                     result.hits.push(candidate);
                 }
@@ -374,10 +382,9 @@ fn ransac_seed(config: &LabwareConfig, mark: &TaughtMark, stream: u64) -> u64 {
 }
 
 impl Hit {
-    /// A similarity that passed [`gate_2d`] only on the similarity's lower bars: fewer inliers,
-    /// or inliers spread over less of the mark, than a homography needs. Its appearance must
-    /// then speak for it (module doc).
-    pub fn is_weak(&self, gates: &GateConfig) -> bool {
+    /// A similarity that passes [`gate_2d`] only on the similarity's lower bars: fewer inliers,
+    /// or inliers spread over less of the mark, than a homography needs.
+    fn on_lower_bars(&self, gates: &GateConfig) -> bool {
         let narrow = self.extent[0].min(self.extent[1]) < gates.min_inlier_extent;
         self.similarity && (self.inliers < gates.min_inliers || narrow)
     }
@@ -402,6 +409,7 @@ impl Hit {
             quad: fit.model.check_rectangle(w, h),
             extent: inlier_extent(corr, &fit.inliers, w, h),
             similarity,
+            weak: false,
         }
     }
 }
