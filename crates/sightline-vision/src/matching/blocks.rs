@@ -6,10 +6,13 @@
 //! Written with intrinsics because the compiler does not vectorize the scalar scan: its
 //! running minimum is a loop-carried dependency, and enabling `avx512vpopcntdq` on it gained
 //! nothing (BENCH_NOTES.md, "Hardware popcount"). The kernel is chosen at run time; CPUs
-//! without AVX-512 VPOPCNTDQ scan the same layout with scalar `popcnt`. Both give the answer
+//! with AVX-512BW but not VPOPCNTDQ count bits by nibble lookup in the same scan, and CPUs
+//! without AVX-512 scan the same layout with scalar `popcnt`. All give the answer
 //! of a linear scan exactly, ties going to the lowest index.
 
 use crate::features::Descriptor;
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::__m512i;
 
 const LANES: usize = 8;
 /// Eight descriptors, word-major.
@@ -49,6 +52,10 @@ impl DescriptorBlocks {
                 // all `#[target_feature(enable = "avx512f,avx512vpopcntdq")]` asks of the caller.
                 return unsafe { best_two_avx512(&self.blocks, self.len, q) };
             }
+            if std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512bw") {
+                // SAFETY: the CPU has AVX-512F and BW, checked on the line above.
+                return unsafe { best_two_avx512bw(&self.blocks, self.len, q) };
+            }
             if std::arch::is_x86_feature_detected!("popcnt") {
                 // SAFETY: the CPU has `popcnt`, checked on the line above.
                 return unsafe { best_two_popcnt(&self.blocks, self.len, q) };
@@ -83,46 +90,99 @@ fn best_two_popcnt(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32,
     best_two_scalar(blocks, len, q)
 }
 
-/// Eight distances per step; per lane a running best, second and the block of the best.
+/// Eight distances per step with AVX-512 VPOPCNTDQ: one `vpopcntq` per word.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vpopcntdq")]
 fn best_two_avx512(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
+    use std::arch::x86_64::{_mm512_add_epi64, _mm512_popcnt_epi64, _mm512_xor_si512};
+    let distances = |train: [__m512i; 4], query: &[__m512i; 4]| {
+        let word = |w: usize| _mm512_popcnt_epi64(_mm512_xor_si512(train[w], query[w]));
+        _mm512_add_epi64(_mm512_add_epi64(word(0), word(1)), _mm512_add_epi64(word(2), word(3)))
+    };
+    scan_blocks(blocks, len, q, distances)
+}
+
+/// The same with AVX-512BW alone (Skylake-SP and Cascade Lake have no VPOPCNTDQ): each byte
+/// counted by a 16-entry nibble table (`vpshufb`), the bytes of the four words added (at most
+/// 32 a byte) and summed per 64-bit lane by `vpsadbw` (Muła, Kurz & Lemire 2018).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw")]
+fn best_two_avx512bw(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
     use std::arch::x86_64::{
-        __m512i, _mm512_add_epi64, _mm512_cmplt_epu64_mask, _mm512_loadu_si512, _mm512_mask_blend_epi64,
-        _mm512_mask_set1_epi64, _mm512_max_epu64, _mm512_min_epu64, _mm512_popcnt_epi64, _mm512_set1_epi64,
-        _mm512_setzero_si512, _mm512_storeu_si512, _mm512_xor_si512,
+        _mm512_add_epi8, _mm512_and_si512, _mm512_sad_epu8, _mm512_set_epi8, _mm512_set1_epi8, _mm512_setzero_si512,
+        _mm512_shuffle_epi8, _mm512_srli_epi16, _mm512_xor_si512,
     };
-    let query = q.map(|w| _mm512_set1_epi64(w as i64));
-    let far = _mm512_set1_epi64(i64::from(u32::MAX));
-    let (mut best, mut second, mut block_of_best) = (far, far, _mm512_setzero_si512());
-    for (b, block) in blocks.iter().enumerate() {
-        // SAFETY: `block[w]` is 8 u64 = 64 bytes, the width of an unaligned 512-bit load.
-        let word = |w: usize| {
-            let train = unsafe { _mm512_loadu_si512(block[w].as_ptr().cast::<__m512i>()) };
-            _mm512_popcnt_epi64(_mm512_xor_si512(train, query[w]))
+    #[rustfmt::skip]
+    let table = _mm512_set_epi8(
+        4, 3, 3, 2, 3, 2, 2, 1, 3, 2, 2, 1, 2, 1, 1, 0, 4, 3, 3, 2, 3, 2, 2, 1, 3, 2, 2, 1, 2, 1, 1, 0,
+        4, 3, 3, 2, 3, 2, 2, 1, 3, 2, 2, 1, 2, 1, 1, 0, 4, 3, 3, 2, 3, 2, 2, 1, 3, 2, 2, 1, 2, 1, 1, 0,
+    );
+    let low_nibbles = _mm512_set1_epi8(0x0F);
+    let distances = |train: [__m512i; 4], query: &[__m512i; 4]| {
+        let byte_counts = |w: usize| {
+            let x = _mm512_xor_si512(train[w], query[w]);
+            let low = _mm512_shuffle_epi8(table, _mm512_and_si512(x, low_nibbles));
+            let high = _mm512_shuffle_epi8(table, _mm512_and_si512(_mm512_srli_epi16(x, 4), low_nibbles));
+            _mm512_add_epi8(low, high)
         };
-        let mut d = _mm512_add_epi64(_mm512_add_epi64(word(0), word(1)), _mm512_add_epi64(word(2), word(3)));
-        let valid = len - b * LANES;
-        if valid < LANES {
-            // The last block's empty lanes are never nearer than anything.
-            d = _mm512_mask_blend_epi64(((1u16 << valid) - 1) as u8, far, d);
-        }
-        let closer = _mm512_cmplt_epu64_mask(d, best);
-        second = _mm512_min_epu64(second, _mm512_max_epu64(best, d));
-        best = _mm512_min_epu64(best, d);
-        block_of_best = _mm512_mask_set1_epi64(block_of_best, closer, b as i64);
-    }
-    let lanes = |v: __m512i| {
-        let mut out = [0u64; LANES];
-        // SAFETY: `out` is 64 bytes, the width of an unaligned 512-bit store.
-        unsafe { _mm512_storeu_si512(out.as_mut_ptr().cast::<__m512i>(), v) };
-        out
+        let bytes = _mm512_add_epi8(
+            _mm512_add_epi8(byte_counts(0), byte_counts(1)),
+            _mm512_add_epi8(byte_counts(2), byte_counts(3)),
+        );
+        _mm512_sad_epu8(bytes, _mm512_setzero_si512())
     };
-    let (best, second, block_of_best) = (lanes(best), lanes(second), lanes(block_of_best));
-    let index = |lane: usize| block_of_best[lane] as usize * LANES + lane;
-    let winner = (0..LANES).min_by_key(|&lane| (best[lane], index(lane))).unwrap_or(0);
-    let runner_up = (0..LANES).filter(|&lane| lane != winner).map(|lane| best[lane]).fold(second[winner], u64::min);
-    (index(winner), best[winner] as u32, runner_up as u32)
+    scan_blocks(blocks, len, q, distances)
+}
+
+/// The nearest-two scan shared by the AVX-512 kernels, given how they measure a block's eight
+/// distances (one per 64-bit lane): per lane a running best, second and the block of the best.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn scan_blocks(
+    blocks: &[Block],
+    len: usize,
+    q: &Descriptor,
+    distances: impl Fn([__m512i; 4], &[__m512i; 4]) -> __m512i,
+) -> (usize, u32, u32) {
+    use std::arch::x86_64::{
+        _mm512_cmplt_epu64_mask, _mm512_loadu_si512, _mm512_mask_blend_epi64, _mm512_mask_set1_epi64, _mm512_max_epu64,
+        _mm512_min_epu64, _mm512_set1_epi64, _mm512_setzero_si512, _mm512_storeu_si512,
+    };
+    // SAFETY (every intrinsic below): the callers are compiled with AVX-512F, checked at run
+    // time in `best_two`; this function is always inlined into them.
+    unsafe {
+        let broadcast = |w: usize| _mm512_set1_epi64(q[w] as i64);
+        let query = [broadcast(0), broadcast(1), broadcast(2), broadcast(3)];
+        let far = _mm512_set1_epi64(i64::from(u32::MAX));
+        let (mut best, mut second, mut block_of_best) = (far, far, _mm512_setzero_si512());
+        for (b, block) in blocks.iter().enumerate() {
+            // `block[w]` is 8 u64 = 64 bytes, the width of an unaligned 512-bit load.
+            // Written out: `array::map` was not inlined here, a call per block.
+            let load = |w: usize| _mm512_loadu_si512(block[w].as_ptr().cast::<__m512i>());
+            let train = [load(0), load(1), load(2), load(3)];
+            let mut d = distances(train, &query);
+            let valid = len - b * LANES;
+            if valid < LANES {
+                // The last block's empty lanes are never nearer than anything.
+                d = _mm512_mask_blend_epi64(((1u16 << valid) - 1) as u8, far, d);
+            }
+            let closer = _mm512_cmplt_epu64_mask(d, best);
+            second = _mm512_min_epu64(second, _mm512_max_epu64(best, d));
+            best = _mm512_min_epu64(best, d);
+            block_of_best = _mm512_mask_set1_epi64(block_of_best, closer, b as i64);
+        }
+        let lanes = |v: __m512i| {
+            let mut out = [0u64; LANES];
+            // `out` is 64 bytes, the width of an unaligned 512-bit store.
+            _mm512_storeu_si512(out.as_mut_ptr().cast::<__m512i>(), v);
+            out
+        };
+        let (best, second, block_of_best) = (lanes(best), lanes(second), lanes(block_of_best));
+        let index = |lane: usize| block_of_best[lane] as usize * LANES + lane;
+        let winner = (0..LANES).min_by_key(|&lane| (best[lane], index(lane))).unwrap_or(0);
+        let runner_up = (0..LANES).filter(|&lane| lane != winner).map(|lane| best[lane]).fold(second[winner], u64::min);
+        (index(winner), best[winner] as u32, runner_up as u32)
+    }
 }
 
 #[cfg(test)]
@@ -161,6 +221,19 @@ mod tests {
             let blocks = DescriptorBlocks::new(&train);
             prop_assert_eq!(blocks.best_two(&q), linear(&q, &train));
             prop_assert_eq!(best_two_scalar(&blocks.blocks, blocks.len, &q), linear(&q, &train));
+            // Each kernel this CPU can run, not only the one `best_two` picks.
+            #[cfg(target_arch = "x86_64")]
+            {
+                let avx512 = std::arch::is_x86_feature_detected!("avx512f");
+                if avx512 && std::arch::is_x86_feature_detected!("avx512bw") {
+                    // SAFETY: AVX-512F and BW checked just above.
+                    prop_assert_eq!(unsafe { best_two_avx512bw(&blocks.blocks, blocks.len, &q) }, linear(&q, &train));
+                }
+                if avx512 && std::arch::is_x86_feature_detected!("avx512vpopcntdq") {
+                    // SAFETY: AVX-512F and VPOPCNTDQ checked just above.
+                    prop_assert_eq!(unsafe { best_two_avx512(&blocks.blocks, blocks.len, &q) }, linear(&q, &train));
+                }
+            }
         }
     }
 }
