@@ -147,7 +147,7 @@ impl Default for GateConfig {
     fn default() -> Self {
         Self {
             min_inliers: 9,
-            min_similarity_inliers: 6,
+            min_similarity_inliers: 5,
             area_ratio: [0.35, 2.5],
             max_aspect_error: 0.25,
             max_skew_deg: 15.0,

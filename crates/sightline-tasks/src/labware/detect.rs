@@ -6,7 +6,7 @@
 //! **Weak hits.** In a top view a mark lies parallel to the view, so it is a similarity of its
 //! reference (4 degrees of freedom, 2 points a sample) where the homography has 8 (4 points).
 //! When no homography gathers `min_inliers` (9), a similarity is tried with
-//! `min_similarity_inliers` (6), and its inliers need to span only half the `min_inlier_extent`
+//! `min_similarity_inliers` (5), and its inliers need to span only half the `min_inlier_extent`
 //! (a 4-parameter model extrapolates from a compact cluster far better than an 8-parameter one):
 //! random matches line up with a 2-point model far less often than with a 4-point one. Under the paper's global equalization a washed-out lid keeps 5–8
 //! homography inliers (seed 2017, GS_HE_L at P1: 11 of 20 lost). A weak hit is not trusted on
@@ -15,7 +15,10 @@
 //! that search is weak, however many inliers it has: at seed 7 a look-alike lid gave a
 //! 14-inlier similarity where no homography passed, and the normal allowance (6 of 24 cells
 //! contradicting) let it through. A similarity from the homography's own fallback (a partly
-//! hidden mark) is weak when it passes only on the lower bars.
+//! hidden mark) is weak when it passes only on the lower bars. 5 inliers, not 6, took seed 7's
+//! GS_HE_L lids from 96.9 to 99.4 % (20 trials) with 0 false positives in 40 decoy trials at
+//! each of six seeds; 4 let a look-alike through at seed 7 (before every similarity was judged
+//! strictly).
 
 use super::catalog::TaughtMark;
 use super::config::{GateConfig, LabwareConfig};
