@@ -15,10 +15,7 @@
 //! that search is weak, however many inliers it has: at seed 7 a look-alike lid gave a
 //! 14-inlier similarity where no homography passed, and the normal allowance (6 of 24 cells
 //! contradicting) let it through. A similarity from the homography's own fallback (a partly
-//! hidden mark) is weak when it passes only on the lower bars. 5 inliers, not 6, took seed 7's
-//! GS_HE_L lids from 96.9 to 99.4 % (20 trials) with 0 false positives in 40 decoy trials at
-//! each of six seeds; 4 let a look-alike through at seed 7 (before every similarity was judged
-//! strictly).
+//! hidden mark) is weak when it passes only on the lower bars. Why 5 inliers: BENCHMARKS.md.
 
 use super::catalog::TaughtMark;
 use super::config::{GateConfig, LabwareConfig};

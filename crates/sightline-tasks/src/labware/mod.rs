@@ -497,13 +497,10 @@ impl LabwareLocator {
         // A similarity hit must look like its reference twice as clearly too: at seeds 5 and 11
         // look-alike lids passed as similarities with 6 of 24 cells contradicting, the normal
         // limit. A weak one (module `detect`) must also agree over at least half of the mark.
-        let strict_hit = hit.similarity;
+        let allowance = if hit.similarity { strict } else { gates.max_contradicting };
         let min_agreeing =
             if hit.weak { (gates.appearance_grid[0] * gates.appearance_grid[1]).div_ceil(2) as usize } else { 0 };
-        if gates.realign_max_shift_px > 0.0
-            && verify::judge(&cells, |_| false, if strict_hit { strict } else { gates.max_contradicting }, min_agreeing)
-                .is_err()
-        {
+        if gates.realign_max_shift_px > 0.0 && verify::judge(&cells, |_| false, allowance, min_agreeing).is_err() {
             // In a top view the mark is a similarity of its reference: a similarity hit is
             // realigned as one at the coarse level, and a skewed homography (a corner more than
             // 3 px from the nearest similarity's) also from that similarity.
@@ -561,8 +558,7 @@ impl LabwareLocator {
         };
         details.insert("realigned".to_string(), if realigned { 1.0 } else { 0.0 });
         let judged = |hidden: &dyn Fn(&verify::Cell) -> bool| {
-            let allowance = if realigned || strict_hit { strict } else { gates.max_contradicting };
-            verify::judge(&cells, hidden, allowance, min_agreeing).map(|a| {
+            verify::judge(&cells, hidden, if realigned { strict } else { allowance }, min_agreeing).map(|a| {
                 let mut d = details.clone();
                 d.insert("cells_agreeing".to_string(), a.agreeing as f64);
                 d.insert("cells_contradicting".to_string(), a.contradicting as f64);
