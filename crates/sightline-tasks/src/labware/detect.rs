@@ -8,14 +8,15 @@
 //! When no homography gathers `min_inliers` (9), a similarity is tried with
 //! `min_similarity_inliers` (5), and its inliers need to span only half the `min_inlier_extent`
 //! (a 4-parameter model extrapolates from a compact cluster far better than an 8-parameter one):
-//! random matches line up with a 2-point model far less often than with a 4-point one. Under the paper's global equalization a washed-out lid keeps 5–8
-//! homography inliers (seed 2017, GS_HE_L at P1: 11 of 20 lost). A weak hit is not trusted on
-//! its inliers: the appearance comparison must then agree over at least half of the mark's
-//! cells and allow only half the contradicting cells (`LabwareLocator::localize`). Every hit of
-//! that search is weak, however many inliers it has: at seed 7 a look-alike lid gave a
-//! 14-inlier similarity where no homography passed, and the normal allowance (6 of 24 cells
-//! contradicting) let it through. A similarity from the homography's own fallback (a partly
-//! hidden mark) is weak when it passes only on the lower bars. Why 5 inliers: BENCHMARKS.md.
+//! random matches line up with a 2-point model far less often than with a 4-point one. Under
+//! the paper's global equalization a washed-out lid keeps 5–8 homography inliers (seed 2017,
+//! GS_HE_L at P1: 11 of 20 lost). A weak hit is not trusted on its inliers: the appearance
+//! comparison must then agree over at least half of the mark's cells and allow only half the
+//! contradicting cells (`LabwareLocator::localize`). Every hit of that search is weak, however
+//! many inliers it has: at seed 7 a look-alike lid gave a 14-inlier similarity where no
+//! homography passed, and the normal allowance (6 of 24 cells contradicting) let it through. A
+//! similarity from the homography's own fallback (a partly hidden mark) is weak when it passes
+//! only on the lower bars. Why 5 inliers: BENCHMARKS.md.
 
 use super::catalog::TaughtMark;
 use super::config::{GateConfig, LabwareConfig};
@@ -25,7 +26,7 @@ use sightline_geometry::{Estimator, RansacConfig, RansacError, RansacFit, ransac
 use sightline_vision::VisionError;
 use sightline_vision::features::Descriptor;
 use sightline_vision::features::Features;
-use sightline_vision::homography::{Correspondence, Homography, QuadCheck, estimate_homography};
+use sightline_vision::homography::{Correspondence, Homography, QuadCheck, estimate_homography, rectangle_corners};
 use sightline_vision::matching::{
     KeypointBound, Match, MatchConfig, OrientationIndex, match_by_orientation, match_descriptors,
 };
@@ -421,11 +422,10 @@ impl Hit {
 pub(crate) struct SimilarityEstimator;
 
 impl SimilarityEstimator {
-    /// The similarity nearest `homography` over the corners of a `w` × `h` mark: where a
+    /// The similarity nearest `homography` over the corners of a `size` (w, h) mark: where a
     /// top-view mark must lie (module doc of `verify`).
-    pub(crate) fn nearest(homography: &Homography, w: f64, h: f64) -> Option<Homography> {
-        let corners = [[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]].map(|[x, y]| Point2::new(x, y));
-        let pairs: Vec<Correspondence> = corners
+    pub(crate) fn nearest(homography: &Homography, size: (f64, f64)) -> Option<Homography> {
+        let pairs: Vec<Correspondence> = rectangle_corners(size.0, size.1)
             .iter()
             .map(|&src| Some(Correspondence { src, dst: homography.project(src)? }))
             .collect::<Option<_>>()?;

@@ -508,7 +508,7 @@ impl LabwareLocator {
             let first =
                 if top_view && hit.similarity { verify::Motion::Similarity } else { verify::Motion::Homography };
             let nearest = (top_view && !hit.similarity)
-                .then(|| detect::SimilarityEstimator::nearest(&hit.homography, size_px.0, size_px.1))
+                .then(|| detect::SimilarityEstimator::nearest(&hit.homography, size_px))
                 .flatten()
                 .filter(|s| verify::corner_shift(&hit.homography, s, size_px).is_some_and(|d| d > 3.0))
                 .map(|s| (s, verify::Motion::Similarity));

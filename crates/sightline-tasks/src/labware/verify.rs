@@ -33,7 +33,7 @@ use super::catalog::TaughtMark;
 use super::detect::Rejection;
 use image::GrayImage;
 use nalgebra::{Matrix3, Point2, SMatrix, SVector};
-use sightline_vision::homography::Homography;
+use sightline_vision::homography::{Homography, rectangle_corners};
 
 /// What one cell of the mark says.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -393,19 +393,16 @@ pub(crate) fn realign(
     max_corner_shift_px: f64,
     coarse_motion: Motion,
 ) -> Option<Homography> {
-    let [w, h] = reference.size_px.map(f64::from);
-    let corners = [[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]].map(|[x, y]| Point2::new(x, y));
-    let start = coarse_alignment(reference, homography, scene, &corners, max_corner_shift_px, coarse_motion)
-        .unwrap_or(*homography);
+    let start =
+        coarse_alignment(reference, homography, scene, max_corner_shift_px, coarse_motion).unwrap_or(*homography);
     let refined = align_photometric(reference, &start, scene, ALIGN_STRIDE, Motion::Homography)?;
+    let [w, h] = reference.size_px.map(f64::from);
     (corner_shift(homography, &refined, (w, h))? <= max_corner_shift_px).then_some(refined)
 }
 
 /// How far apart `a` and `b` put the corners of a `size` mark at most, pixels.
 pub(crate) fn corner_shift(a: &Homography, b: &Homography, size: (f64, f64)) -> Option<f64> {
-    let (w, h) = size;
-    [[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]]
-        .map(|[x, y]| Point2::new(x, y))
+    rectangle_corners(size.0, size.1)
         .iter()
         .map(|c| Some((a.project(*c)? - b.project(*c)?).norm()))
         .try_fold(0.0, |m: f64, d| Some(m.max(d?)))
@@ -419,15 +416,15 @@ fn coarse_alignment(
     reference: &SmoothedReference,
     homography: &Homography,
     scene: &GrayImage,
-    corners: &[Point2<f64>; 4],
     margin_px: f64,
     motion: Motion,
 ) -> Option<Homography> {
     let k = COARSE_FACTOR;
     let coarse_reference = reference.coarse.as_deref()?;
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for c in corners {
-        let p = homography.project(*c)?;
+    let [w, h] = reference.size_px.map(f64::from);
+    for c in rectangle_corners(w, h) {
+        let p = homography.project(c)?;
         (lo, hi) = ([lo[0].min(p.x), lo[1].min(p.y)], [hi[0].max(p.x), hi[1].max(p.y)]);
     }
     let (sw, sh) = scene.dimensions();
