@@ -255,3 +255,23 @@ fn look_alike_lids_do_not_pass_as_similarities() {
         }
     }
 }
+
+/// Under GS_HE_L the lid at P8 of seed 7's frame 1 gives a homography of 18 inliers, all on the
+/// left of the mark; it extrapolates the right edge 25 px short and 13 of 24 cells contradict,
+/// from there and from its nearest similarity alike. Realigned from the least-squares
+/// similarity of its inliers, it is found.
+#[test]
+fn a_homography_from_one_side_of_a_mark_is_realigned_from_its_inliers_similarity() {
+    let overrides = vec![("lighting".to_string(), "N_L".to_string())];
+    let (frame, gt) = render_cell(CellKind::Labware, 7, 1, &overrides).expect("render");
+    let g = gt.iter().find(|g| g.class == "labware_mark" && g.attributes["position"] == "P8").expect("lid at P8");
+    let query = TargetQuery::One { kind: "labware".into(), id: g.obj_id };
+    let config = LabwareConfig { preprocess: paper_chain("GS_HE").expect("chain"), ..LabwareConfig::default() };
+    let locator = LabwareLocator::new(default_catalog(&config, false).expect("catalog"), config).expect("locator");
+    let report = locator.locate(&frame, &query).expect("locate");
+    let err = error_mm(&report, "labware", g).unwrap_or_else(|| panic!("not found: {:?}", report.targets[0]));
+    assert!(err <= TOLERANCE_MM, "error {err:.2} mm");
+    let details = &report.targets[0].details;
+    assert_eq!((details["realigned"], details["similarity_model"]), (1.0, 0.0), "{details:?}");
+    assert!(details["cells_contradicting"] <= 3.0, "{details:?}");
+}

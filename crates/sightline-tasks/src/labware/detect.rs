@@ -204,6 +204,9 @@ pub(crate) struct Hit {
     pub similarity: bool,
     /// A weak hit (module doc): its appearance must speak for it.
     pub weak: bool,
+    /// For a homography hit, the least-squares similarity over its inliers: in a top view a
+    /// second start for the realignment when the homography extrapolates from a cluster.
+    pub inlier_similarity: Option<Homography>,
 }
 
 /// The outcome of the search for one mark: its hits and, when none, the best rejection.
@@ -411,6 +414,9 @@ impl Hit {
             extent: inlier_extent(corr, &fit.inliers, w, h),
             similarity,
             weak: false,
+            inlier_similarity: (!similarity)
+                .then(|| SimilarityEstimator::fit(&fit.inliers.iter().map(|&i| &corr[i]).collect::<Vec<_>>()))
+                .flatten(),
         }
     }
 }

@@ -503,7 +503,8 @@ impl LabwareLocator {
         if gates.realign_max_shift_px > 0.0 && verify::judge(&cells, |_| false, allowance, min_agreeing).is_err() {
             // In a top view the mark is a similarity of its reference: a similarity hit is
             // realigned as one at the coarse level, and a skewed homography (a corner more than
-            // 3 px from the nearest similarity's) also from that similarity.
+            // 3 px from the nearest similarity's) also from that similarity, then from its
+            // inliers' similarity.
             let top_view = matches!(space, DetectionSpace::TopView(_));
             let first =
                 if top_view && hit.similarity { verify::Motion::Similarity } else { verify::Motion::Homography };
@@ -512,7 +513,8 @@ impl LabwareLocator {
                 .flatten()
                 .filter(|s| verify::corner_shift(&hit.homography, s, size_px).is_some_and(|d| d > 3.0))
                 .map(|s| (s, verify::Motion::Similarity));
-            let starts = [Some((hit.homography, first)), nearest];
+            let from_inliers = hit.inlier_similarity.filter(|_| top_view).map(|s| (s, verify::Motion::Similarity));
+            let starts = [Some((hit.homography, first)), nearest, from_inliers];
             for (start, motion) in starts.into_iter().flatten() {
                 let Some(refined) = verify::realign(appearance, &start, scene, gates.realign_max_shift_px, motion)
                 else {

@@ -27,7 +27,10 @@
 //! In a top view, where a mark is a similarity of its reference, the coarse level of a
 //! similarity hit moves it as a similarity ([`Motion::Similarity`]; with all 8 parameters a
 //! blurred, washed-out mark folded onto flat scene), and a skewed homography is realigned from
-//! its nearest similarity as well.
+//! its nearest similarity as well, and last from the least-squares similarity of its inliers: a
+//! homography fitted to inliers bunched on one side of a mark extrapolates the other side
+//! (seed 7, GS_HE_L, mark 15 at P8: 18 inliers on "DWELL" and the left texture, the right edge
+//! 25 px short, 13 of 24 cells contradicting; from its inliers' similarity, 2).
 
 use super::catalog::TaughtMark;
 use super::detect::Rejection;
