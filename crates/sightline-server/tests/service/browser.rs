@@ -4,11 +4,9 @@
 //!
 //! Needs Debian's `chromium` and `chromium-driver` (`SIGHTLINE_CHROMIUM`,
 //! `SIGHTLINE_CHROMEDRIVER` override the paths). Run with
-//! `cargo test -p sightline-server --test browser -- --ignored`.
+//! `cargo test -p sightline-server --test service browser -- --ignored`.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use serde_json::{Value, json};
 use std::net::SocketAddr;
 use std::process::{Child, Command, Stdio};

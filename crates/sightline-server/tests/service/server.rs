@@ -2,9 +2,7 @@
 //! concurrency with sequence-number matching, faults, auth, limits, the audit log, the
 //! dashboard's HTTP endpoints.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use sightline_server::{ServerConfig, ServerError, bench_clients};
 use std::time::Duration;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};

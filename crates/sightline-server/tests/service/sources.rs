@@ -1,8 +1,6 @@
 //! Frame sources over real scene folders: replay (looping and once) and a watched folder.
 
-mod common;
-
-use common::tiny_frame;
+use crate::common::tiny_frame;
 use sightline_geometry::DepthEncoding;
 use sightline_geometry::depth::DepthRange;
 use sightline_scene::SceneWriter;

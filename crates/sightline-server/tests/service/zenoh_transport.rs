@@ -1,10 +1,7 @@
 //! The Zenoh transport between two peers on loopback, multicast scouting off: the server
 //! listens on `tcp/127.0.0.1:<free port>`, the test's peer connects to it and listens nowhere.
-#![cfg(feature = "zenoh")]
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use sightline_server::{Server, ZenohConfig};
 use std::time::Duration;
 use tokio::time::{Instant, timeout};

@@ -1,0 +1,9 @@
+//! The service's integration tests, one test binary (each binary links the whole of tokio,
+//! axum and Zenoh again: BENCHMARKS.md, "CI").
+
+mod browser;
+mod common;
+mod server;
+mod sources;
+#[cfg(feature = "zenoh")]
+mod zenoh_transport;
