@@ -208,22 +208,38 @@ fn catalog_round_trip_and_corrupt_files() {
     assert!(err.to_string().contains("labware:5"), "{err}");
 }
 
+/// The lid at `position` in frame `index` of `seed` under the ceiling lamp, as the paper's
+/// GS_HE_L condition sees it: the frame, the lid's ground truth, the query for it, the GS_HE
+/// configuration and its catalog. Located, it must be found within the tolerance; the report
+/// is returned.
+fn locate_lid_under_the_lamp(
+    seed: u64,
+    index: usize,
+    position: &str,
+) -> (Frame, GtObject, LabwareConfig, Catalog, Report) {
+    let overrides = vec![("lighting".to_string(), "N_L".to_string())];
+    let (frame, gt) = render_cell(CellKind::Labware, seed, index, &overrides).expect("render");
+    let g = gt.into_iter().find(|g| g.class == "labware_mark" && g.attributes["position"] == position).expect("lid");
+    let config = LabwareConfig { preprocess: paper_chain("GS_HE").expect("chain"), ..LabwareConfig::default() };
+    let catalog = default_catalog(&config, false).expect("catalog");
+    let locator = LabwareLocator::new(catalog.clone(), config.clone()).expect("locator");
+    let report = locator.locate(&frame, &lid_query(&g)).expect("locate");
+    let err = error_mm(&report, "labware", &g).unwrap_or_else(|| panic!("not found: {:?}", report.targets[0]));
+    assert!(err <= TOLERANCE_MM, "seed {seed} frame {index} {position}: error {err:.2} mm");
+    (frame, g, config, catalog, report)
+}
+
+fn lid_query(g: &GtObject) -> TargetQuery {
+    TargetQuery::One { kind: "labware".into(), id: g.obj_id }
+}
+
 /// Under the paper's global equalization with the ceiling lamp (GS_HE_L), the lid at P1 of
 /// seed 2017's first frame keeps fewer homography inliers than the 9 needed. In the top view it
 /// is found as a weak hit, a similarity from fewer inliers that agrees with its reference over
 /// most of the mark; with weak hits disabled it is lost.
 #[test]
 fn a_washed_out_lid_is_found_as_a_weak_similarity_hit() {
-    let overrides = vec![("lighting".to_string(), "N_L".to_string())];
-    let (frame, gt) = render_cell(CellKind::Labware, 2017, 0, &overrides).expect("render");
-    let g = gt.iter().find(|g| g.class == "labware_mark" && g.attributes["position"] == "P1").expect("lid at P1");
-    let query = TargetQuery::One { kind: "labware".into(), id: g.obj_id };
-    let config = LabwareConfig { preprocess: paper_chain("GS_HE").expect("chain"), ..LabwareConfig::default() };
-    let catalog = default_catalog(&config, false).expect("catalog");
-    let locator = LabwareLocator::new(catalog.clone(), config.clone()).expect("locator");
-    let report = locator.locate(&frame, &query).expect("locate");
-    let err = error_mm(&report, "labware", g).unwrap_or_else(|| panic!("not found: {:?}", report.targets[0]));
-    assert!(err <= TOLERANCE_MM, "weak hit error {err:.2} mm");
+    let (frame, g, config, catalog, report) = locate_lid_under_the_lamp(2017, 0, "P1");
     let details = &report.targets[0].details;
     assert!(details["inliers"] < f64::from(config.gates.min_inliers as u32), "{details:?}");
     assert_eq!(details["similarity_model"], 1.0);
@@ -231,7 +247,8 @@ fn a_washed_out_lid_is_found_as_a_weak_similarity_hit() {
 
     let mut strict = config;
     strict.gates.min_similarity_inliers = strict.gates.min_inliers;
-    let report = LabwareLocator::new(catalog, strict).expect("locator").locate(&frame, &query).expect("locate");
+    let locator = LabwareLocator::new(catalog, strict).expect("locator");
+    let report = locator.locate(&frame, &lid_query(&g)).expect("locate");
     assert_eq!(report.targets[0].state, "not_found", "{:?}", report.targets[0]);
 }
 
@@ -262,15 +279,7 @@ fn look_alike_lids_do_not_pass_as_similarities() {
 /// similarity of its inliers, it is found.
 #[test]
 fn a_homography_from_one_side_of_a_mark_is_realigned_from_its_inliers_similarity() {
-    let overrides = vec![("lighting".to_string(), "N_L".to_string())];
-    let (frame, gt) = render_cell(CellKind::Labware, 7, 1, &overrides).expect("render");
-    let g = gt.iter().find(|g| g.class == "labware_mark" && g.attributes["position"] == "P8").expect("lid at P8");
-    let query = TargetQuery::One { kind: "labware".into(), id: g.obj_id };
-    let config = LabwareConfig { preprocess: paper_chain("GS_HE").expect("chain"), ..LabwareConfig::default() };
-    let locator = LabwareLocator::new(default_catalog(&config, false).expect("catalog"), config).expect("locator");
-    let report = locator.locate(&frame, &query).expect("locate");
-    let err = error_mm(&report, "labware", g).unwrap_or_else(|| panic!("not found: {:?}", report.targets[0]));
-    assert!(err <= TOLERANCE_MM, "error {err:.2} mm");
+    let (.., report) = locate_lid_under_the_lamp(7, 1, "P8");
     let details = &report.targets[0].details;
     assert_eq!((details["realigned"], details["similarity_model"]), (1.0, 0.0), "{details:?}");
     assert!(details["cells_contradicting"] <= 3.0, "{details:?}");
