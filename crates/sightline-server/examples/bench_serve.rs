@@ -9,9 +9,7 @@
 
 use sightline_geometry::{DepthImage, PinholeCamera, RigidTransform, Vector3};
 use sightline_scene::{CameraRig, Frame};
-use sightline_server::{
-    BenchResult, FnSource, FrameSource, Server, ServerConfig, SourceError, SourcePoll, bench_clients,
-};
+use sightline_server::{BenchResult, FnSource, FrameSource, Server, ServerConfig, StillFrame, bench_clients};
 use sightline_tasks::{Locator, Report, TargetQuery, TargetReport, TaskError};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -72,20 +70,6 @@ impl Locator for Synthetic {
     }
 }
 
-struct Still(Option<Frame>);
-
-impl FrameSource for Still {
-    fn describe(&self) -> String {
-        "one still frame".into()
-    }
-    fn period(&self) -> Duration {
-        Duration::from_millis(10)
-    }
-    fn poll_frame(&mut self) -> Result<SourcePoll, SourceError> {
-        Ok(self.0.take().map_or(SourcePoll::Finished, |f| SourcePoll::Frame(Box::new(f))))
-    }
-}
-
 fn arg(args: &[String], name: &str, default: u64) -> u64 {
     args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).and_then(|v| v.parse().ok()).unwrap_or(default)
 }
@@ -128,7 +112,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         period.as_millis()
     );
     let runs = [
-        ("cached frame", Box::new(Still(Some(frame(0)))) as Box<dyn FrameSource>),
+        ("cached frame", Box::new(StillFrame::new(frame(0))) as Box<dyn FrameSource>),
         ("fresh frames", Box::new(FnSource::new("stream", period, |i| Ok(frame(i)))) as Box<dyn FrameSource>),
     ];
     println!("| scenario | requests | errors | throughput (req/s) | p50 (ms) | p99 (ms) | max (ms) |");

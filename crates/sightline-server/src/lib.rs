@@ -37,7 +37,7 @@ mod zenoh_transport;
 pub use bench::{BenchResult, bench_clients};
 pub use error::ServerError;
 pub use protocol::{ErrorCode, Mode, ProtocolError, Reply, Request, format_reply, parse_request};
-pub use source::{DirectoryWatch, FnSource, FrameSource, SceneReplay, SourceError, SourcePoll};
+pub use source::{DirectoryWatch, FnSource, FrameSource, SceneReplay, SourceError, SourcePoll, StillFrame};
 #[cfg(feature = "zenoh")]
 pub use zenoh_transport::{DEFAULT_ZENOH_PORT, ZenohConfig};
 

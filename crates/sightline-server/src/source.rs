@@ -141,6 +141,32 @@ impl FrameSource for DirectoryWatch {
     }
 }
 
+/// One frame given once, then no more (a snapshot served as it is; a replay played once
+/// keeps it as the newest frame).
+#[derive(Debug)]
+pub struct StillFrame(Option<Frame>);
+
+impl StillFrame {
+    /// A source that gives `frame` on its first poll and is finished after it.
+    pub fn new(frame: Frame) -> Self {
+        Self(Some(frame))
+    }
+}
+
+impl FrameSource for StillFrame {
+    fn describe(&self) -> String {
+        "one still frame".into()
+    }
+
+    fn period(&self) -> Duration {
+        Duration::from_millis(5)
+    }
+
+    fn poll_frame(&mut self) -> Result<SourcePoll, SourceError> {
+        Ok(self.0.take().map_or(SourcePoll::Finished, |f| SourcePoll::Frame(Box::new(f))))
+    }
+}
+
 /// The closure behind an [`FnSource`].
 pub type FrameFn = Box<dyn FnMut(usize) -> Result<Frame, String> + Send>;
 

@@ -133,21 +133,6 @@ impl Locator for FakeLocator {
     }
 }
 
-/// A source that gives one frame, then no more.
-pub struct OneFrame(pub Option<Frame>);
-
-impl FrameSource for OneFrame {
-    fn describe(&self) -> String {
-        "one frame".into()
-    }
-    fn period(&self) -> Duration {
-        Duration::from_millis(5)
-    }
-    fn poll_frame(&mut self) -> Result<SourcePoll, SourceError> {
-        Ok(self.0.take().map_or(SourcePoll::Finished, |f| SourcePoll::Frame(Box::new(f))))
-    }
-}
-
 /// A source that never has a frame (a camera not started yet).
 pub struct NoFrames;
 

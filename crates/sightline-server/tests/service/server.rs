@@ -3,7 +3,7 @@
 //! dashboard's HTTP endpoints.
 
 use crate::common::*;
-use sightline_server::{ServerConfig, ServerError, bench_clients};
+use sightline_server::{ServerConfig, ServerError, StillFrame, bench_clients};
 use std::time::Duration;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
@@ -168,7 +168,7 @@ async fn sixty_four_clients_get_their_own_replies() {
 #[tokio::test]
 async fn one_locate_serves_every_client_on_the_same_frame() {
     let locator = FakeLocator::new(Duration::from_millis(30));
-    let server = start(config(), Box::new(OneFrame(Some(tiny_frame(5, true)))), locator.clone()).await;
+    let server = start(config(), Box::new(StillFrame::new(tiny_frame(5, true))), locator.clone()).await;
     let addr = server.tcp_addr();
     let mut c = Client::connect(addr).await;
     wait_for_frame(&mut c).await;
@@ -195,7 +195,7 @@ async fn one_locate_serves_every_client_on_the_same_frame() {
 #[tokio::test]
 async fn one_background_locate_answers_every_target_of_a_frame() {
     let locator = FakeLocator::new(Duration::from_millis(50));
-    let server = start(config(), Box::new(OneFrame(Some(tiny_frame(4, true)))), locator.clone()).await;
+    let server = start(config(), Box::new(StillFrame::new(tiny_frame(4, true))), locator.clone()).await;
     let addr = server.tcp_addr();
     let mut c = Client::connect(addr).await;
     wait_for_frame(&mut c).await;
@@ -234,7 +234,7 @@ async fn faults_are_answered_and_the_server_keeps_serving() {
 
     // A frame without depth: the application says why; GRASP refuses; a strict one errs.
     let server =
-        start(config(), Box::new(OneFrame(Some(tiny_frame(3, false)))), FakeLocator::new(Duration::ZERO)).await;
+        start(config(), Box::new(StillFrame::new(tiny_frame(3, false))), FakeLocator::new(Duration::ZERO)).await;
     let addr = server.tcp_addr();
     let mut c = Client::connect(addr).await;
     wait_for_frame(&mut c).await;
@@ -316,7 +316,7 @@ async fn the_audit_log_has_every_request_and_reply() {
     let dir = tempfile::tempdir().expect("temp dir");
     let path = dir.path().join("audit.jsonl");
     let config = ServerConfig { audit: Some(path.clone()), ..config() };
-    let server = start(config, Box::new(OneFrame(Some(tiny_frame(9, true)))), FakeLocator::new(Duration::ZERO)).await;
+    let server = start(config, Box::new(StillFrame::new(tiny_frame(9, true))), FakeLocator::new(Duration::ZERO)).await;
     let mut c = Client::connect(server.tcp_addr()).await;
     wait_for_frame(&mut c).await;
     let reply = c.ask("41 GRASP labware 2").await;
@@ -356,7 +356,8 @@ async fn http_get(addr: std::net::SocketAddr, path: &str) -> (String, Vec<u8>) {
 
 #[tokio::test]
 async fn the_dashboard_serves_page_state_and_picture() {
-    let server = start(config(), Box::new(OneFrame(Some(tiny_frame(2, true)))), FakeLocator::new(Duration::ZERO)).await;
+    let server =
+        start(config(), Box::new(StillFrame::new(tiny_frame(2, true))), FakeLocator::new(Duration::ZERO)).await;
     let http = server.http_addr().expect("dashboard runs");
     let (head, body) = http_get(http, "/").await;
     assert!(head.starts_with("HTTP/1.1 200"), "{head}");
@@ -381,7 +382,8 @@ async fn the_dashboard_serves_page_state_and_picture() {
 
 #[tokio::test]
 async fn the_bench_client_counts_replies() {
-    let server = start(config(), Box::new(OneFrame(Some(tiny_frame(1, true)))), FakeLocator::new(Duration::ZERO)).await;
+    let server =
+        start(config(), Box::new(StillFrame::new(tiny_frame(1, true))), FakeLocator::new(Duration::ZERO)).await;
     let mut c = Client::connect(server.tcp_addr()).await;
     wait_for_frame(&mut c).await;
     let result = bench_clients(server.tcp_addr(), 8, 25, Duration::from_secs(20), "LOCATE labware 1").await;
