@@ -236,7 +236,8 @@ fn lid_query(g: &GtObject) -> TargetQuery {
 /// Under the paper's global equalization with the ceiling lamp (GS_HE_L), the lid at P1 of
 /// seed 2017's first frame keeps fewer homography inliers than the 9 needed. In the top view it
 /// is found as a weak hit, a similarity from fewer inliers that agrees with its reference over
-/// most of the mark; with weak hits disabled it is lost.
+/// most of the mark. With weak similarity hits disabled it was lost; now the search on the
+/// shared print (module `detect`) finds it too, with 13 inliers partly shared.
 #[test]
 fn a_washed_out_lid_is_found_as_a_weak_similarity_hit() {
     let (frame, g, config, catalog, report) = locate_lid_under_the_lamp(2017, 0, "P1");
@@ -249,7 +250,37 @@ fn a_washed_out_lid_is_found_as_a_weak_similarity_hit() {
     strict.gates.min_similarity_inliers = strict.gates.min_inliers;
     let locator = LabwareLocator::new(catalog, strict).expect("locator");
     let report = locator.locate(&frame, &lid_query(&g)).expect("locate");
-    assert_eq!(report.targets[0].state, "not_found", "{:?}", report.targets[0]);
+    let details = &report.targets[0].details;
+    assert_eq!(report.targets[0].state, "found", "{:?}", report.targets[0]);
+    assert!(details["own_inliers"] < details["inliers"], "{details:?}");
+}
+
+/// Under GS_HE_L the lid at P1 of seed 2017's frame 14, mark 16, shows little but its number,
+/// and its digits are printed at the same places on other marks ("1" on marks 10–19, "6" on
+/// mark 6): the plain ratio test kept 10 of its matches and 4 inliers. Looking past the copies,
+/// it is found, partly on features it shares.
+#[test]
+fn a_lid_that_shows_only_print_it_shares_with_other_marks_is_found() {
+    let (.., report) = locate_lid_under_the_lamp(2017, 14, "P1");
+    let details = &report.targets[0].details;
+    assert!(details["own_inliers"] < details["inliers"], "{details:?}");
+}
+
+/// A mark asked for alone is not found on a look-alike that prints the same digits at the same
+/// places: mark 10, asked alone in seed 2017's frame 4, was found on mark 19 (a weak similarity
+/// of 6 inliers) while the overlap judgement saw only the marks asked; with shared features
+/// matched and that judgement so, it was also found on mark 18 in frames 3 and 6. Each lid not
+/// in the frame, asked alone, is not found.
+#[test]
+fn a_lid_asked_alone_is_not_found_on_a_look_alike() {
+    for index in [3, 4, 6] {
+        let (frame, gt) = render_cell(CellKind::Labware, 2017, index, &[]).expect("render");
+        for id in (1..=24).filter(|&id| !gt.iter().any(|g| g.class == "labware_mark" && g.obj_id == id)) {
+            let query = TargetQuery::One { kind: "labware".into(), id };
+            let report = locator().locate(&frame, &query).expect("locate");
+            assert!(found(&report).is_empty(), "frame {index}: labware:{id} found: {}", report.targets[0].reason);
+        }
+    }
 }
 
 /// Look-alike lids that fooled the similarity fallback at the normal appearance allowance (6

@@ -28,8 +28,12 @@ pub struct Match {
     pub train: usize,
     /// Hamming distance to the nearest train descriptor.
     pub distance: u32,
-    /// Hamming distance to the second nearest (257 when there is only one train descriptor).
+    /// Hamming distance to the second nearest (257 when there is only one train descriptor);
+    /// for a `shared` match, to the nearest of another group.
     pub second_distance: u32,
+    /// Passed only the grouped ratio test ([`OrientationIndex::with_groups`]): the train
+    /// descriptor is one of a feature's copies, and the plain test rejected the query.
+    pub shared: bool,
 }
 
 /// Parameters of [`match_descriptors`].
@@ -116,6 +120,10 @@ pub struct OrientationIndex {
     starts: Vec<usize>,
     /// Each bin's descriptors, for the scan.
     bins: Vec<DescriptorBlocks>,
+    /// The train descriptors in bin order (`descriptors[order[i]]`), for the grouped rescan.
+    by_bin: Vec<Descriptor>,
+    /// With [`OrientationIndex::with_groups`]: the copies of each.
+    groups: Option<Groups>,
 }
 
 impl OrientationIndex {
@@ -152,6 +160,8 @@ impl OrientationIndex {
             order: (0..descriptors.len()).collect(),
             starts: vec![0usize; levels * angle_bins + 1],
             bins: Vec::new(),
+            by_bin: Vec::new(),
+            groups: None,
         };
         let bins: Vec<usize> = keypoints.iter().map(|k| index.bin_of(k)).collect();
         index.order.sort_by_key(|&i| bins[i]);
@@ -163,7 +173,39 @@ impl OrientationIndex {
         }
         let sorted: Vec<Descriptor> = index.order.iter().map(|&i| descriptors[i]).collect();
         index.bins = index.starts.windows(2).map(|r| DescriptorBlocks::new(&sorted[r[0]..r[1]])).collect();
+        index.by_bin = sorted;
         Ok(index)
+    }
+
+    /// Gives each train descriptor a group (`groups[i]` for train `i`): copies of one feature
+    /// in several references. The ratio test then compares the nearest with the nearest of
+    /// another group, and a query that passes only so is matched to every descriptor of the
+    /// nearest's group that passes ([`match_by_orientation`]).
+    ///
+    /// Errors: [`VisionError::InvalidParameter`] for a length mismatch.
+    pub fn with_groups(mut self, groups: Vec<u32>) -> Result<Self, VisionError> {
+        if groups.len() != self.order.len() {
+            return Err(VisionError::InvalidParameter {
+                name: "groups",
+                value: groups.len() as f64,
+                reason: "need one group per train descriptor",
+            });
+        }
+        let of: Vec<u32> = self.order.iter().map(|&i| groups[i]).collect();
+        let mut members: Vec<usize> = (0..of.len()).collect();
+        members.sort_by_key(|&i| (of[i], i));
+        let mut range = vec![(0u32, 0u32); of.len()];
+        let mut start = 0;
+        while start < members.len() {
+            let group = of[members[start]];
+            let end = start + members[start..].iter().take_while(|&&i| of[i] == group).count();
+            for &i in &members[start..end] {
+                range[i] = (start as u32, end as u32);
+            }
+            start = end;
+        }
+        self.groups = Some(Groups { of, members, range });
+        Ok(self)
     }
 
     fn angle_bin(&self, angle: f32) -> usize {
@@ -182,16 +224,28 @@ impl OrientationIndex {
         self.level_base(k.level).unwrap_or(0) + self.angle_bin(k.angle)
     }
 
+    /// The bins a query at keypoint `k` meets: its own and its two neighbours (one bin when
+    /// there is only one), none when its level has no bins. No allocation: this runs once per
+    /// scene keypoint.
+    fn bins_near(&self, k: &KeyPoint) -> impl Iterator<Item = usize> {
+        let base = self.level_base(k.level);
+        let (n, own) = (self.angle_bins, self.angle_bin(k.angle));
+        let neighbours = [(own + n - 1) % n, own, (own + 1) % n];
+        let count = if base.is_none() {
+            0
+        } else if n == 1 {
+            1
+        } else {
+            3
+        };
+        neighbours.into_iter().take(count).map(move |a| base.unwrap_or(0) + a)
+    }
+
     /// Nearest and second-nearest train descriptor among those near keypoint `k`:
-    /// `(train index, best, second)`; `best` is `u32::MAX` when there is none.
+    /// `(bin-order index, best, second)`; `best` is `u32::MAX` when there is none.
     fn best_two(&self, q: &Descriptor, k: &KeyPoint) -> (usize, u32, u32) {
         let (mut best_i, mut best, mut second) = (0usize, u32::MAX, u32::MAX);
-        let Some(base) = self.level_base(k.level) else { return (0, best, second) };
-        let (n, own) = (self.angle_bins, self.angle_bin(k.angle));
-        // The own bin and its two neighbours (one bin when there is only one), no allocation:
-        // this runs once per scene keypoint.
-        let neighbours = [(own + n - 1) % n, own, (own + 1) % n];
-        for b in neighbours[..if n == 1 { 1 } else { 3 }].iter().map(|a| base + a) {
+        for b in self.bins_near(k) {
             if self.bins[b].len() == 0 {
                 continue;
             }
@@ -204,7 +258,68 @@ impl OrientationIndex {
                 second = second.min(d1);
             }
         }
-        (self.order.get(best_i).copied().unwrap_or(0), best, second)
+        (best_i, best, second)
+    }
+
+    /// The grouped ratio test for a query whose plain one failed on `second`: when a copy of
+    /// the nearest (bin-order index `nearest`) may be that second, the copies near `k` that are
+    /// nearer than `ratio` times the nearest descriptor of any other group, as matches of query
+    /// 0. Rare: most queries' second is no copy, and those cost a look at the copies alone.
+    fn group_passing(
+        &self,
+        q: &Descriptor,
+        k: &KeyPoint,
+        nearest: usize,
+        second: u32,
+        config: &MatchConfig,
+    ) -> Vec<Match> {
+        let (Some(groups), Some(ratio)) = (&self.groups, config.ratio) else { return Vec::new() };
+        let mut ranges = [0..0, 0..0, 0..0];
+        for (r, b) in ranges.iter_mut().zip(self.bins_near(k)) {
+            *r = self.starts[b]..self.starts[b + 1];
+        }
+        let near = |i: usize| ranges.iter().any(|r| r.contains(&i));
+        let copies = groups.of(nearest);
+        if !copies.iter().any(|&i| i != nearest && near(i) && hamming(q, &self.by_bin[i]) <= second) {
+            return Vec::new();
+        }
+        let group = groups.of[nearest];
+        let other = ranges
+            .iter()
+            .filter(|r| !r.is_empty())
+            .map(|r| blocks::nearest_outside(&self.by_bin[r.clone()], &groups.of[r.clone()], group, q))
+            .min();
+        let second = other.unwrap_or(257).min(257);
+        copies
+            .iter()
+            .filter(|&&i| near(i))
+            .filter_map(|&i| {
+                let distance = hamming(q, &self.by_bin[i]);
+                (distance <= config.max_distance && (distance as f32) < ratio * second as f32).then(|| Match {
+                    query: 0,
+                    train: self.order[i],
+                    distance,
+                    second_distance: second,
+                    shared: true,
+                })
+            })
+            .collect()
+    }
+}
+
+/// The groups of an [`OrientationIndex`], in bin-order indices: `members[range[i].0..range[i].1]`
+/// is the group of `i` (itself included), `of[i]` its id.
+#[derive(Debug, Clone)]
+struct Groups {
+    of: Vec<u32>,
+    members: Vec<usize>,
+    range: Vec<(u32, u32)>,
+}
+
+impl Groups {
+    fn of(&self, i: usize) -> &[usize] {
+        let (a, b) = self.range[i];
+        &self.members[a as usize..b as usize]
     }
 }
 
@@ -245,9 +360,16 @@ pub fn match_by_orientation(
         .par_iter()
         .zip(query_keypoints.par_iter())
         .enumerate()
-        .filter_map(|(qi, (q, k))| {
-            let (ti, best, second) = index.best_two(q, k);
-            accept(config, qi, ti, best, second)
+        .flat_map_iter(|(qi, (q, k))| {
+            let (i, best, second) = index.best_two(q, k);
+            let plain = accept(config, qi, index.order.get(i).copied().unwrap_or(0), best, second);
+            // Only where the plain test fails can the grouped one add (its second is farther).
+            let grouped = if plain.is_none() && best <= config.max_distance {
+                index.group_passing(q, k, i, second, config)
+            } else {
+                Vec::new()
+            };
+            plain.into_iter().chain(grouped.into_iter().map(move |m| Match { query: qi, ..m }))
         })
         .collect())
 }
@@ -273,7 +395,7 @@ fn accept(config: &MatchConfig, query: usize, train: usize, best: u32, second: u
     {
         return None;
     }
-    Some(Match { query, train, distance: best, second_distance: second })
+    Some(Match { query, train, distance: best, second_distance: second, shared: false })
 }
 
 #[cfg(test)]
@@ -338,6 +460,38 @@ mod tests {
         let zero = KeypointBound { max_rotation_rad: 0.0, same_level: false };
         assert!(OrientationIndex::new(&train, &train_keypoints, zero).is_err());
         assert!(match_by_orientation(&query, &query_keypoints[..3], &index, &config).is_err());
+    }
+
+    /// Train descriptors 0..300 random, 300..350 exact copies of `3k` (k < 50) in the same
+    /// group as their original: the plain ratio test rejects a query near a copied descriptor
+    /// (nearest and second at one distance), the grouped one matches it to both, and adds
+    /// nothing elsewhere.
+    #[test]
+    fn grouped_ratio_test_looks_past_copies() {
+        let mut train: Vec<Descriptor> = (0..300).map(desc).collect();
+        let copies: Vec<Descriptor> = (0..50).map(|k| train[3 * k]).collect();
+        train.extend(copies);
+        let groups: Vec<u32> = (0..350).map(|i| if i < 300 { i } else { 3 * (i - 300) } as u32).collect();
+        let keypoint = KeyPoint { x: 0.0, y: 0.0, angle: 0.5, response: 1.0, level: 0, size: 31.0 };
+        let keypoints = vec![keypoint; 350];
+        let bound = KeypointBound { max_rotation_rad: 30f32.to_radians(), same_level: true };
+        let plain = OrientationIndex::new(&train, &keypoints, bound).expect("index");
+        let grouped = plain.clone().with_groups(groups).expect("groups");
+        let query = perturbed_copies(&train, 3, 10, 7);
+        let config = MatchConfig::default();
+        let plain = match_by_orientation(&query, &keypoints[..100], &plain, &config).expect("match");
+        let grouped = match_by_orientation(&query, &keypoints[..100], &grouped, &config).expect("match");
+        assert_eq!(plain.len(), 50);
+        assert!(plain.iter().all(|m| m.query >= 50 && m.train == 3 * m.query));
+        assert!(plain.iter().all(|m| grouped.contains(m)), "the grouped test drops nothing");
+        for k in 0..50 {
+            let of_k: Vec<(usize, u32)> =
+                grouped.iter().filter(|m| m.query == k).map(|m| (m.train, m.distance)).collect();
+            assert_eq!(of_k, vec![(3 * k, 10), (300 + k, 10)], "query {k}");
+        }
+        assert_eq!(grouped.len(), 150);
+        let short = OrientationIndex::new(&train, &keypoints, bound).expect("index").with_groups(vec![0; 3]);
+        assert!(short.is_err());
     }
 
     #[test]

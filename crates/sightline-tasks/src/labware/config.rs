@@ -126,6 +126,9 @@ pub struct GateConfig {
     /// (module `detect`); such a weak hit must then agree with its reference over half the
     /// cells, with half the contradicting allowance. At or above `min_inliers`: never.
     pub min_similarity_inliers: usize,
+    /// Fewest inliers on features matched to the mark alone, not shared with look-alike marks
+    /// that print the same name or digits at the same place (module `detect`).
+    pub min_own_inliers: usize,
     /// Appearance verification (module `verify`): cells across and down the mark.
     pub appearance_grid: [u32; 2],
     /// A textured cell agrees when its normalized cross-correlation with the reference is at
@@ -148,6 +151,7 @@ impl Default for GateConfig {
         Self {
             min_inliers: 9,
             min_similarity_inliers: 5,
+            min_own_inliers: 3,
             area_ratio: [0.35, 2.5],
             max_aspect_error: 0.25,
             max_skew_deg: 15.0,

@@ -1,7 +1,19 @@
-//! Recognition: scene keypoints matched against the references of the marks searched (one
+//! Recognition: scene keypoints matched against the references of every taught mark (one
 //! ratio test over all of them), a seeded RANSAC homography per mark, then the acceptance
 //! gates. Several instances of a mark are found by removing an accepted instance's matches and
 //! searching again.
+//!
+//! **Shared print.** The marks of a catalog print their name, type and number digits at the
+//! same places ("PLATE" on marks 2, 10 and 18, a "1" on marks 10–19), so a scene feature there
+//! has near copies in several references, and the plain ratio test (nearest against second)
+//! rejects it. A lid washed out by the lamp keeps little else: mark 16 at P1 of seed 2017's
+//! frame 14 under GS_HE_L kept 10 matches and 4 inliers. The copies are grouped
+//! ([`ReferencePool`]) and the ratio test also looks past the nearest's group; such a shared
+//! match counts for every mark of the group that passes it. A mark is searched first on its
+//! plain matches alone, as if nothing were shared; only a mark not found so is searched again
+//! with the shared matches, and its hits are then weak. Shared matches are no mark's own
+//! evidence: a hit needs `min_own_inliers` inliers matched to that mark alone, and a
+//! consensus of shared features alone is set aside as a look-alike's while the search goes on.
 //!
 //! **Weak hits.** In a top view a mark lies parallel to the view, so it is a similarity of its
 //! reference (4 degrees of freedom, 2 points a sample) where the homography has 8 (4 points).
@@ -24,12 +36,12 @@ use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 use sightline_geometry::{Estimator, RansacConfig, RansacError, RansacFit, ransac};
 use sightline_vision::VisionError;
-use sightline_vision::features::Descriptor;
-use sightline_vision::features::Features;
+use sightline_vision::features::{Descriptor, Features, KeyPoint};
 use sightline_vision::homography::{Correspondence, Homography, QuadCheck, estimate_homography, rectangle_corners};
 use sightline_vision::matching::{
-    KeypointBound, Match, MatchConfig, OrientationIndex, match_by_orientation, match_descriptors,
+    KeypointBound, Match, MatchConfig, OrientationIndex, hamming, match_by_orientation, match_descriptors,
 };
+use std::collections::HashMap;
 use std::fmt;
 
 /// Why a candidate is not a detection. Every variant carries the numbers that decided.
@@ -61,6 +73,15 @@ pub enum Rejection {
         /// Cells that agree.
         agreeing: usize,
         /// Cells that must.
+        needed: usize,
+    },
+    /// Too few inliers are features matched to this mark alone: the rest are shared with its
+    /// look-alikes (the same name or digits printed at the same place), so the consensus is as
+    /// much theirs.
+    SharedPrint {
+        /// Inliers on this mark's own features.
+        own: usize,
+        /// Own inliers needed.
         needed: usize,
     },
     /// The projected mark is not a convex quadrilateral (or maps to infinity).
@@ -144,6 +165,10 @@ impl fmt::Display for Rejection {
             Rejection::TooFewInliers { found, needed } => {
                 write!(f, "{found} homography inliers, at least {needed} needed")
             }
+            Rejection::SharedPrint { own, needed } => write!(
+                f,
+                "{own} inliers on the mark's own features, at least {needed} needed (the rest are shared with look-alike marks)"
+            ),
             Rejection::NotConvex => write!(f, "projected mark is not a convex quadrilateral"),
             Rejection::Mirrored => write!(f, "projected mark is mirrored"),
             Rejection::Area { ratio, min, max } => {
@@ -189,7 +214,7 @@ impl fmt::Display for Rejection {
 /// A homography that passed the 2D gates.
 #[derive(Debug, Clone)]
 pub(crate) struct Hit {
-    /// Index of the mark in the searched list.
+    /// Index of the mark in the catalog.
     pub mark: usize,
     /// Instance number of this mark in the frame (0 first).
     pub instance: usize,
@@ -197,6 +222,9 @@ pub(crate) struct Hit {
     pub homography: Homography,
     pub tentative: usize,
     pub inliers: usize,
+    /// Inliers on features matched to this mark alone ([`ReferencePool`]): a consensus of
+    /// shared features is as much a look-alike's.
+    pub own_inliers: usize,
     pub iterations: usize,
     pub quad: QuadCheck,
     pub extent: [f64; 2],
@@ -216,9 +244,25 @@ pub(crate) struct MarkSearch {
     pub rejection: Option<(Rejection, usize)>,
 }
 
+/// Reference keypoints of one size, level and place (within [`PLACE_PX`]) whose descriptors
+/// are this close (Hamming bits) are one printed feature shared by several marks (module doc).
+/// Unrelated patches lie about 128 bits apart.
+const SHARED_DISTANCE: u32 = 64;
+
+/// Largest group of shared copies ([`shared_features`]).
+const MAX_COPIES: usize = 12;
+
+/// Keypoints this close in the reference (pixels, each axis) are at one place.
+const PLACE_PX: f32 = 1.5;
+
 /// Every taught reference descriptor in one list, built once per locator: `owner[i]` is the
 /// mark (catalog index) of descriptor `i`, `offsets[m]` where mark `m`'s descriptors start,
-/// and, under a rotation bound, an orientation index over them.
+/// and, under a rotation bound, an orientation index over them that knows the shared features:
+/// marks print their name, type and number digits at the same places, so that a feature there
+/// has near copies in several marks, and a plain ratio test over copies rejects every scene
+/// feature on the print (a washed-out lid keeps little else). The index's groups join the
+/// copies, its ratio test looks past them, and a match then counts for every mark of the
+/// group that passes, as evidence not its own ([`Hit::own_inliers`]).
 #[derive(Debug)]
 pub(crate) struct ReferencePool {
     descriptors: Vec<Descriptor>,
@@ -236,7 +280,14 @@ impl ReferencePool {
             owner.extend(std::iter::repeat_n(m, mark.descriptors.len()));
             keypoints.extend_from_slice(&mark.keypoints);
         }
-        let by_orientation = bound.map(|b| OrientationIndex::new(&descriptors, &keypoints, b)).transpose()?;
+        let by_orientation = match bound {
+            Some(b) => {
+                let size = |i: usize| marks[owner[i]].size_px;
+                let groups = shared_features(&descriptors, &keypoints, size);
+                Some(OrientationIndex::new(&descriptors, &keypoints, b)?.with_groups(groups)?)
+            }
+            None => None,
+        };
         Ok(Self { descriptors, owner, offsets, by_orientation })
     }
 
@@ -248,24 +299,71 @@ impl ReferencePool {
     }
 }
 
+/// The group of each reference descriptor: descriptors of references of one size (`size(i)`)
+/// at one level and place with descriptors within [`SHARED_DISTANCE`] share a group (joined
+/// transitively, union–find); a descriptor without copies is a group of its own.
+fn shared_features(descriptors: &[Descriptor], keypoints: &[KeyPoint], size: impl Fn(usize) -> [u32; 2]) -> Vec<u32> {
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    let mut parent: Vec<usize> = (0..descriptors.len()).collect();
+    // Buckets of PLACE_PX cells: copies lie in a cell or its neighbours.
+    let cell = |i: usize| {
+        let k = keypoints[i];
+        (size(i), k.level, (k.x / PLACE_PX).floor() as i64, (k.y / PLACE_PX).floor() as i64)
+    };
+    let mut buckets: HashMap<([u32; 2], u8, i64, i64), Vec<usize>> = HashMap::new();
+    for i in 0..descriptors.len() {
+        buckets.entry(cell(i)).or_default().push(i);
+    }
+    for i in 0..descriptors.len() {
+        let (sz, level, cx, cy) = cell(i);
+        for (dx, dy) in (-1..=1).flat_map(|dx| (-1..=1).map(move |dy| (dx, dy))) {
+            let Some(bucket) = buckets.get(&(sz, level, cx + dx, cy + dy)) else { continue };
+            for &j in bucket.iter().filter(|&&j| j > i) {
+                let (a, b) = (keypoints[i], keypoints[j]);
+                if (a.x - b.x).abs() <= PLACE_PX
+                    && (a.y - b.y).abs() <= PLACE_PX
+                    && hamming(&descriptors[i], &descriptors[j]) <= SHARED_DISTANCE
+                {
+                    let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
+                    parent[ri.max(rj)] = ri.min(rj);
+                }
+            }
+        }
+    }
+    let roots: Vec<usize> = (0..descriptors.len()).map(|i| root(&mut parent, i)).collect();
+    let mut size = vec![0usize; descriptors.len()];
+    for &r in &roots {
+        size[r] += 1;
+    }
+    // A feature copied more widely (the light frame every lid has) says nothing of which mark
+    // it is on, and crediting it to every mark would only feed each mark's RANSAC: such
+    // descriptors stay groups of their own.
+    roots.iter().enumerate().map(|(i, &r)| if size[r] > MAX_COPIES { i } else { r } as u32).collect()
+}
+
 /// Matches scene features against every mark of `pool` (the whole catalog) and runs RANSAC +
-/// gates for the marks `searched` (indices into `pool`); the result is in `searched`'s order.
+/// gates for each; the result is in `pool`'s order.
 ///
-/// The ratio test runs over the whole pool even when one mark is asked for: a scene feature
-/// that resembles another taught mark better is evidence for that mark, not for the one
-/// searched (without it, mark 3 asked alone was found on the "3" of mark 23).
+/// Every mark is searched even when one is asked for: a scene feature that resembles another
+/// taught mark better is evidence for that mark, not for the one asked (without it, mark 3
+/// asked alone was found on the "3" of mark 23), and a look-alike's stronger hit at the same
+/// place takes it by overlap (mark 10 asked alone was found on mark 19, which prints a "1" at
+/// the same place).
 pub(crate) fn search(
     pool: &[TaughtMark],
     references: &ReferencePool,
-    searched: &[usize],
     scene: &Features,
     config: &LabwareConfig,
     similarity_fallback: bool,
 ) -> Vec<MarkSearch> {
-    let needed = config.gates.min_inliers;
     let empty = || MarkSearch { hits: Vec::new(), rejection: None };
-    let mut out: Vec<MarkSearch> = searched.iter().map(|_| empty()).collect();
-    let (owner, offsets) = (&references.owner, &references.offsets);
+    let mut out: Vec<MarkSearch> = pool.iter().map(|_| empty()).collect();
     let matches = if references.descriptors.is_empty() || scene.is_empty() {
         Vec::new()
     } else {
@@ -279,101 +377,163 @@ pub(crate) fn search(
             }
         }
     };
-    // Position of each pool mark in `searched`, if searched.
-    let mut slot = vec![None; pool.len()];
-    for (k, &mi) in searched.iter().enumerate() {
-        slot[mi] = Some(k);
-    }
-    let mut per_mark: Vec<Vec<Correspondence>> = searched.iter().map(|_| Vec::new()).collect();
+    let (owner, offsets) = (&references.owner, &references.offsets);
+    // Each mark's correspondences, whether each is its own evidence or a shared feature's, and
+    // whether it passed the plain ratio test.
+    let mut per_mark: Vec<Vec<(Correspondence, bool, bool)>> = pool.iter().map(|_| Vec::new()).collect();
+    // A query credited to several marks (a shared feature) is no mark's own evidence.
+    let mut credited = vec![None; scene.len()];
+    let mut several = vec![false; scene.len()];
     for m in &matches {
         let mi = owner[m.train];
-        let Some(k) = slot[mi] else { continue };
+        several[m.query] |= credited[m.query].is_some_and(|c| c != mi);
+        credited[m.query] = Some(mi);
+    }
+    for m in &matches {
+        let mi = owner[m.train];
         let r = pool[mi].keypoints[m.train - offsets[mi]];
         let s = scene.keypoints[m.query];
-        per_mark[k].push(Correspondence {
+        let c = Correspondence {
             src: Point2::new(f64::from(r.x), f64::from(r.y)),
             dst: Point2::new(f64::from(s.x), f64::from(s.y)),
-        });
+        };
+        per_mark[mi].push((c, !several[m.query], !m.shared));
     }
-    for (k, (&mi, mut corr)) in searched.iter().zip(per_mark).enumerate() {
-        let mark = &pool[mi];
-        let result = &mut out[k];
-        for instance in 0..config.max_instances {
-            if corr.len() < needed {
-                if instance == 0 {
-                    result.rejection = Some((Rejection::TooFewMatches { found: corr.len(), needed }, 0));
+    for (k, (mark, matched)) in pool.iter().zip(per_mark).enumerate() {
+        // First the plain matches alone, as if nothing were shared; then, for a mark not found
+        // so, with the shared features too, every hit weak: it must look like its reference
+        // twice as clearly (`LabwareLocator::localize`). At seed 5 a decoy printing "123" gave
+        // mark 23 a 32-inlier hit on its "23" with 6 of 24 cells contradicting, the normal limit.
+        let plain: Vec<&(Correspondence, bool, bool)> = matched.iter().filter(|m| m.2).collect();
+        let first = search_mark(mark, k, plain.iter().map(|m| (m.0, m.1)).unzip(), config, similarity_fallback);
+        out[k] = if first.hits.is_empty() && plain.len() < matched.len() {
+            let mut second =
+                search_mark(mark, k, matched.iter().map(|m| (m.0, m.1)).unzip(), config, similarity_fallback);
+            for hit in &mut second.hits {
+                hit.weak = true;
+            }
+            if second.hits.is_empty() { first } else { second }
+        } else {
+            first
+        };
+    }
+    out
+}
+
+/// RANSAC and the gates for catalog mark `k` over its correspondences `corr` (`own[i]`:
+/// `corr[i]` is this mark's own evidence): up to `max_instances` hits, or the best rejection.
+fn search_mark(
+    mark: &TaughtMark,
+    k: usize,
+    (mut corr, mut own): (Vec<Correspondence>, Vec<bool>),
+    config: &LabwareConfig,
+    similarity_fallback: bool,
+) -> MarkSearch {
+    let needed = config.gates.min_inliers;
+    let mut out = MarkSearch { hits: Vec::new(), rejection: None };
+    let result = &mut out;
+    // A consensus on shared features alone is a look-alike's instance (or this mark's, hidden under
+    // it): its matches are set aside and the search goes on, at most `max_instances` times.
+    let (mut instance, mut attempt) = (0, 0);
+    while instance < config.max_instances && attempt < (2 * config.max_instances).min(254) {
+        let stream = attempt as u64;
+        attempt += 1;
+        if corr.len() < needed {
+            if result.hits.is_empty() && result.rejection.is_none() {
+                result.rejection = Some((Rejection::TooFewMatches { found: corr.len(), needed }, 0));
+            }
+            break;
+        }
+        // No consensus could hold enough of the mark's own features.
+        let own_left = own.iter().filter(|&&o| o).count();
+        if own_left < config.gates.min_own_inliers {
+            if result.hits.is_empty() && result.rejection.is_none() {
+                let rejection = Rejection::SharedPrint { own: own_left, needed: config.gates.min_own_inliers };
+                result.rejection = Some((rejection, 0));
+            }
+            break;
+        }
+        let ransac_config = RansacConfig { seed: ransac_seed(config, mark, stream), ..config.ransac };
+        let fit = match estimate_homography(&corr, &ransac_config, needed) {
+            Ok(fit) => fit,
+            Err(e) => {
+                if result.hits.is_empty() && result.rejection.is_none() {
+                    let found = match e {
+                        VisionError::Ransac(RansacError::TooFewInliers { found, .. }) => found,
+                        _ => 0,
+                    };
+                    result.rejection = Some((Rejection::TooFewInliers { found, needed }, found));
                 }
                 break;
             }
-            let ransac_config = RansacConfig { seed: ransac_seed(config, mark, instance as u64), ..config.ransac };
-            let fit = match estimate_homography(&corr, &ransac_config, needed) {
-                Ok(fit) => fit,
-                Err(e) => {
-                    if instance == 0 {
-                        let found = match e {
-                            VisionError::Ransac(RansacError::TooFewInliers { found, .. }) => found,
-                            _ => 0,
-                        };
-                        result.rejection = Some((Rejection::TooFewInliers { found, needed }, found));
-                    }
-                    break;
-                }
-            };
-            let mut hit = Hit::new(mark, [k, instance], &corr, &fit, false);
-            let mut inliers = fit.inliers;
-            let geometric = matches!(
-                gate_2d(&hit, &config.gates),
-                Err(Rejection::NotConvex | Rejection::Mirrored | Rejection::Aspect { .. } | Rejection::Skew { .. })
-            );
-            if geometric && similarity_fallback {
-                // Top view: the mark is a similarity of its reference; a partly hidden mark's
-                // homography can be ill-conditioned where the similarity is not.
-                if let Ok(sim) = ransac(&SimilarityEstimator, &corr, &ransac_config, needed) {
-                    let mut candidate = Hit::new(mark, [k, instance], &corr, &sim, true);
-                    candidate.weak = candidate.on_lower_bars(&config.gates);
-                    if gate_2d(&candidate, &config.gates).is_ok() {
-                        hit = candidate;
-                        inliers = sim.inliers;
-                    }
-                }
-            }
-            let quad = hit.quad;
-            match gate_2d(&hit, &config.gates) {
-                Ok(()) => {
-                    // Remove this instance's matches: its inliers and anything inside it.
-                    let polygon = quad.corners.map(|p| [p.x, p.y]);
-                    let mut keep = vec![true; corr.len()];
-                    for &i in &inliers {
-                        keep[i] = false;
-                    }
-                    let mut k = 0;
-                    corr.retain(|c| {
-                        let inside = point_in_polygon([c.dst.x, c.dst.y], &polygon);
-                        let kept = keep[k] && !inside;
-                        k += 1;
-                        kept
-                    });
-                    result.hits.push(hit);
-                }
-                Err(rejection) => {
-                    if result.hits.is_empty() {
-                        result.rejection = Some((rejection, hit.inliers));
-                    }
-                    break;
+        };
+        let mut hit = Hit::new(mark, [k, instance], &corr, &own, &fit, false);
+        let mut inliers = fit.inliers;
+        let geometric = matches!(
+            gate_2d(&hit, &config.gates),
+            Err(Rejection::NotConvex | Rejection::Mirrored | Rejection::Aspect { .. } | Rejection::Skew { .. })
+        );
+        if geometric && similarity_fallback {
+            // Top view: the mark is a similarity of its reference; a partly hidden mark's
+            // homography can be ill-conditioned where the similarity is not.
+            if let Ok(sim) = ransac(&SimilarityEstimator, &corr, &ransac_config, needed) {
+                let mut candidate = Hit::new(mark, [k, instance], &corr, &own, &sim, true);
+                candidate.weak = candidate.on_lower_bars(&config.gates);
+                if gate_2d(&candidate, &config.gates).is_ok() {
+                    hit = candidate;
+                    inliers = sim.inliers;
                 }
             }
         }
-        // Top view, nothing found: a weak hit, a similarity from fewer inliers (module doc).
-        let weak = config.gates.min_similarity_inliers;
-        if result.hits.is_empty() && similarity_fallback && weak < needed && corr.len() >= weak {
-            // A stream of its own, apart from the instances' (at most 255 of them).
-            let ransac_config = RansacConfig { seed: ransac_seed(config, mark, 0xFF), ..config.ransac };
-            if let Ok(sim) = ransac(&SimilarityEstimator, &corr, &ransac_config, weak) {
-                // Weak whatever its inliers: the homography found none that passed.
-                let candidate = Hit { weak: true, ..Hit::new(mark, [k, 0], &corr, &sim, true) };
-                if gate_2d(&candidate, &config.gates).is_ok() {
-                    result.hits.push(candidate);
+        let quad = hit.quad;
+        let verdict = gate_2d(&hit, &config.gates);
+        let shared = matches!(verdict, Err(Rejection::SharedPrint { .. }));
+        if let Err(rejection) = verdict.clone()
+            && !shared
+        {
+            if result.hits.is_empty() {
+                result.rejection = Some((rejection, hit.inliers));
+            }
+            break;
+        }
+        // Remove this consensus's matches: its inliers and, for an instance found, anything
+        // inside it.
+        let polygon = verdict.is_ok().then(|| quad.corners.map(|p| [p.x, p.y]));
+        let mut keep = vec![true; corr.len()];
+        for &i in &inliers {
+            keep[i] = false;
+        }
+        for (i, c) in corr.iter().enumerate() {
+            if polygon.as_ref().is_some_and(|polygon| point_in_polygon([c.dst.x, c.dst.y], polygon)) {
+                keep[i] = false;
+            }
+        }
+        let mut kept = keep.iter();
+        corr.retain(|_| *kept.next().unwrap_or(&false));
+        let mut kept = keep.iter();
+        own.retain(|_| *kept.next().unwrap_or(&false));
+        match verdict {
+            Ok(()) => {
+                result.hits.push(hit);
+                instance += 1;
+            }
+            Err(rejection) => {
+                if result.hits.is_empty() && result.rejection.is_none() {
+                    result.rejection = Some((rejection, hit.inliers));
                 }
+            }
+        }
+    }
+    // Top view, nothing found: a weak hit, a similarity from fewer inliers (module doc).
+    let weak = config.gates.min_similarity_inliers;
+    if result.hits.is_empty() && similarity_fallback && weak < needed && corr.len() >= weak {
+        // A stream of its own, apart from the instances' (at most 255 of them).
+        let ransac_config = RansacConfig { seed: ransac_seed(config, mark, 0xFF), ..config.ransac };
+        if let Ok(sim) = ransac(&SimilarityEstimator, &corr, &ransac_config, weak) {
+            // Weak whatever its inliers: the homography found none that passed.
+            let candidate = Hit { weak: true, ..Hit::new(mark, [k, 0], &corr, &own, &sim, true) };
+            if gate_2d(&candidate, &config.gates).is_ok() {
+                result.hits.push(candidate);
             }
         }
     }
@@ -394,11 +554,13 @@ impl Hit {
     }
 
     /// The hit of `fit` (a homography, or a similarity when `similarity`) over the
-    /// correspondences `corr` of `mark`, the `[searched index, instance]` given by `slot`.
+    /// correspondences `corr` of `mark` (`own[i]`: `corr[i]` is matched to this mark alone),
+    /// the `[catalog index, instance]` given by `slot`.
     fn new(
         mark: &TaughtMark,
         slot: [usize; 2],
         corr: &[Correspondence],
+        own: &[bool],
         fit: &RansacFit<Homography>,
         similarity: bool,
     ) -> Self {
@@ -409,6 +571,7 @@ impl Hit {
             homography: fit.model,
             tentative: corr.len(),
             inliers: fit.inliers.len(),
+            own_inliers: fit.inliers.iter().filter(|&&i| own[i]).count(),
             iterations: fit.iterations,
             quad: fit.model.check_rectangle(w, h),
             extent: inlier_extent(corr, &fit.inliers, w, h),
@@ -510,6 +673,9 @@ pub(crate) fn gate_2d(hit: &Hit, gates: &GateConfig) -> Result<(), Rejection> {
     let needed = if hit.similarity { gates.min_inliers.min(gates.min_similarity_inliers) } else { gates.min_inliers };
     if hit.inliers < needed {
         return Err(Rejection::TooFewInliers { found: hit.inliers, needed });
+    }
+    if hit.own_inliers < gates.min_own_inliers {
+        return Err(Rejection::SharedPrint { own: hit.own_inliers, needed: gates.min_own_inliers });
     }
     if !q.finite || !q.convex {
         return Err(Rejection::NotConvex);

@@ -15,10 +15,11 @@
 //!    `GS_HE`, the red-mark HSV path; [`paper_chain`]), each step optional, applied to the
 //!    scene and, at teach time, to the references.
 //! 4. **Recognition** ([`Rejection`]) — scene keypoints matched against every taught mark
-//!    (one ratio test over the whole catalog, even when one mark is asked for), a seeded RANSAC
-//!    homography per mark searched, then gates that keep false positives at zero: inliers,
-//!    convex and unmirrored quadrilateral, area and aspect, corner skew, inlier extent, physical
-//!    size at the measured depth, appearance (module `verify`: the reference correlated with
+//!    (one ratio test over the whole catalog that looks past the copies of a feature printed on
+//!    several marks), a seeded RANSAC homography per mark, every mark searched even when one is
+//!    asked for (a look-alike's stronger hit takes its place by overlap), then gates that keep
+//!    false positives at zero: inliers, convex and unmirrored quadrilateral, area and aspect,
+//!    corner skew, inlier extent, physical size at the measured depth, appearance (module `verify`: the reference correlated with
 //!    the scene cell by cell, cells hidden behind something nearer excused), and overlap
 //!    suppression between marks. Several instances of a mark are found by removing an
 //!    accepted one's matches and searching again; a half-hidden mark keeps enough inliers
@@ -68,6 +69,7 @@ use sightline_vision::VisionError;
 use sightline_vision::features::{Features, detect_and_compute};
 use sightline_vision::homography::Homography;
 use sightline_vision::preprocess::{Rect, WorkImage, crop};
+use std::cmp::Reverse;
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
@@ -303,7 +305,12 @@ impl Locator for LabwareLocator {
 
     fn locate(&self, frame: &Frame, query: &TargetQuery) -> Result<Report, TaskError> {
         let start = Instant::now();
-        let marks = self.select(query)?;
+        // Every mark is searched whatever is asked, so that a look-alike of the mark asked (the
+        // same name and digits printed at the same places) can take its place by overlap: the
+        // answer for one mark is the all-marks answer for it.
+        let asked = self.select(query)?;
+        let marks: Vec<&TaughtMark> = self.catalog.marks().iter().collect();
+        let is_asked: Vec<bool> = marks.iter().map(|m| asked.iter().any(|a| std::ptr::eq(*a, *m))).collect();
         let mut timings = Vec::new();
         let t = Instant::now();
         let (image, space) = self.detection_image(frame, self.config.preprocess.starts_gray())?;
@@ -320,18 +327,9 @@ impl Locator for LabwareLocator {
         };
         timings.push(("features".to_string(), ms(t)));
         let t = Instant::now();
-        // Catalog index of each mark searched (`marks[k]` is `catalog.marks()[searched[k]]`).
         let pool = self.catalog.marks();
-        let searched: Vec<usize> = marks.iter().filter_map(|m| pool.iter().position(|p| std::ptr::eq(p, *m))).collect();
         let mut searches: Vec<MarkSearch> = match &feature_error {
-            None => detect::search(
-                pool,
-                &self.references,
-                &searched,
-                &features,
-                &self.config,
-                self.config.rectify.is_some(),
-            ),
+            None => detect::search(pool, &self.references, &features, &self.config, self.config.rectify.is_some()),
             Some(message) => marks
                 .iter()
                 .map(|_| MarkSearch {
@@ -342,10 +340,13 @@ impl Locator for LabwareLocator {
         };
         timings.push(("match_ransac".to_string(), ms(t)));
 
-        // Overlap suppression across marks: strongest first.
+        // Overlap suppression across marks: strongest first, by the inliers on a mark's own
+        // features (module `detect`), and a weak hit never before another: at seed 2017 the
+        // shared-print hits of marks 13, 16 and 19, to be refused on their looks, took the
+        // places of marks 3, 18 and 9 by their inliers.
         let mut detections: Vec<Detection> =
             searches.iter_mut().flat_map(|s| s.hits.drain(..)).map(|hit| Detection { hit, verdict: Ok(()) }).collect();
-        detections.sort_by(|a, b| b.hit.inliers.cmp(&a.hit.inliers).then(a.hit.mark.cmp(&b.hit.mark)));
+        detections.sort_by_key(|d| (d.hit.weak, Reverse(d.hit.own_inliers), Reverse(d.hit.inliers), d.hit.mark));
         if self.config.gates.suppress_overlaps {
             for i in 0..detections.len() {
                 let (before, rest) = detections.split_at_mut(i);
@@ -364,6 +365,8 @@ impl Locator for LabwareLocator {
                 }
             }
         }
+
+        detections.retain(|d| is_asked[d.hit.mark]);
 
         // Depth.
         let t = Instant::now();
@@ -404,7 +407,7 @@ impl Locator for LabwareLocator {
                 late_rejections.entry(d.hit.mark).or_insert((r.clone(), d.hit.inliers));
                 continue;
             }
-            match self.localize(frame, searched[d.hit.mark], &d.hit, &space, &gray, registration.as_ref()) {
+            match self.localize(frame, d.hit.mark, &d.hit, &space, &gray, registration.as_ref()) {
                 Ok(report) => found.push(report),
                 Err(r) => {
                     late_rejections.entry(d.hit.mark).or_insert((r, d.hit.inliers));
@@ -416,7 +419,7 @@ impl Locator for LabwareLocator {
         found.sort_by(|a, b| (a.kind.as_str(), a.id).cmp(&(b.kind.as_str(), b.id)));
         let mut targets = found;
         for (mi, (mark, search)) in marks.iter().zip(&searches).enumerate() {
-            if targets.iter().any(|t| t.kind == mark.kind.as_str() && t.id == mark.id) {
+            if !is_asked[mi] || targets.iter().any(|t| t.kind == mark.kind.as_str() && t.id == mark.id) {
                 continue;
             }
             let (rejection, inliers) = late_rejections
@@ -496,8 +499,9 @@ impl LabwareLocator {
         let mut realigned = false;
         // A similarity hit must look like its reference twice as clearly too: at seeds 5 and 11
         // look-alike lids passed as similarities with 6 of 24 cells contradicting, the normal
-        // limit. A weak one (module `detect`) must also agree over at least half of the mark.
-        let allowance = if hit.similarity { strict } else { gates.max_contradicting };
+        // limit; so must a weak one (module `detect`), which must also agree over at least
+        // half of the mark.
+        let allowance = if hit.similarity || hit.weak { strict } else { gates.max_contradicting };
         let min_agreeing =
             if hit.weak { (gates.appearance_grid[0] * gates.appearance_grid[1]).div_ceil(2) as usize } else { 0 };
         if gates.realign_max_shift_px > 0.0 && verify::judge(&cells, |_| false, allowance, min_agreeing).is_err() {
@@ -533,6 +537,7 @@ impl LabwareLocator {
         let score = hit.inliers as f64 / (hit.inliers + min_inliers) as f64;
         let mut details = BTreeMap::new();
         details.insert("inliers".to_string(), hit.inliers as f64);
+        details.insert("own_inliers".to_string(), hit.own_inliers as f64);
         details.insert("tentative_matches".to_string(), hit.tentative as f64);
         details.insert("ransac_iterations".to_string(), hit.iterations as f64);
         details.insert("area_ratio".to_string(), hit.quad.area_ratio);

@@ -65,6 +65,40 @@ impl DescriptorBlocks {
     }
 }
 
+/// Distance from `q` to the nearest of `descriptors` whose `groups` entry is not `group`;
+/// `u32::MAX` when none. A plain scan (with `popcnt` where the CPU has it): it serves the
+/// rare rescans of the grouped ratio test, not the main scan.
+pub(super) fn nearest_outside(descriptors: &[Descriptor], groups: &[u32], group: u32, q: &Descriptor) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("popcnt") {
+        // SAFETY: the CPU has `popcnt`, checked on the line above.
+        return unsafe { nearest_outside_popcnt(descriptors, groups, group, q) };
+    }
+    nearest_outside_scalar(descriptors, groups, group, q)
+}
+
+#[inline(always)]
+fn nearest_outside_scalar(descriptors: &[Descriptor], groups: &[u32], group: u32, q: &Descriptor) -> u32 {
+    let mut best = u32::MAX;
+    for (d, &g) in descriptors.iter().zip(groups) {
+        let distance = (d[0] ^ q[0]).count_ones()
+            + (d[1] ^ q[1]).count_ones()
+            + (d[2] ^ q[2]).count_ones()
+            + (d[3] ^ q[3]).count_ones();
+        if g != group && distance < best {
+            best = distance;
+        }
+    }
+    best
+}
+
+/// [`nearest_outside_scalar`] compiled with the `popcnt` instruction.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "popcnt")]
+fn nearest_outside_popcnt(descriptors: &[Descriptor], groups: &[u32], group: u32, q: &Descriptor) -> u32 {
+    nearest_outside_scalar(descriptors, groups, group, q)
+}
+
 /// The linear scan over the blocked layout.
 #[inline(always)]
 fn best_two_scalar(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
