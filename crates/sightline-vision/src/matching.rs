@@ -4,6 +4,12 @@
 //! rayon. The nearest-two scan is [`blocks`]: eight train descriptors per AVX-512 `vpopcntq`
 //! step where the CPU has it, scalar hardware `popcnt` otherwise (the default x86-64 target has
 //! no `popcnt`; its software fallback took 2.1x as long, BENCH_NOTES.md).
+//!
+//! Against an [`OrientationIndex`] with groups (copies of one feature in several references,
+//! such as text printed at the same place on several marks), the ratio test also compares the
+//! nearest with the nearest of another group, where the plain test fails on a copy; a match
+//! that passes only so is flagged `shared`. Not in OpenCV: its ratio test has no notion of
+//! copies, and rejects every feature printed on two references.
 
 mod blocks;
 
@@ -261,14 +267,14 @@ impl OrientationIndex {
         (best_i, best, second)
     }
 
-    /// The grouped ratio test for a query whose plain one failed on `second`: when a copy of
-    /// the nearest (bin-order index `nearest`) may be that second, the copies near `k` that are
-    /// nearer than `ratio` times the nearest descriptor of any other group, as matches of query
-    /// 0. Rare: most queries' second is no copy, and those cost a look at the copies alone.
+    /// The grouped ratio test for query `query` (descriptor `q` at keypoint `k`) whose plain
+    /// one failed on `second`: when a copy of the nearest (bin-order index `nearest`) may be
+    /// that second, the matches to the copies near `k` that are nearer than `ratio` times the
+    /// nearest descriptor of any other group. Rare: most queries' second is no copy, and those
+    /// cost a look at the copies alone.
     fn group_passing(
         &self,
-        q: &Descriptor,
-        k: &KeyPoint,
+        (query, q, k): (usize, &Descriptor, &KeyPoint),
         nearest: usize,
         second: u32,
         config: &MatchConfig,
@@ -279,7 +285,7 @@ impl OrientationIndex {
             *r = self.starts[b]..self.starts[b + 1];
         }
         let near = |i: usize| ranges.iter().any(|r| r.contains(&i));
-        let copies = groups.of(nearest);
+        let copies = groups.copies_of(nearest);
         if !copies.iter().any(|&i| i != nearest && near(i) && hamming(q, &self.by_bin[i]) <= second) {
             return Vec::new();
         }
@@ -296,7 +302,7 @@ impl OrientationIndex {
             .filter_map(|&i| {
                 let distance = hamming(q, &self.by_bin[i]);
                 (distance <= config.max_distance && (distance as f32) < ratio * second as f32).then(|| Match {
-                    query: 0,
+                    query,
                     train: self.order[i],
                     distance,
                     second_distance: second,
@@ -317,7 +323,7 @@ struct Groups {
 }
 
 impl Groups {
-    fn of(&self, i: usize) -> &[usize] {
+    fn copies_of(&self, i: usize) -> &[usize] {
         let (a, b) = self.range[i];
         &self.members[a as usize..b as usize]
     }
@@ -365,11 +371,11 @@ pub fn match_by_orientation(
             let plain = accept(config, qi, index.order.get(i).copied().unwrap_or(0), best, second);
             // Only where the plain test fails can the grouped one add (its second is farther).
             let grouped = if plain.is_none() && best <= config.max_distance {
-                index.group_passing(q, k, i, second, config)
+                index.group_passing((qi, q, k), i, second, config)
             } else {
                 Vec::new()
             };
-            plain.into_iter().chain(grouped.into_iter().map(move |m| Match { query: qi, ..m }))
+            plain.into_iter().chain(grouped)
         })
         .collect())
 }
