@@ -430,8 +430,7 @@ fn search_mark(
     similarity_fallback: bool,
 ) -> MarkSearch {
     let needed = config.gates.min_inliers;
-    let mut out = MarkSearch { hits: Vec::new(), rejection: None };
-    let result = &mut out;
+    let mut result = MarkSearch { hits: Vec::new(), rejection: None };
     // A consensus on shared features alone is a look-alike's instance (or this mark's, hidden under
     // it): its matches are set aside and the search goes on, at most `max_instances` times.
     let (mut instance, mut attempt) = (0, 0);
@@ -537,7 +536,7 @@ fn search_mark(
             }
         }
     }
-    out
+    result
 }
 
 /// The RANSAC seed of a mark's search `stream` (its instance), from the configured one.
