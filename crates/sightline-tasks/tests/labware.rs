@@ -270,16 +270,36 @@ fn a_lid_that_shows_only_print_it_shares_with_other_marks_is_found() {
 /// places: mark 10, asked alone in seed 2017's frame 4, was found on mark 19 (a weak similarity
 /// of 6 inliers) while the overlap judgement saw only the marks asked; with shared features
 /// matched and that judgement so, it was also found on mark 18 in frames 3 and 6. Each lid not
-/// in the frame, asked alone, is not found.
+/// in frames 3 and 6, asked alone, is not found (frame 4:
+/// `a_mark_asked_alone_gets_its_answer_among_all_marks`).
 #[test]
 fn a_lid_asked_alone_is_not_found_on_a_look_alike() {
-    for index in [3, 4, 6] {
+    for index in [3, 6] {
         let (frame, gt) = render_cell(CellKind::Labware, 2017, index, &[]).expect("render");
         for id in (1..=24).filter(|&id| !gt.iter().any(|g| g.class == "labware_mark" && g.obj_id == id)) {
             let query = TargetQuery::One { kind: "labware".into(), id };
             let report = locator().locate(&frame, &query).expect("locate");
             assert!(found(&report).is_empty(), "frame {index}: labware:{id} found: {}", report.targets[0].reason);
         }
+    }
+}
+
+/// Asked alone, a mark gets the all-marks answer for it: the same state and the same pose.
+/// One mark is matched first on the scene features that could match it, then every mark around
+/// its hits; this checks that shortcut for every mark of the catalog on seed 2017's frame 4,
+/// where mark 10, asked alone, is found on mark 19 unless mark 19 is searched around it.
+#[test]
+fn a_mark_asked_alone_gets_its_answer_among_all_marks() {
+    let (frame, _) = render_cell(CellKind::Labware, 2017, 4, &[]).expect("render");
+    let all = locator().locate(&frame, &TargetQuery::All).expect("locate all");
+    for mark in locator().catalog().marks() {
+        let query = TargetQuery::One { kind: mark.kind.as_str().into(), id: mark.id };
+        let one = locator().locate(&frame, &query).expect("locate one");
+        let alone = &one.targets[0];
+        let among = all.target(mark.kind.as_str(), mark.id).expect("in the all-marks report");
+        assert_eq!(alone.state, among.state, "{}: alone {} / among all {}", mark.label(), alone.reason, among.reason);
+        let position = |t: &sightline_tasks::TargetReport| t.pose.map(|p| p.translation());
+        assert_eq!(position(alone), position(among), "{}", mark.label());
     }
 }
 

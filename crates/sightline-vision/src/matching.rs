@@ -210,6 +210,9 @@ impl OrientationIndex {
             }
             start = end;
         }
+        for (bin, r) in self.bins.iter_mut().zip(self.starts.windows(2)) {
+            bin.set_groups(&of[r[0]..r[1]]);
+        }
         self.groups = Some(Groups { of, members, range });
         Ok(self)
     }
@@ -247,6 +250,22 @@ impl OrientationIndex {
         neighbours.into_iter().take(count).map(move |a| base.unwrap_or(0) + a)
     }
 
+    /// Whether query `q` at keypoint `k` could be matched (by [`match_by_orientation`] with
+    /// `config`) to one of these descriptors when they are part of a larger index, with the same
+    /// bound and the same groups: the larger index's nearest two can only be nearer. A
+    /// necessary test, cheap on a small index: within the limit, and the nearest passes the
+    /// ratio test against the nearest here of another group.
+    pub fn could_match(&self, q: &Descriptor, k: &KeyPoint, config: &MatchConfig) -> bool {
+        let (nearest, best, second) = self.best_two(q, k);
+        if best > config.max_distance {
+            return false;
+        }
+        let Some(ratio) = config.ratio else { return true };
+        let passes = |second: u32| (best as f32) < ratio * second.min(257) as f32;
+        passes(second)
+            || (self.copy_may_be_second((q, k), nearest, second) && passes(self.nearest_of_other_group(q, k, nearest)))
+    }
+
     /// Nearest and second-nearest train descriptor among those near keypoint `k`:
     /// `(bin-order index, best, second)`; `best` is `u32::MAX` when there is none.
     fn best_two(&self, q: &Descriptor, k: &KeyPoint) -> (usize, u32, u32) {
@@ -267,6 +286,34 @@ impl OrientationIndex {
         (best_i, best, second)
     }
 
+    /// The bin-order ranges a query at keypoint `k` meets (empty ones where it meets fewer).
+    fn near_ranges(&self, k: &KeyPoint) -> [std::ops::Range<usize>; 3] {
+        let mut ranges = [0..0, 0..0, 0..0];
+        for (r, b) in ranges.iter_mut().zip(self.bins_near(k)) {
+            *r = self.starts[b]..self.starts[b + 1];
+        }
+        ranges
+    }
+
+    /// Whether a copy of bin-order index `nearest` (another descriptor of its group) near
+    /// keypoint `k` is at most `second` from `q`: only then may the second nearest be a copy.
+    fn copy_may_be_second(&self, (q, k): (&Descriptor, &KeyPoint), nearest: usize, second: u32) -> bool {
+        let Some(groups) = &self.groups else { return false };
+        let ranges = self.near_ranges(k);
+        groups
+            .copies_of(nearest)
+            .iter()
+            .any(|&i| i != nearest && ranges.iter().any(|r| r.contains(&i)) && hamming(q, &self.by_bin[i]) <= second)
+    }
+
+    /// Distance from `q` at keypoint `k` to the nearest descriptor near `k` outside the group of
+    /// bin-order index `nearest`; `u32::MAX` when none (or without groups).
+    fn nearest_of_other_group(&self, q: &Descriptor, k: &KeyPoint, nearest: usize) -> u32 {
+        let Some(groups) = &self.groups else { return u32::MAX };
+        let group = groups.of[nearest];
+        self.bins_near(k).map(|b| self.bins[b].nearest_outside(q, group)).min().unwrap_or(u32::MAX)
+    }
+
     /// The grouped ratio test for query `query` (descriptor `q` at keypoint `k`) whose plain
     /// one failed on `second`: when a copy of the nearest (bin-order index `nearest`) may be
     /// that second, the matches to the copies near `k` that are nearer than `ratio` times the
@@ -280,25 +327,15 @@ impl OrientationIndex {
         config: &MatchConfig,
     ) -> Vec<Match> {
         let (Some(groups), Some(ratio)) = (&self.groups, config.ratio) else { return Vec::new() };
-        let mut ranges = [0..0, 0..0, 0..0];
-        for (r, b) in ranges.iter_mut().zip(self.bins_near(k)) {
-            *r = self.starts[b]..self.starts[b + 1];
-        }
-        let near = |i: usize| ranges.iter().any(|r| r.contains(&i));
-        let copies = groups.copies_of(nearest);
-        if !copies.iter().any(|&i| i != nearest && near(i) && hamming(q, &self.by_bin[i]) <= second) {
+        if !self.copy_may_be_second((q, k), nearest, second) {
             return Vec::new();
         }
-        let group = groups.of[nearest];
-        let other = ranges
+        let second = self.nearest_of_other_group(q, k, nearest).min(257);
+        let ranges = self.near_ranges(k);
+        groups
+            .copies_of(nearest)
             .iter()
-            .filter(|r| !r.is_empty())
-            .map(|r| blocks::nearest_outside(&self.by_bin[r.clone()], &groups.of[r.clone()], group, q))
-            .min();
-        let second = other.unwrap_or(257).min(257);
-        copies
-            .iter()
-            .filter(|&&i| near(i))
+            .filter(|&&i| ranges.iter().any(|r| r.contains(&i)))
             .filter_map(|&i| {
                 let distance = hamming(q, &self.by_bin[i]);
                 (distance <= config.max_distance && (distance as f32) < ratio * second as f32).then(|| Match {

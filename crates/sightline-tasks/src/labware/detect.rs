@@ -15,6 +15,15 @@
 //! evidence: a hit needs `min_own_inliers` inliers matched to that mark alone, and a
 //! consensus of shared features alone is set aside as a look-alike's while the search goes on.
 //!
+//! **One mark asked** (the paper's use). The answer must be the all-marks answer for it, but
+//! matching every scene feature against the whole catalog cost most of the frame. A feature can
+//! only be matched to a mark if, against that mark's references alone, it is within the
+//! distance limit and passes the ratio test (the catalog's second nearest can only be nearer);
+//! about one feature in eight does. Those are matched against the whole catalog, which gives
+//! the mark asked exactly its matches of a full pass; then every feature around its hits is
+//! matched, and every other mark searched there, so that a look-alike still takes its place by
+//! overlap ([`search`]).
+//!
 //! **Weak hits.** In a top view a mark lies parallel to the view, so it is a similarity of its
 //! reference (4 degrees of freedom, 2 points a sample) where the homography has 8 (4 points).
 //! When no homography gathers `min_inliers` (9), a similarity is tried with
@@ -33,6 +42,7 @@
 use super::catalog::TaughtMark;
 use super::config::{GateConfig, LabwareConfig};
 use nalgebra::Point2;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sightline_geometry::{Estimator, RansacConfig, RansacError, RansacFit, ransac};
 use sightline_vision::VisionError;
@@ -263,12 +273,18 @@ const PLACE_PX: f32 = 1.5;
 /// feature on the print (a washed-out lid keeps little else). The index's groups join the
 /// copies, its ratio test looks past them, and a match then counts for every mark of the
 /// group that passes, as evidence not its own ([`Hit::own_inliers`]).
+///
+/// Under a rotation bound each mark also has an index of its own, which tells cheaply which
+/// scene features could match a mark at all ([`ReferencePool::could_match`]).
 #[derive(Debug)]
 pub(crate) struct ReferencePool {
     descriptors: Vec<Descriptor>,
     owner: Vec<usize>,
     offsets: Vec<usize>,
     by_orientation: Option<OrientationIndex>,
+    by_mark: Vec<OrientationIndex>,
+    /// The longest side of any taught reference, px.
+    largest_side_px: f64,
 }
 
 impl ReferencePool {
@@ -280,22 +296,80 @@ impl ReferencePool {
             owner.extend(std::iter::repeat_n(m, mark.descriptors.len()));
             keypoints.extend_from_slice(&mark.keypoints);
         }
-        let by_orientation = match bound {
+        let (by_orientation, by_mark) = match bound {
             Some(b) => {
                 let size = |i: usize| marks[owner[i]].size_px;
                 let groups = shared_features(&descriptors, &keypoints, size);
-                Some(OrientationIndex::new(&descriptors, &keypoints, b)?.with_groups(groups)?)
+                let by_mark = marks
+                    .iter()
+                    .zip(&offsets)
+                    .map(|(m, &start)| {
+                        let own_groups = groups[start..start + m.descriptors.len()].to_vec();
+                        OrientationIndex::new(&m.descriptors, &m.keypoints, b)?.with_groups(own_groups)
+                    })
+                    .collect::<Result<_, _>>()?;
+                (Some(OrientationIndex::new(&descriptors, &keypoints, b)?.with_groups(groups)?), by_mark)
             }
-            None => None,
+            None => (None, Vec::new()),
         };
-        Ok(Self { descriptors, owner, offsets, by_orientation })
+        let largest_side_px = marks.iter().map(|m| f64::from(m.size_px[0].max(m.size_px[1]))).fold(0.0, f64::max);
+        Ok(Self { descriptors, owner, offsets, by_orientation, by_mark, largest_side_px })
     }
 
-    fn matches(&self, scene: &Features, config: &MatchConfig) -> Result<Vec<Match>, VisionError> {
-        match &self.by_orientation {
-            Some(index) => match_by_orientation(&scene.descriptors, &scene.keypoints, index, config),
-            None => match_descriptors(&scene.descriptors, &self.descriptors, config),
+    /// The scene features (indices, ascending) that could match a mark with `wanted[m]`
+    /// ([`OrientationIndex::could_match`] on the mark's own index): every match such a mark
+    /// gets from the whole pool is on one of them. `None` without per-mark indices (no
+    /// rotation bound): then any feature could.
+    fn could_match(&self, scene: &Features, wanted: &[bool], config: &MatchConfig) -> Option<Vec<usize>> {
+        if self.by_mark.is_empty() {
+            return None;
         }
+        let indexes: Vec<&OrientationIndex> =
+            self.by_mark.iter().zip(wanted).filter(|(_, w)| **w).map(|(index, _)| index).collect();
+        Some(
+            (0..scene.len())
+                .into_par_iter()
+                .filter(|&q| {
+                    let (d, k) = (&scene.descriptors[q], &scene.keypoints[q]);
+                    indexes.iter().any(|index| index.could_match(d, k, config))
+                })
+                .collect(),
+        )
+    }
+
+    /// Matches of the scene features `queries` (all when `None`) against the whole pool, in
+    /// query order: each feature's matches are the same whichever others are matched with it.
+    /// None when either side is empty.
+    fn matches(
+        &self,
+        scene: &Features,
+        queries: Option<&[usize]>,
+        config: &MatchConfig,
+    ) -> Result<Vec<Match>, VisionError> {
+        if scene.is_empty() || self.descriptors.is_empty() {
+            return Ok(Vec::new());
+        }
+        let Some(queries) = queries else {
+            return match &self.by_orientation {
+                Some(index) => match_by_orientation(&scene.descriptors, &scene.keypoints, index, config),
+                None => match_descriptors(&scene.descriptors, &self.descriptors, config),
+            };
+        };
+        if queries.is_empty() {
+            return Ok(Vec::new());
+        }
+        let descriptors: Vec<Descriptor> = queries.iter().map(|&q| scene.descriptors[q]).collect();
+        let mut matches = match &self.by_orientation {
+            Some(index) => {
+                let keypoints: Vec<KeyPoint> = queries.iter().map(|&q| scene.keypoints[q]).collect();
+                match_by_orientation(&descriptors, &keypoints, index, config)?
+            }
+            None => match_descriptors(&descriptors, &self.descriptors, config)?,
+        };
+        for m in &mut matches {
+            m.query = queries[m.query];
+        }
+        Ok(matches)
     }
 }
 
@@ -348,48 +422,117 @@ fn shared_features(descriptors: &[Descriptor], keypoints: &[KeyPoint], size: imp
 }
 
 /// Matches scene features against every mark of `pool` (the whole catalog) and runs RANSAC +
-/// gates for each; the result is in `pool`'s order.
+/// gates for the marks `asked` and every mark that could take an asked mark's place; the
+/// result is in `pool`'s order (empty for a mark not searched).
 ///
-/// Every mark is searched even when one is asked for: a scene feature that resembles another
-/// taught mark better is evidence for that mark, not for the one asked (without it, mark 3
-/// asked alone was found on the "3" of mark 23), and a look-alike's stronger hit at the same
-/// place takes it by overlap (mark 10 asked alone was found on mark 19, which prints a "1" at
-/// the same place).
+/// The ratio test runs over the whole catalog whatever is asked: a scene feature that
+/// resembles another taught mark better is evidence for that mark, not for the one asked
+/// (without it, mark 3 asked alone was found on the "3" of mark 23). And a look-alike's
+/// stronger hit at the same place takes it by overlap (mark 10 asked alone was found on mark
+/// 19, which prints a "1" at the same place). When not every mark is asked, only the scene
+/// features that could match an asked mark are matched at first ([`ReferencePool::could_match`]),
+/// which gives the asked marks exactly the matches of a full pass; then, around each asked hit
+/// (grown by the largest reference, so that anything overlapping it lies inside), every
+/// feature is matched and every other mark searched on the features there.
 pub(crate) fn search(
     pool: &[TaughtMark],
     references: &ReferencePool,
     scene: &Features,
     config: &LabwareConfig,
     similarity_fallback: bool,
+    asked: &[bool],
 ) -> Vec<MarkSearch> {
-    let empty = || MarkSearch { hits: Vec::new(), rejection: None };
-    let mut out: Vec<MarkSearch> = pool.iter().map(|_| empty()).collect();
-    let matches = if references.descriptors.is_empty() || scene.is_empty() {
-        Vec::new()
-    } else {
-        match references.matches(scene, &config.matching) {
-            Ok(m) => m,
-            Err(e) => {
-                for s in &mut out {
-                    s.rejection = Some((Rejection::NoSceneFeatures { message: e.to_string() }, 0));
-                }
-                return out;
-            }
+    let mut out: Vec<MarkSearch> = pool.iter().map(|_| MarkSearch { hits: Vec::new(), rejection: None }).collect();
+    let matching = &config.matching;
+    let focus = if asked.iter().all(|&a| a) { None } else { references.could_match(scene, asked, matching) };
+    let everything = vec![true; pool.len()];
+    let first_marks = if focus.is_some() { asked } else { &everything };
+    let result = references.matches(scene, focus.as_deref(), matching).and_then(|first| {
+        let per_mark = correspondences(pool, references, scene, &first);
+        search_marks(&mut out, pool, per_mark, first_marks, config, similarity_fallback);
+        let Some(focus) = &focus else { return Ok(()) };
+        let around = regions_around(pool, references, out.iter().flat_map(|s| &s.hits));
+        if around.is_empty() {
+            return Ok(());
         }
-    };
+        let inside = |q: usize| {
+            let k = scene.keypoints[q];
+            around
+                .iter()
+                .any(|[x0, y0, x1, y1]| (*x0..=*x1).contains(&f64::from(k.x)) && (*y0..=*y1).contains(&f64::from(k.y)))
+        };
+        let mut matched = vec![false; scene.len()];
+        for &q in focus {
+            matched[q] = true;
+        }
+        let rest: Vec<usize> = (0..scene.len()).filter(|&q| !matched[q] && inside(q)).collect();
+        let mut local = references.matches(scene, Some(&rest), matching)?;
+        local.extend(first.iter().filter(|m| inside(m.query)));
+        // Query order, as a full pass gives them (a stable sort keeps each feature's own order).
+        local.sort_by_key(|m| m.query);
+        let others: Vec<bool> = asked.iter().map(|a| !a).collect();
+        search_marks(
+            &mut out,
+            pool,
+            correspondences(pool, references, scene, &local),
+            &others,
+            config,
+            similarity_fallback,
+        );
+        Ok(())
+    });
+    if let Err(e) = result {
+        for s in &mut out {
+            *s = MarkSearch {
+                hits: Vec::new(),
+                rejection: Some((Rejection::NoSceneFeatures { message: e.to_string() }, 0)),
+            };
+        }
+    }
+    out
+}
+
+/// Boxes `[x0, y0, x1, y1]` (detection pixels) around `hits`, each grown on every side by the
+/// longest reference of the pool at the hit's scale: a hit that overlaps one lies inside.
+fn regions_around<'a>(
+    pool: &[TaughtMark],
+    references: &ReferencePool,
+    hits: impl Iterator<Item = &'a Hit>,
+) -> Vec<[f64; 4]> {
+    hits.map(|hit| {
+        let corners = hit.quad.corners;
+        let (xs, ys) = (corners.map(|p| p.x), corners.map(|p| p.y));
+        let (x0, x1) =
+            (xs.iter().copied().fold(f64::INFINITY, f64::min), xs.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+        let (y0, y1) =
+            (ys.iter().copied().fold(f64::INFINITY, f64::min), ys.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+        let [w, h] = pool[hit.mark].size_px.map(f64::from);
+        let scale = ((x1 - x0) / w).max((y1 - y0) / h);
+        let margin = references.largest_side_px * scale;
+        [x0 - margin, y0 - margin, x1 + margin, y1 + margin]
+    })
+    .collect()
+}
+
+/// Each mark's correspondences from `matches`: whether each is the mark's own evidence (its
+/// feature matched no other mark) and whether it passed the plain ratio test.
+fn correspondences(
+    pool: &[TaughtMark],
+    references: &ReferencePool,
+    scene: &Features,
+    matches: &[Match],
+) -> Vec<Vec<(Correspondence, bool, bool)>> {
     let (owner, offsets) = (&references.owner, &references.offsets);
-    // Each mark's correspondences, whether each is its own evidence or a shared feature's, and
-    // whether it passed the plain ratio test.
     let mut per_mark: Vec<Vec<(Correspondence, bool, bool)>> = pool.iter().map(|_| Vec::new()).collect();
     // A query credited to several marks (a shared feature) is no mark's own evidence.
     let mut credited = vec![None; scene.len()];
     let mut several = vec![false; scene.len()];
-    for m in &matches {
+    for m in matches {
         let mi = owner[m.train];
         several[m.query] |= credited[m.query].is_some_and(|c| c != mi);
         credited[m.query] = Some(mi);
     }
-    for m in &matches {
+    for m in matches {
         let mi = owner[m.train];
         let r = pool[mi].keypoints[m.train - offsets[mi]];
         let s = scene.keypoints[m.query];
@@ -399,7 +542,19 @@ pub(crate) fn search(
         };
         per_mark[mi].push((c, !several[m.query], !m.shared));
     }
-    for (k, (mark, matched)) in pool.iter().zip(per_mark).enumerate() {
+    per_mark
+}
+
+/// Searches the marks `which[k]` of `pool` on their correspondences `per_mark` into `out`.
+fn search_marks(
+    out: &mut [MarkSearch],
+    pool: &[TaughtMark],
+    per_mark: Vec<Vec<(Correspondence, bool, bool)>>,
+    which: &[bool],
+    config: &LabwareConfig,
+    similarity_fallback: bool,
+) {
+    for (k, (mark, matched)) in pool.iter().zip(per_mark).enumerate().filter(|(k, _)| which[*k]) {
         // First the plain matches alone, as if nothing were shared; then, for a mark not found
         // so, with the shared features too, every hit weak: it must look like its reference
         // twice as clearly (`LabwareLocator::localize`). At seed 5 a decoy printing "123" gave
@@ -417,7 +572,6 @@ pub(crate) fn search(
             first
         };
     }
-    out
 }
 
 /// RANSAC and the gates for catalog mark `k` over its correspondences `corr` (`own[i]`:

@@ -305,9 +305,9 @@ impl Locator for LabwareLocator {
 
     fn locate(&self, frame: &Frame, query: &TargetQuery) -> Result<Report, TaskError> {
         let start = Instant::now();
-        // Every mark is searched whatever is asked, so that a look-alike of the mark asked (the
-        // same name and digits printed at the same places) can take its place by overlap: the
-        // answer for one mark is the all-marks answer for it.
+        // Every mark that could take an asked mark's place is searched (`detect::search`), so
+        // that a look-alike of it (the same name and digits printed at the same places) takes
+        // it by overlap: the answer for one mark is the all-marks answer for it.
         let asked = self.select(query)?;
         let marks: Vec<&TaughtMark> = self.catalog.marks().iter().collect();
         let is_asked: Vec<bool> = marks.iter().map(|m| asked.iter().any(|a| std::ptr::eq(*a, *m))).collect();
@@ -329,7 +329,14 @@ impl Locator for LabwareLocator {
         let t = Instant::now();
         let pool = self.catalog.marks();
         let mut searches: Vec<MarkSearch> = match &feature_error {
-            None => detect::search(pool, &self.references, &features, &self.config, self.config.rectify.is_some()),
+            None => detect::search(
+                pool,
+                &self.references,
+                &features,
+                &self.config,
+                self.config.rectify.is_some(),
+                &is_asked,
+            ),
             Some(message) => marks
                 .iter()
                 .map(|_| MarkSearch {

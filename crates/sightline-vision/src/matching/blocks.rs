@@ -22,7 +22,39 @@ type Block = [[u64; LANES]; 4];
 #[derive(Debug, Clone, Default)]
 pub(super) struct DescriptorBlocks {
     blocks: Vec<Block>,
+    /// Each descriptor's group ([`DescriptorBlocks::set_groups`]), lane by lane.
+    groups: Vec<[u64; LANES]>,
     len: usize,
+}
+
+/// The scan kernel this CPU runs.
+#[derive(Clone, Copy)]
+enum Kernel {
+    /// AVX-512F and VPOPCNTDQ.
+    Vpopcnt,
+    /// AVX-512F and BW, no VPOPCNTDQ.
+    Nibble,
+    /// Scalar hardware `popcnt`.
+    Popcnt,
+    /// Software bit counts.
+    Scalar,
+}
+
+fn kernel() -> Kernel {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let avx512 = std::arch::is_x86_feature_detected!("avx512f");
+        if avx512 && std::arch::is_x86_feature_detected!("avx512vpopcntdq") {
+            return Kernel::Vpopcnt;
+        }
+        if avx512 && std::arch::is_x86_feature_detected!("avx512bw") {
+            return Kernel::Nibble;
+        }
+        if std::arch::is_x86_feature_detected!("popcnt") {
+            return Kernel::Popcnt;
+        }
+    }
+    Kernel::Scalar
 }
 
 impl DescriptorBlocks {
@@ -33,7 +65,16 @@ impl DescriptorBlocks {
                 blocks[i / LANES][w][i % LANES] = *word;
             }
         }
-        Self { blocks, len: descriptors.len() }
+        Self { blocks, groups: Vec::new(), len: descriptors.len() }
+    }
+
+    /// Gives descriptor `i` the group `groups[i]`, for [`DescriptorBlocks::nearest_outside`].
+    pub fn set_groups(&mut self, groups: &[u32]) {
+        debug_assert_eq!(groups.len(), self.len);
+        self.groups = vec![[u64::MAX; LANES]; self.blocks.len()];
+        for (i, &g) in groups.iter().enumerate() {
+            self.groups[i / LANES][i % LANES] = u64::from(g);
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -44,59 +85,54 @@ impl DescriptorBlocks {
     /// keeping the first of equals finds them; `best` and `second` are `u32::MAX` where there
     /// are fewer than one or two descriptors.
     pub fn best_two(&self, q: &Descriptor) -> (usize, u32, u32) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512vpopcntdq")
-            {
-                // SAFETY: the CPU has AVX-512F and VPOPCNTDQ, checked on the line above, which is
-                // all `#[target_feature(enable = "avx512f,avx512vpopcntdq")]` asks of the caller.
-                return unsafe { best_two_avx512(&self.blocks, self.len, q) };
-            }
-            if std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512bw") {
-                // SAFETY: the CPU has AVX-512F and BW, checked on the line above.
-                return unsafe { best_two_avx512bw(&self.blocks, self.len, q) };
-            }
-            if std::arch::is_x86_feature_detected!("popcnt") {
-                // SAFETY: the CPU has `popcnt`, checked on the line above.
-                return unsafe { best_two_popcnt(&self.blocks, self.len, q) };
-            }
+        let (blocks, len) = (&self.blocks, self.len);
+        match kernel() {
+            // SAFETY (each arm): `kernel` found the CPU features the kernel is compiled with.
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Vpopcnt => unsafe { best_two_avx512(blocks, len, q) },
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Nibble => unsafe { best_two_avx512bw(blocks, len, q) },
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Popcnt => unsafe { best_two_popcnt(blocks, len, q) },
+            _ => best_two_scalar(blocks, len, q),
         }
-        best_two_scalar(&self.blocks, self.len, q)
+    }
+
+    /// Distance from `q` to the nearest descriptor whose group is not `group`; `u32::MAX` when
+    /// none. Without [`DescriptorBlocks::set_groups`] no descriptor has a group.
+    pub fn nearest_outside(&self, q: &Descriptor, group: u32) -> u32 {
+        if self.groups.len() != self.blocks.len() {
+            return self.best_two(q).1;
+        }
+        let (blocks, groups, len) = (&self.blocks, &self.groups, self.len);
+        match kernel() {
+            // SAFETY (each arm): `kernel` found the CPU features the kernel is compiled with.
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Vpopcnt => unsafe { nearest_outside_avx512(blocks, groups, len, q, group) },
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Nibble => unsafe { nearest_outside_avx512bw(blocks, groups, len, q, group) },
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Popcnt => unsafe { nearest_outside_popcnt(blocks, groups, len, q, group) },
+            _ => nearest_outside_scalar(blocks, groups, len, q, group),
+        }
     }
 }
 
-/// Distance from `q` to the nearest of `descriptors` whose `groups` entry is not `group`;
-/// `u32::MAX` when none. A plain scan (with `popcnt` where the CPU has it): it serves the
-/// rare rescans of the grouped ratio test, not the main scan.
-pub(super) fn nearest_outside(descriptors: &[Descriptor], groups: &[u32], group: u32, q: &Descriptor) -> u32 {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("popcnt") {
-        // SAFETY: the CPU has `popcnt`, checked on the line above.
-        return unsafe { nearest_outside_popcnt(descriptors, groups, group, q) };
-    }
-    nearest_outside_scalar(descriptors, groups, group, q)
-}
-
+/// [`DescriptorBlocks::nearest_outside`] by scalar bit counts.
 #[inline(always)]
-fn nearest_outside_scalar(descriptors: &[Descriptor], groups: &[u32], group: u32, q: &Descriptor) -> u32 {
-    let mut best = u32::MAX;
-    for (d, &g) in descriptors.iter().zip(groups) {
-        let distance = (d[0] ^ q[0]).count_ones()
-            + (d[1] ^ q[1]).count_ones()
-            + (d[2] ^ q[2]).count_ones()
-            + (d[3] ^ q[3]).count_ones();
-        if g != group && distance < best {
-            best = distance;
-        }
-    }
-    best
+fn nearest_outside_scalar(blocks: &[Block], groups: &[[u64; LANES]], len: usize, q: &Descriptor, group: u32) -> u32 {
+    (0..len)
+        .filter(|&i| groups[i / LANES][i % LANES] != u64::from(group))
+        .map(|i| (0..4).map(|w| (blocks[i / LANES][w][i % LANES] ^ q[w]).count_ones()).sum::<u32>())
+        .min()
+        .unwrap_or(u32::MAX)
 }
 
 /// [`nearest_outside_scalar`] compiled with the `popcnt` instruction.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "popcnt")]
-fn nearest_outside_popcnt(descriptors: &[Descriptor], groups: &[u32], group: u32, q: &Descriptor) -> u32 {
-    nearest_outside_scalar(descriptors, groups, group, q)
+fn nearest_outside_popcnt(blocks: &[Block], groups: &[[u64; LANES]], len: usize, q: &Descriptor, group: u32) -> u32 {
+    nearest_outside_scalar(blocks, groups, len, q, group)
 }
 
 /// The linear scan over the blocked layout.
@@ -124,16 +160,15 @@ fn best_two_popcnt(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32,
     best_two_scalar(blocks, len, q)
 }
 
-/// Eight distances per step with AVX-512 VPOPCNTDQ: one `vpopcntq` per word.
+/// A block's eight distances to the query (one per 64-bit lane) with AVX-512 VPOPCNTDQ: one
+/// `vpopcntq` per word.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vpopcntdq")]
-fn best_two_avx512(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
+#[inline]
+fn vpopcnt_distances(train: [__m512i; 4], query: &[__m512i; 4]) -> __m512i {
     use std::arch::x86_64::{_mm512_add_epi64, _mm512_popcnt_epi64, _mm512_xor_si512};
-    let distances = |train: [__m512i; 4], query: &[__m512i; 4]| {
-        let word = |w: usize| _mm512_popcnt_epi64(_mm512_xor_si512(train[w], query[w]));
-        _mm512_add_epi64(_mm512_add_epi64(word(0), word(1)), _mm512_add_epi64(word(2), word(3)))
-    };
-    scan_blocks(blocks, len, q, distances)
+    let word = |w: usize| _mm512_popcnt_epi64(_mm512_xor_si512(train[w], query[w]));
+    _mm512_add_epi64(_mm512_add_epi64(word(0), word(1)), _mm512_add_epi64(word(2), word(3)))
 }
 
 /// The same with AVX-512BW alone (Skylake-SP and Cascade Lake have no VPOPCNTDQ): each byte
@@ -141,31 +176,94 @@ fn best_two_avx512(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32,
 /// 32 a byte) and summed per 64-bit lane by `vpsadbw` (Muła, Kurz & Lemire 2018).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bw")]
-fn best_two_avx512bw(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
+#[inline]
+fn nibble_distances(train: [__m512i; 4], query: &[__m512i; 4]) -> __m512i {
     use std::arch::x86_64::{
         _mm512_add_epi8, _mm512_and_si512, _mm512_sad_epu8, _mm512_set_epi8, _mm512_set1_epi8, _mm512_setzero_si512,
         _mm512_shuffle_epi8, _mm512_srli_epi16, _mm512_xor_si512,
     };
+    // Inlined into the kernels, the constants are hoisted out of their loops.
     #[rustfmt::skip]
     let table = _mm512_set_epi8(
         4, 3, 3, 2, 3, 2, 2, 1, 3, 2, 2, 1, 2, 1, 1, 0, 4, 3, 3, 2, 3, 2, 2, 1, 3, 2, 2, 1, 2, 1, 1, 0,
         4, 3, 3, 2, 3, 2, 2, 1, 3, 2, 2, 1, 2, 1, 1, 0, 4, 3, 3, 2, 3, 2, 2, 1, 3, 2, 2, 1, 2, 1, 1, 0,
     );
     let low_nibbles = _mm512_set1_epi8(0x0F);
-    let distances = |train: [__m512i; 4], query: &[__m512i; 4]| {
-        let byte_counts = |w: usize| {
-            let x = _mm512_xor_si512(train[w], query[w]);
-            let low = _mm512_shuffle_epi8(table, _mm512_and_si512(x, low_nibbles));
-            let high = _mm512_shuffle_epi8(table, _mm512_and_si512(_mm512_srli_epi16(x, 4), low_nibbles));
-            _mm512_add_epi8(low, high)
-        };
-        let bytes = _mm512_add_epi8(
-            _mm512_add_epi8(byte_counts(0), byte_counts(1)),
-            _mm512_add_epi8(byte_counts(2), byte_counts(3)),
-        );
-        _mm512_sad_epu8(bytes, _mm512_setzero_si512())
+    let byte_counts = |w: usize| {
+        let x = _mm512_xor_si512(train[w], query[w]);
+        let low = _mm512_shuffle_epi8(table, _mm512_and_si512(x, low_nibbles));
+        let high = _mm512_shuffle_epi8(table, _mm512_and_si512(_mm512_srli_epi16(x, 4), low_nibbles));
+        _mm512_add_epi8(low, high)
     };
-    scan_blocks(blocks, len, q, distances)
+    let bytes = _mm512_add_epi8(
+        _mm512_add_epi8(byte_counts(0), byte_counts(1)),
+        _mm512_add_epi8(byte_counts(2), byte_counts(3)),
+    );
+    _mm512_sad_epu8(bytes, _mm512_setzero_si512())
+}
+
+/// Nearest two by [`vpopcnt_distances`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vpopcntdq")]
+fn best_two_avx512(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
+    scan_blocks(blocks, len, q, |t, q| vpopcnt_distances(t, q))
+}
+
+/// Nearest two by [`nibble_distances`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw")]
+fn best_two_avx512bw(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
+    scan_blocks(blocks, len, q, |t, q| nibble_distances(t, q))
+}
+
+/// Nearest outside a group by [`vpopcnt_distances`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vpopcntdq")]
+fn nearest_outside_avx512(blocks: &[Block], groups: &[[u64; LANES]], len: usize, q: &Descriptor, group: u32) -> u32 {
+    scan_outside(blocks, groups, len, q, group, |t, q| vpopcnt_distances(t, q))
+}
+
+/// Nearest outside a group by [`nibble_distances`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw")]
+fn nearest_outside_avx512bw(blocks: &[Block], groups: &[[u64; LANES]], len: usize, q: &Descriptor, group: u32) -> u32 {
+    scan_outside(blocks, groups, len, q, group, |t, q| nibble_distances(t, q))
+}
+
+/// The nearest-outside scan shared by the AVX-512 kernels: lanes of `group`, and the last
+/// block's empty lanes (group `u64::MAX`), count as far.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn scan_outside(
+    blocks: &[Block],
+    groups: &[[u64; LANES]],
+    len: usize,
+    q: &Descriptor,
+    group: u32,
+    distances: impl Fn([__m512i; 4], &[__m512i; 4]) -> __m512i,
+) -> u32 {
+    use std::arch::x86_64::{
+        _mm512_cmpeq_epu64_mask, _mm512_loadu_si512, _mm512_mask_blend_epi64, _mm512_min_epu64,
+        _mm512_reduce_min_epu64, _mm512_set1_epi64,
+    };
+    // SAFETY (every intrinsic below): the callers are compiled with AVX-512F, checked at run
+    // time in `nearest_outside`; this function is always inlined into them. Each load reads
+    // 64 bytes, one `[u64; 8]`.
+    unsafe {
+        let broadcast = |w: usize| _mm512_set1_epi64(q[w] as i64);
+        let query = [broadcast(0), broadcast(1), broadcast(2), broadcast(3)];
+        let far = _mm512_set1_epi64(i64::from(u32::MAX));
+        let (own, empty) = (_mm512_set1_epi64(i64::from(group)), _mm512_set1_epi64(-1));
+        let mut best = far;
+        for (block, ids) in blocks.iter().zip(groups).take(len.div_ceil(LANES)) {
+            let load = |w: usize| _mm512_loadu_si512(block[w].as_ptr().cast::<__m512i>());
+            let d = distances([load(0), load(1), load(2), load(3)], &query);
+            let ids = _mm512_loadu_si512(ids.as_ptr().cast::<__m512i>());
+            let skip = _mm512_cmpeq_epu64_mask(ids, own) | _mm512_cmpeq_epu64_mask(ids, empty);
+            best = _mm512_min_epu64(best, _mm512_mask_blend_epi64(skip, d, far));
+        }
+        _mm512_reduce_min_epu64(best) as u32
+    }
 }
 
 /// The nearest-two scan shared by the AVX-512 kernels, given how they measure a block's eight
@@ -266,6 +364,35 @@ mod tests {
                 if avx512 && std::arch::is_x86_feature_detected!("avx512vpopcntdq") {
                     // SAFETY: AVX-512F and VPOPCNTDQ checked just above.
                     prop_assert_eq!(unsafe { best_two_avx512(&blocks.blocks, blocks.len, &q) }, linear(&q, &train));
+                }
+            }
+        }
+
+        /// The nearest outside a group, against a plain scan that skips the group; groups
+        /// drawn from a few ids so that many descriptors share one.
+        #[test]
+        fn nearest_outside_is_the_linear_scan_skipping_the_group(
+            train in proptest::collection::vec((proptest::array::uniform4(word()), 0u32..3), 0..20),
+            q in proptest::array::uniform4(word()),
+            group in 0u32..3,
+        ) {
+            let (descriptors, groups): (Vec<Descriptor>, Vec<u32>) = train.iter().copied().unzip();
+            let expected = train.iter().filter(|t| t.1 != group).map(|t| hamming(&q, &t.0)).min().unwrap_or(u32::MAX);
+            let mut blocks = DescriptorBlocks::new(&descriptors);
+            blocks.set_groups(&groups);
+            prop_assert_eq!(blocks.nearest_outside(&q, group), expected);
+            let (b, g, len) = (&blocks.blocks, &blocks.groups, blocks.len);
+            prop_assert_eq!(nearest_outside_scalar(b, g, len, &q, group), expected);
+            #[cfg(target_arch = "x86_64")]
+            {
+                let avx512 = std::arch::is_x86_feature_detected!("avx512f");
+                if avx512 && std::arch::is_x86_feature_detected!("avx512bw") {
+                    // SAFETY: AVX-512F and BW checked just above.
+                    prop_assert_eq!(unsafe { nearest_outside_avx512bw(b, g, len, &q, group) }, expected);
+                }
+                if avx512 && std::arch::is_x86_feature_detected!("avx512vpopcntdq") {
+                    // SAFETY: AVX-512F and VPOPCNTDQ checked just above.
+                    prop_assert_eq!(unsafe { nearest_outside_avx512(b, g, len, &q, group) }, expected);
                 }
             }
         }
