@@ -43,7 +43,7 @@ fn bench(c: &mut Criterion) {
     let median = temporal_median(&depths).expect("median");
     let mut cloud = empty_cloud();
     analyzer.crop(&median, &mut cloud).expect("crop");
-    let results = analyzer.analyze_cloud_sequential(&cloud).expect("parts");
+    let results = analyzer.analyze_cloud_sequential(&cloud, None).expect("parts");
     let truth = &shots[2].1;
     let (mut wrong, mut hedges) = (0, 0);
     for r in &results {
@@ -64,13 +64,13 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             one_core.install(|| {
                 analyzer.crop(black_box(&median), &mut cloud).expect("crop");
-                analyzer.analyze_cloud_sequential(&cloud).expect("parts")
+                analyzer.analyze_cloud_sequential(&cloud, None).expect("parts")
             })
         })
     });
     c.bench_function("sheet/100 parts, per-part stage only, one core", |b| {
         analyzer.crop(&median, &mut cloud).expect("crop");
-        b.iter(|| analyzer.analyze_cloud_sequential(black_box(&cloud)).expect("parts"))
+        b.iter(|| analyzer.analyze_cloud_sequential(black_box(&cloud), None).expect("parts"))
     });
     c.bench_function("sheet/roi crop 640x480, one core", |b| {
         b.iter(|| one_core.install(|| analyzer.crop(black_box(&median), &mut cloud).expect("crop")))

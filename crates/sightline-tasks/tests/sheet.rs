@@ -140,7 +140,7 @@ fn a_part_outside_the_view_is_not_visible_and_errors_are_clear() {
     let analyzer =
         SheetAnalyzer::new(&camera, shot.frames[0].base_from_depth_camera(), &shot.layout, &SheetConfig::default())
             .unwrap();
-    let err = analyzer.analyze(&DepthImage::new(2, 2, vec![1.0; 4]).unwrap()).unwrap_err().to_string();
+    let err = analyzer.analyze(&DepthImage::new(2, 2, vec![1.0; 4]).unwrap(), None).unwrap_err().to_string();
     assert!(err.contains("2x2"), "{err}");
     // The locator answers by kind and id.
     let locator = sightline_tasks::sheet::SheetLocator::new(shot.layout.clone(), SheetConfig::default()).unwrap();

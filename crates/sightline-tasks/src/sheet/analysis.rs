@@ -43,7 +43,9 @@
 //!    lies on the floor below its cut-out, its top `thickness_m` above the floor: the depth
 //!    pixels whose ray meets that plane inside the footprint are the floor below the part; their
 //!    points within the Kinect v1 threshold of it give a mean height above the floor. `fallen`
-//!    when it is at least half the thickness. Saying `absent` (picked) needs more: a falling part
+//!    when it is at least half the thickness. A 3 mm part at 1.7–1.9 m is under one raw count of
+//!    the Kinect v1 (≈ 8 mm there), so these heights come from the frames' temporal mean, which
+//!    resolves finer steps than the median's raw counts (noise is added before the rounding). Saying `absent` (picked) needs more: a falling part
 //!    lands up to `fall_slide_m` away, so at least `min_landing_seen` of that landing zone (the
 //!    footprint grown by `fall_slide_m`) must be seen as bare floor. Seen obliquely through the
 //!    sheet (elevation 50–70°, 0.2 m drop) most of the floor below a cut-out is hidden by the
@@ -491,36 +493,66 @@ impl SheetAnalyzer {
         Ok(())
     }
 
+    /// Checks that the temporal mean, if any, is a depth image of the cloud's size.
+    fn check_mean(&self, cloud: &OrganizedCloud, mean: Option<&DepthImage>) -> Result<(), TaskError> {
+        match mean {
+            Some(m) if (m.width(), m.height()) != (cloud.width, cloud.height) => Err(TaskError::BadFrame {
+                index: 0,
+                what: format!(
+                    "temporal mean is {}x{} but the median's cloud is {}x{}",
+                    m.width(),
+                    m.height(),
+                    cloud.width,
+                    cloud.height
+                ),
+            }),
+            _ => Ok(()),
+        }
+    }
+
     /// Analyses every part on a cropped cloud from [`SheetAnalyzer::crop`], parallel over parts.
-    pub fn analyze_cloud(&self, cloud: &OrganizedCloud) -> Result<Vec<PartResult>, TaskError> {
+    /// `mean` is the frames' [`temporal_mean`](super::temporal_mean), for the floor height below
+    /// an empty cut-out (module doc, step 6); `None` measures it on the cloud.
+    pub fn analyze_cloud(
+        &self,
+        cloud: &OrganizedCloud,
+        mean: Option<&DepthImage>,
+    ) -> Result<Vec<PartResult>, TaskError> {
         self.check_cloud(cloud)?;
+        self.check_mean(cloud, mean)?;
         Ok(self
             .layout
             .parts
             .par_iter()
             .zip(self.masks.par_iter())
-            .map_init(Scratch::default, |scratch, (part, mask)| self.analyze_part(cloud, part, mask, scratch))
+            .map_init(Scratch::default, |scratch, (part, mask)| self.analyze_part((cloud, mean), part, mask, scratch))
             .collect())
     }
 
     /// As [`SheetAnalyzer::analyze_cloud`] on the calling thread (for timing on one core).
-    pub fn analyze_cloud_sequential(&self, cloud: &OrganizedCloud) -> Result<Vec<PartResult>, TaskError> {
+    pub fn analyze_cloud_sequential(
+        &self,
+        cloud: &OrganizedCloud,
+        mean: Option<&DepthImage>,
+    ) -> Result<Vec<PartResult>, TaskError> {
         self.check_cloud(cloud)?;
+        self.check_mean(cloud, mean)?;
         let mut scratch = Scratch::default();
         Ok(self
             .layout
             .parts
             .iter()
             .zip(&self.masks)
-            .map(|(part, mask)| self.analyze_part(cloud, part, mask, &mut scratch))
+            .map(|(part, mask)| self.analyze_part((cloud, mean), part, mask, &mut scratch))
             .collect())
     }
 
-    /// Crops a (median-filtered) depth image and analyses every part, parallel over parts.
-    pub fn analyze(&self, depth: &DepthImage) -> Result<Vec<PartResult>, TaskError> {
+    /// Crops a (median-filtered) depth image and analyses every part, parallel over parts;
+    /// `mean` as in [`SheetAnalyzer::analyze_cloud`].
+    pub fn analyze(&self, depth: &DepthImage, mean: Option<&DepthImage>) -> Result<Vec<PartResult>, TaskError> {
         let mut cloud = empty_cloud();
         self.crop(depth, &mut cloud)?;
-        self.analyze_cloud(&cloud)
+        self.analyze_cloud(&cloud, mean)
     }
 
     /// Crops a depth image and analyses one part by id.
@@ -533,10 +565,16 @@ impl SheetAnalyzer {
             .iter()
             .zip(&self.masks)
             .find(|(p, _)| p.id == id)
-            .map(|(part, mask)| self.analyze_part(&cloud, part, mask, &mut Scratch::default())))
+            .map(|(part, mask)| self.analyze_part((&cloud, None), part, mask, &mut Scratch::default())))
     }
 
-    fn analyze_part(&self, cloud: &OrganizedCloud, part: &Part, mask: &PartMask, scratch: &mut Scratch) -> PartResult {
+    fn analyze_part(
+        &self,
+        (cloud, mean): (&OrganizedCloud, Option<&DepthImage>),
+        part: &Part,
+        mask: &PartMask,
+        scratch: &mut Scratch,
+    ) -> PartResult {
         let cfg = &self.config;
         let radius_m = mask.radius_m;
         let mut result = PartResult::empty(part, radius_m);
@@ -570,7 +608,7 @@ impl SheetAnalyzer {
         }
         let needed = cfg.min_points.max((cfg.min_coverage * inside as f64).ceil() as usize).max(3);
         if let Err(why) = self.part_in_cut_out(cloud, part, mask, needed, scratch, &mut result) {
-            self.empty_cut_out(cloud, mask, &why, &mut result);
+            self.empty_cut_out((cloud, mean), mask, &why, &mut result);
         }
         result
     }
@@ -794,7 +832,13 @@ impl SheetAnalyzer {
     /// `fallen` when their mean height above the floor is at least half the thickness. Else
     /// `absent` when at least `min_landing_seen` of the landing zone is seen as floor, and
     /// `fallen_or_absent` when less.
-    fn empty_cut_out(&self, cloud: &OrganizedCloud, mask: &PartMask, why: &str, result: &mut PartResult) {
+    fn empty_cut_out(
+        &self,
+        cloud: (&OrganizedCloud, Option<&DepthImage>),
+        mask: &PartMask,
+        why: &str,
+        result: &mut PartResult,
+    ) {
         let cfg = &self.config;
         let (count, sum) = self.floor_level_points(cloud, &mask.floor_pixels);
         result.floor_points = count;
@@ -842,7 +886,11 @@ impl SheetAnalyzer {
     /// Valid points of `pixels` at floor level (within the Kinect v1 threshold at their depth of
     /// half a part thickness above the floor): their count and the sum of their heights above the
     /// floor, metres.
-    fn floor_level_points(&self, cloud: &OrganizedCloud, pixels: &[u32]) -> (usize, f64) {
+    fn floor_level_points(
+        &self,
+        (cloud, mean): (&OrganizedCloud, Option<&DepthImage>),
+        pixels: &[u32],
+    ) -> (usize, f64) {
         let cfg = &self.config;
         let (r, o) = (&self.rotation, &self.translation);
         let floor_z = cfg.sheet_z_m - cfg.floor_depth_m;
@@ -853,7 +901,11 @@ impl SheetAnalyzer {
             if !cloud.valid[i] {
                 continue;
             }
-            let p = cloud.points[i];
+            // The median's point moved along its ray to the mean depth (module doc, step 6).
+            let p = match mean {
+                Some(m) => cloud.points[i] * (m.as_slice()[i] / cloud.points[i].z),
+                None => cloud.points[i],
+            };
             let z = r[(2, 0)] * p.x as f64 + r[(2, 1)] * p.y as f64 + r[(2, 2)] * p.z as f64 + o.z;
             if (z - middle).abs() <= kinect_v1_threshold_m(p.z as f64) {
                 count += 1;

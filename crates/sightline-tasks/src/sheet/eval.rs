@@ -23,7 +23,7 @@
 
 use super::analysis::{PartState, SheetAnalyzer, SheetConfig};
 use super::layout::Layout;
-use super::{analyze_with, temporal_median};
+use super::{analyze_with, temporal_mean, temporal_median};
 use crate::TaskError;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -452,9 +452,10 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
         let start = Instant::now();
         let depths: Vec<_> = shot.frames.iter().filter_map(|f| f.depth.as_ref()).collect();
         let filtered = temporal_median(&depths)?;
+        let mean = temporal_mean(&depths)?;
         median_ms.push(start.elapsed().as_secs_f64() * 1000.0);
         let start = Instant::now();
-        let results = analyzer.analyze(&filtered)?;
+        let results = analyzer.analyze(&filtered, Some(&mean))?;
         parts_ms.push(start.elapsed().as_secs_f64() * 1000.0);
         for result in &results {
             let gt = truth_for(&shot.truth, result.id)?;

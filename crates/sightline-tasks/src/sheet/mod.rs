@@ -28,7 +28,7 @@ pub use eval::{
     confusion_scenarios, evaluate_sheet, format_evaluation, table1_scenario,
 };
 pub use layout::{Layout, Part, PartShape};
-pub use preprocess::{Roi, cloud_depth, crop_to_roi, crop_to_roi_into, temporal_median};
+pub use preprocess::{Roi, cloud_depth, crop_to_roi, crop_to_roi_into, temporal_mean, temporal_median};
 
 use crate::annotate;
 use crate::{Locator, Report, TargetQuery, TargetReport, TaskError};
@@ -200,11 +200,12 @@ pub fn analyze_with(analyzer: &SheetAnalyzer, frames: &[Frame]) -> Result<SheetR
         depths.push(check_frame(f, &camera)?);
     }
     let median = temporal_median(&depths)?;
+    let mean = (n > 1).then(|| temporal_mean(&depths)).transpose()?;
     let t_median = start.elapsed().as_secs_f64() * 1000.0;
     let mut cloud = analysis::empty_cloud();
     analyzer.crop(&median, &mut cloud)?;
     let t_roi = start.elapsed().as_secs_f64() * 1000.0;
-    let parts = analyzer.analyze_cloud(&cloud)?;
+    let parts = analyzer.analyze_cloud(&cloud, mean.as_ref())?;
     let t_parts = start.elapsed().as_secs_f64() * 1000.0;
     let cropped = cloud_depth(&cloud)?;
     Ok(SheetReport {

@@ -10,18 +10,36 @@ use serde::{Deserialize, Serialize};
 use sightline_geometry::cloud::{BackProjector, OrganizedCloud};
 use sightline_geometry::{DepthImage, PinholeCamera, RigidTransform};
 
-/// Largest number of frames [`temporal_median`] accepts.
+/// Largest number of frames [`temporal_median`] and [`temporal_mean`] accept.
 pub const MAX_MEDIAN_FRAMES: usize = 32;
 
 /// Per-pixel median of `depths` where every frame is valid, NaN elsewhere. For an even count
 /// the median is the mean of the two middle values. All images must have the same size.
 pub fn temporal_median(depths: &[&DepthImage]) -> Result<DepthImage, TaskError> {
+    temporal_reduce(depths, "temporal median", median_in_place)
+}
+
+/// Per-pixel mean of `depths` where every frame is valid, NaN elsewhere (the pixels of
+/// [`temporal_median`]). Not robust to a stray reading as the median is, but not quantized: the
+/// Kinect v1 rounds disparity after its noise, so the mean of N frames resolves depth steps
+/// finer than one raw count, which the median (a raw count's depth) cannot.
+pub fn temporal_mean(depths: &[&DepthImage]) -> Result<DepthImage, TaskError> {
+    temporal_reduce(depths, "temporal mean", |values| values.iter().sum::<f32>() / values.len() as f32)
+}
+
+/// `reduce` over each pixel's values in `depths` where every frame is valid (at most
+/// [`MAX_MEDIAN_FRAMES`], all of one size; `what` names the filter in errors).
+fn temporal_reduce(
+    depths: &[&DepthImage],
+    what: &str,
+    reduce: impl Fn(&mut [f32]) -> f32 + Sync,
+) -> Result<DepthImage, TaskError> {
     let Some(first) = depths.first() else {
-        return Err(TaskError::BadInput { source_name: "temporal median".into(), message: "no frames".into() });
+        return Err(TaskError::BadInput { source_name: what.into(), message: "no frames".into() });
     };
     if depths.len() > MAX_MEDIAN_FRAMES {
         return Err(TaskError::BadInput {
-            source_name: "temporal median".into(),
+            source_name: what.into(),
             message: format!("{} frames; at most {MAX_MEDIAN_FRAMES}", depths.len()),
         });
     }
@@ -30,7 +48,7 @@ pub fn temporal_median(depths: &[&DepthImage]) -> Result<DepthImage, TaskError> 
         if d.width() != w || d.height() != h {
             return Err(TaskError::BadFrame {
                 index: i,
-                what: format!("depth is {}x{} but frame 0 of the median is {w}x{h}", d.width(), d.height()),
+                what: format!("depth is {}x{} but frame 0 of the {what} is {w}x{h}", d.width(), d.height()),
             });
         }
     }
@@ -51,7 +69,7 @@ pub fn temporal_median(depths: &[&DepthImage]) -> Result<DepthImage, TaskError> 
                 }
                 values[k] = z;
             }
-            *value = median_in_place(&mut values[..n]);
+            *value = reduce(&mut values[..n]);
         }
     });
     DepthImage::new(w, h, out).map_err(TaskError::from)
@@ -170,6 +188,24 @@ mod tests {
         assert_eq!(m.get(2, 0), None);
         let even = temporal_median(&[&a, &b]).unwrap();
         assert_eq!(even.get(0, 0), Some(1.5));
+    }
+
+    #[test]
+    fn mean_where_the_median_is() {
+        let a = DepthImage::new(3, 1, vec![1.0, 1.0, f32::NAN]).unwrap();
+        let b = DepthImage::new(3, 1, vec![2.0, 5.0, 1.0]).unwrap();
+        let c = DepthImage::new(3, 1, vec![3.0, 0.0, 1.0]).unwrap();
+        let m = temporal_mean(&[&a, &b, &c]).unwrap();
+        assert_eq!(m.get(0, 0), Some(2.0));
+        assert_eq!((m.get(1, 0), m.get(2, 0)), (None, None));
+        // Three readings a raw count apart: the median is one of them, the mean between.
+        let steps = [1.700, 1.708, 1.708].map(|z| DepthImage::new(1, 1, vec![z]).unwrap());
+        let frames: Vec<&DepthImage> = steps.iter().collect();
+        assert_eq!(temporal_median(&frames).unwrap().get(0, 0), Some(1.708));
+        let mean = temporal_mean(&frames).unwrap().get(0, 0).unwrap();
+        assert!((mean - 1.70533).abs() < 1e-4, "{mean}");
+        let err = temporal_mean(&[&a, &DepthImage::new(1, 3, vec![1.0; 3]).unwrap()]).unwrap_err().to_string();
+        assert!(err.contains("temporal mean") && err.contains("1x3"), "{err}");
     }
 
     #[test]
