@@ -277,8 +277,10 @@ fn scan_blocks(
     distances: impl Fn([__m512i; 4], &[__m512i; 4]) -> __m512i,
 ) -> (usize, u32, u32) {
     use std::arch::x86_64::{
-        _mm512_cmplt_epu64_mask, _mm512_loadu_si512, _mm512_mask_blend_epi64, _mm512_mask_set1_epi64, _mm512_max_epu64,
-        _mm512_min_epu64, _mm512_set1_epi64, _mm512_setzero_si512, _mm512_storeu_si512,
+        _mm512_add_epi64, _mm512_cmpeq_epu64_mask, _mm512_cmplt_epu64_mask, _mm512_loadu_si512,
+        _mm512_mask_blend_epi64, _mm512_mask_reduce_min_epu64, _mm512_mask_set1_epi64, _mm512_max_epu64,
+        _mm512_min_epu64, _mm512_reduce_min_epu64, _mm512_set_epi64, _mm512_set1_epi64, _mm512_setzero_si512,
+        _mm512_slli_epi64,
     };
     // SAFETY (every intrinsic below): the callers are compiled with AVX-512F, checked at run
     // time in `best_two`; this function is always inlined into them.
@@ -303,17 +305,14 @@ fn scan_blocks(
             best = _mm512_min_epu64(best, d);
             block_of_best = _mm512_mask_set1_epi64(block_of_best, closer, b as i64);
         }
-        let lanes = |v: __m512i| {
-            let mut out = [0u64; LANES];
-            // `out` is 64 bytes, the width of an unaligned 512-bit store.
-            _mm512_storeu_si512(out.as_mut_ptr().cast::<__m512i>(), v);
-            out
-        };
-        let (best, second, block_of_best) = (lanes(best), lanes(second), lanes(block_of_best));
-        let index = |lane: usize| block_of_best[lane] as usize * LANES + lane;
-        let winner = (0..LANES).min_by_key(|&lane| (best[lane], index(lane))).unwrap_or(0);
-        let runner_up = (0..LANES).filter(|&lane| lane != winner).map(|lane| best[lane]).fold(second[winner], u64::min);
-        (index(winner), best[winner] as u32, runner_up as u32)
+        // Merged in registers: the winner is the lowest index among the lanes at the least
+        // distance; the runner-up the least of the other lanes' bests and the winner's second.
+        let nearest = _mm512_reduce_min_epu64(best);
+        let at_nearest = _mm512_cmpeq_epu64_mask(best, _mm512_set1_epi64(nearest as i64));
+        let index = _mm512_add_epi64(_mm512_slli_epi64::<3>(block_of_best), _mm512_set_epi64(7, 6, 5, 4, 3, 2, 1, 0));
+        let winner = _mm512_mask_reduce_min_epu64(at_nearest, index);
+        let runner_up = _mm512_reduce_min_epu64(_mm512_mask_blend_epi64(1 << (winner % LANES as u64), best, second));
+        (winner as usize, nearest as u32, runner_up as u32)
     }
 }
 
