@@ -177,11 +177,15 @@ pub fn cloud_depth(cloud: &OrganizedCloud) -> Result<DepthImage, TaskError> {
 mod tests {
     use super::*;
 
+    /// Three frames of three pixels: valid in all at the first, 0 (invalid) in the third frame
+    /// at the second, NaN in the first frame at the third.
+    fn three_frames() -> [DepthImage; 3] {
+        [vec![1.0, 1.0, f32::NAN], vec![2.0, 5.0, 1.0], vec![3.0, 0.0, 1.0]].map(|v| DepthImage::new(3, 1, v).unwrap())
+    }
+
     #[test]
     fn median_only_where_every_frame_is_valid() {
-        let a = DepthImage::new(3, 1, vec![1.0, 1.0, f32::NAN]).unwrap();
-        let b = DepthImage::new(3, 1, vec![2.0, 5.0, 1.0]).unwrap();
-        let c = DepthImage::new(3, 1, vec![3.0, 0.0, 1.0]).unwrap();
+        let [a, b, c] = three_frames();
         let m = temporal_median(&[&a, &b, &c]).unwrap();
         assert_eq!(m.get(0, 0), Some(2.0));
         assert_eq!(m.get(1, 0), None, "0 is invalid in frame 2");
@@ -192,9 +196,7 @@ mod tests {
 
     #[test]
     fn mean_where_the_median_is() {
-        let a = DepthImage::new(3, 1, vec![1.0, 1.0, f32::NAN]).unwrap();
-        let b = DepthImage::new(3, 1, vec![2.0, 5.0, 1.0]).unwrap();
-        let c = DepthImage::new(3, 1, vec![3.0, 0.0, 1.0]).unwrap();
+        let [a, b, c] = three_frames();
         let m = temporal_mean(&[&a, &b, &c]).unwrap();
         assert_eq!(m.get(0, 0), Some(2.0));
         assert_eq!((m.get(1, 0), m.get(2, 0)), (None, None));
