@@ -45,15 +45,15 @@
 //!    points within the Kinect v1 threshold of it give a mean height above the floor. `fallen`
 //!    when it is at least half the thickness. A 3 mm part at 1.7–1.9 m is under one raw count of
 //!    the Kinect v1 (≈ 8 mm there), so these heights come from the frames' temporal mean, which
-//!    resolves finer steps than the median's raw counts (noise is added before the rounding). Saying `absent` (picked) needs more: a falling part
-//!    lands up to `fall_slide_m` away, so at least `min_landing_seen` of that landing zone (the
-//!    footprint grown by `fall_slide_m`) must be seen as bare floor. Seen obliquely through the
-//!    sheet (elevation 50–70°, 0.2 m drop) most of the floor below a cut-out is hidden by the
-//!    sheet and the slats — the camera looks through the cut-out at the floor 75–170 mm farther
-//!    on — and then the verdict is `fallen_or_absent`, with the fraction seen: the sensor cannot
-//!    tell a part that fell out of sight from a picked one, and says so rather than guess. All
-//!    three are red in Fig. 6b and never pickable, which is the paper's decision ("absent or
-//!    fallen piece").
+//!    resolves finer steps than the median's raw counts (noise is added before the rounding).
+//!    Saying `absent` (picked) needs more: a falling part lands up to `fall_slide_m` away, so at
+//!    least `min_landing_seen` of that landing zone (the footprint grown by `fall_slide_m`) must
+//!    be seen as bare floor. Seen obliquely through the sheet (elevation 50–70°, 0.2 m drop)
+//!    most of the floor below a cut-out is hidden by the sheet and the slats — the camera looks
+//!    through the cut-out at the floor 75–170 mm farther on — and then the verdict is
+//!    `fallen_or_absent`, with the fraction seen: the sensor cannot tell a part that fell out of
+//!    sight from a picked one, and says so rather than guess. All three are red in Fig. 6b and
+//!    never pickable, which is the paper's decision ("absent or fallen piece").
 //! 7. **Tool frame** (Eq. 4–5): `y_n = z_n × x_w`, `x_n = y_n × z_n`, at the point of the fitted
 //!    plane above the part's centre; for a tilted part also an approach pose `approach_distance_m`
 //!    out along `z_n`. The tool z axis is the part's outward normal (pointing up).
