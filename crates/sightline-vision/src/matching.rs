@@ -537,6 +537,94 @@ mod tests {
         assert!(short.is_err());
     }
 
+    /// `could_match` on one reference's own index is a necessary test: every match the whole
+    /// index gives (plain or shared) to a reference's descriptor passes it on that reference's
+    /// index. Four references of 60 descriptors, the last three copying (a few bits flipped)
+    /// a third of the first's, in its groups, and the first copying a third of its own (so
+    /// that a reference's second nearest may be a copy); queries are the descriptors with 0–39 bits
+    /// flipped, at orientations up to 40° off (past the bound) and any level.
+    #[test]
+    fn could_match_on_a_reference_is_implied_by_every_match_to_it() {
+        let (mut shared, mut plain) = (0, 0);
+        for seed in 0..20u64 {
+            let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+            let mut next = move || {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                s
+            };
+            let flip = |d: &mut Descriptor, bits: u64, next: &mut dyn FnMut() -> u64| {
+                for _ in 0..bits {
+                    let b = next() % 256;
+                    d[(b / 64) as usize] ^= 1 << (b % 64);
+                }
+            };
+            let (mut train, mut keypoints, mut groups) = (Vec::new(), Vec::new(), Vec::new());
+            for mark in 0..4usize {
+                for i in 0..60usize {
+                    let (d, g) = if mark > 0 && i % 3 == 0 {
+                        let mut d: Descriptor = train[i];
+                        flip(&mut d, next() % 12, &mut next);
+                        (d, i as u32)
+                    } else if mark == 0 && i % 3 == 1 {
+                        // A copy within the reference itself, as union–find can join.
+                        let mut d: Descriptor = train[i - 1];
+                        flip(&mut d, next() % 12, &mut next);
+                        (d, (i - 1) as u32)
+                    } else {
+                        (desc(next()), (mark * 60 + i) as u32)
+                    };
+                    let angle = (next() % 628) as f32 / 100.0;
+                    train.push(d);
+                    groups.push(g);
+                    keypoints.push(KeyPoint {
+                        x: 0.0,
+                        y: 0.0,
+                        angle,
+                        response: 1.0,
+                        level: (next() % 3) as u8,
+                        size: 31.0,
+                    });
+                }
+            }
+            let bound = KeypointBound { max_rotation_rad: 30f32.to_radians(), same_level: true };
+            let whole = OrientationIndex::new(&train, &keypoints, bound).unwrap().with_groups(groups.clone()).unwrap();
+            let own: Vec<OrientationIndex> = (0..4)
+                .map(|m| {
+                    let r = m * 60..(m + 1) * 60;
+                    OrientationIndex::new(&train[r.clone()], &keypoints[r.clone()], bound)
+                        .unwrap()
+                        .with_groups(groups[r].to_vec())
+                        .unwrap()
+                })
+                .collect();
+            let (mut queries, mut query_keypoints) = (Vec::new(), Vec::new());
+            for _ in 0..400 {
+                let t = (next() % 240) as usize;
+                let mut d = train[t];
+                flip(&mut d, next() % 40, &mut next);
+                let turn = ((next() % 81) as f32 - 40.0).to_radians();
+                queries.push(d);
+                query_keypoints.push(KeyPoint {
+                    angle: keypoints[t].angle + turn,
+                    level: (next() % 3) as u8,
+                    ..keypoints[t]
+                });
+            }
+            let config = MatchConfig { ratio: Some(0.8), cross_check: false, max_distance: 80 };
+            for m in match_by_orientation(&queries, &query_keypoints, &whole, &config).unwrap() {
+                let mark = m.train / 60;
+                assert!(
+                    own[mark].could_match(&queries[m.query], &query_keypoints[m.query], &config),
+                    "seed {seed}: {m:?} not foreseen by reference {mark}'s index"
+                );
+                if m.shared { shared += 1 } else { plain += 1 }
+            }
+        }
+        assert!(shared > 20 && plain > 200, "{shared} shared, {plain} plain matches: the test must see both");
+    }
+
     #[test]
     fn hamming_counts_bits() {
         let a = [0u64; 4];

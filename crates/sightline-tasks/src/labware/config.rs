@@ -347,7 +347,9 @@ pub(crate) fn check_photometric(chain: &PreprocessChain) -> Result<(), String> {
 /// marks found on seed 2017's first N_L frame with it, 8 of 8 without). And the print, 1–2 mm
 /// strokes blurred with the white lid at ~1.3 px/mm, has saturation 0.15–0.5 (median 0.23)
 /// where the white lid stays below 0.05, so the band is S ≥ 0.12 and hue 0–15° ∪ 330–360°
-/// (a crisp red needs 0.4: [`HsvSegmentation::red`](sightline_vision::preprocess::HsvSegmentation::red)).
+/// (a crisp red needs 0.4: [`HsvSegmentation::red`]).
+///
+/// [`HsvSegmentation::red`]: sightline_vision::preprocess::HsvSegmentation::red
 pub fn paper_chain(name: &str) -> Option<PreprocessChain> {
     use sightline_vision::preprocess::{ClaheConfig, HsvSegmentation, HueBand};
     let steps = match name {

@@ -16,14 +16,14 @@
 //!    scene and, at teach time, to the references.
 //! 4. **Recognition** ([`Rejection`]) — scene keypoints matched against every taught mark
 //!    (one ratio test over the whole catalog that looks past the copies of a feature printed on
-//!    several marks), a seeded RANSAC homography per mark, every mark searched even when one is
-//!    asked for (a look-alike's stronger hit takes its place by overlap), then gates that keep
-//!    false positives at zero: inliers, convex and unmirrored quadrilateral, area and aspect,
-//!    corner skew, inlier extent, physical size at the measured depth, appearance (module `verify`: the reference correlated with
-//!    the scene cell by cell, cells hidden behind something nearer excused), and overlap
-//!    suppression between marks. Several instances of a mark are found by removing an
-//!    accepted one's matches and searching again; a half-hidden mark keeps enough inliers
-//!    (Fig. 17).
+//!    several marks), a seeded RANSAC homography per mark, and for one mark asked every mark
+//!    around its hits too (a look-alike's stronger hit takes its place by overlap), then gates
+//!    that keep false positives at zero: inliers, convex and unmirrored quadrilateral, area and
+//!    aspect, corner skew, inlier extent, physical size at the measured depth, appearance
+//!    (module `verify`: the reference correlated with the scene cell by cell, cells hidden
+//!    behind something nearer excused), and overlap suppression between marks. Several
+//!    instances of a mark are found by removing an accepted one's matches and searching again;
+//!    a half-hidden mark keeps enough inliers (Fig. 17).
 //! 5. **Localization** (module `localize`) — the homography centre, mapped colour → depth →
 //!    camera space through the foundation's [`DepthRegistration`] (window median), a plane
 //!    fitted to the depth inside the mark, centre ray ∩ plane, then `base_from_camera`.
