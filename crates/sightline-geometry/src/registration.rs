@@ -77,6 +77,45 @@ fn normalized_bounds(camera: &PinholeCamera, window: PixelWindow) -> [f64; 4] {
     [b[0] - mx, b[1] + mx, b[2] - my, b[3] + my]
 }
 
+/// The prefilter of [`DepthRegistration::with_projector_in`]: whether a depth point may land
+/// in the window's normalized bounds, for a chunk of pixels at a time in a branch-free loop
+/// that the compiler vectorizes (the per-point test with its early exits was 2.7 ms of a 512×424
+/// frame on the 2.0 GHz Xeon of BENCHMARKS.md, most of it in mispredicted branches). The bounds
+/// are widened by a hair so that the exact test, run again on every point kept, decides alone.
+struct NearWindow {
+    rows: [[f32; 4]; 3],
+    bounds: [f32; 4],
+}
+
+impl NearWindow {
+    /// Pixels per chunk.
+    const CHUNK: usize = 64;
+
+    fn new(m: &nalgebra::Matrix4<f32>, bounds: [f64; 4]) -> Self {
+        let row = |i: usize| [m[(i, 0)], m[(i, 1)], m[(i, 2)], m[(i, 3)]];
+        // 1e-4 of the normalized coordinate is a tenth of a pixel: far above f32 rounding.
+        let widen = 1e-4;
+        let bounds = [bounds[0] - widen, bounds[1] + widen, bounds[2] - widen, bounds[3] + widen].map(|v| v as f32);
+        Self { rows: [row(0), row(1), row(2)], bounds }
+    }
+
+    /// `keep[k]` = 1 when pixel `k` of the chunk (depth `zs[k]`, ray `rays[k]`) lies in front of
+    /// the color camera within the widened bounds, 0 otherwise (NaN depth included).
+    #[inline]
+    fn mark(&self, zs: &[f32], rays: &[(f32, f32)], keep: &mut [u8; Self::CHUNK]) {
+        let [r0, r1, r2] = self.rows;
+        let [xa, xb, ya, yb] = self.bounds;
+        for ((keep, &z), &(rx, ry)) in keep.iter_mut().zip(zs).zip(rays) {
+            let (x, y) = (rx * z, ry * z);
+            let qx = r0[0] * x + r0[1] * y + r0[2] * z + r0[3];
+            let qy = r1[0] * x + r1[1] * y + r1[2] * z + r1[3];
+            let qz = r2[0] * x + r2[1] * y + r2[2] * z + r2[3];
+            let inside = (qz > 0.0) & (qx >= xa * qz) & (qx <= xb * qz) & (qy >= ya * qz) & (qy <= yb * qz);
+            *keep = u8::from(inside);
+        }
+    }
+}
+
 /// Distances at which a color ray is tested against the depth camera's view.
 const VIEW_TEST_DEPTHS_M: [f64; 5] = [0.5, 1.0, 2.0, 4.0, 8.0];
 
@@ -136,23 +175,31 @@ impl DepthRegistration {
         if ww > 0 && wh > 0 {
             // Most points land outside a small window: a test on the undistorted ray (no division,
             // no distortion polynomial) sheds them before the exact projection.
-            let [xa, xb, ya, yb] = normalized_bounds(color_camera, window).map(|v| v as f32);
+            let bounds = normalized_bounds(color_camera, window);
+            let [xa, xb, ya, yb] = bounds.map(|v| v as f32);
             let m = color_from_depth.to_matrix().cast::<f32>();
-            for (&z, &(rx, ry)) in depth.as_slice().iter().zip(projector.rays()) {
-                let q = m.transform_point(&nalgebra::Point3::new(rx * z, ry * z, z));
-                // False for NaN depth as well.
-                if !(q.z > 0.0 && q.x >= xa * q.z && q.x <= xb * q.z && q.y >= ya * q.z && q.y <= yb * q.z) {
-                    continue;
-                }
-                let Some(px) = color_camera.project(&q.cast::<f64>()) else { continue };
-                // Nearest pixel, as `round`, without the libm call.
-                let (u, v) = (px.x - x0 + 0.5, px.y - y0 + 0.5);
-                if !(u >= 0.0 && v >= 0.0 && u < ww as f64 && v < wh as f64) {
-                    continue;
-                }
-                let slot = &mut z_in_color[v as usize * ww + u as usize];
-                if slot.is_nan() || q.z < *slot {
-                    *slot = q.z;
+            let near = NearWindow::new(&m, bounds);
+            let mut keep = [0u8; NearWindow::CHUNK];
+            let chunks = depth.as_slice().chunks(NearWindow::CHUNK).zip(projector.rays().chunks(NearWindow::CHUNK));
+            for (zs, rays) in chunks {
+                near.mark(zs, rays, &mut keep);
+                for (k, _) in keep[..zs.len()].iter().enumerate().filter(|(_, keep)| **keep != 0) {
+                    let (z, (rx, ry)) = (zs[k], rays[k]);
+                    let q = m.transform_point(&nalgebra::Point3::new(rx * z, ry * z, z));
+                    // False for NaN depth as well.
+                    if !(q.z > 0.0 && q.x >= xa * q.z && q.x <= xb * q.z && q.y >= ya * q.z && q.y <= yb * q.z) {
+                        continue;
+                    }
+                    let Some(px) = color_camera.project(&q.cast::<f64>()) else { continue };
+                    // Nearest pixel, as `round`, without the libm call.
+                    let (u, v) = (px.x - x0 + 0.5, px.y - y0 + 0.5);
+                    if !(u >= 0.0 && v >= 0.0 && u < ww as f64 && v < wh as f64) {
+                        continue;
+                    }
+                    let slot = &mut z_in_color[v as usize * ww + u as usize];
+                    if slot.is_nan() || q.z < *slot {
+                        *slot = q.z;
+                    }
                 }
             }
         }
@@ -215,5 +262,69 @@ impl DepthRegistration {
             self.depth_camera.project(&in_depth).is_some_and(|px| self.depth_camera.contains(&px))
         });
         if seen { NoDepthReason::InvalidDepth } else { NoDepthReason::OutsideDepthView }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::NearWindow;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The prefilter keeps every point the exact test keeps — points aimed at the bounds' edges,
+    /// under random poses — and sheds most of the others.
+    #[test]
+    fn the_prefilter_keeps_every_point_of_the_exact_test() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (mut exact_kept, mut shed) = (0, 0);
+        for _ in 0..200 {
+            let rotation = nalgebra::UnitQuaternion::from_euler_angles(
+                rng.random_range(-0.5..0.5),
+                rng.random_range(-0.5..0.5),
+                rng.random_range(-3.1..3.1),
+            );
+            let translation = nalgebra::Vector3::new(
+                rng.random_range(-0.1..0.1),
+                rng.random_range(-0.1..0.1),
+                rng.random_range(-0.1..0.1),
+            );
+            let pose = nalgebra::Isometry3::from_parts(translation.into(), rotation);
+            let m = pose.to_homogeneous().cast::<f32>();
+            let (xa, ya) = (rng.random_range(-0.8..0.5), rng.random_range(-0.6..0.4));
+            let bounds = [xa, xa + rng.random_range(0.01..0.5), ya, ya + rng.random_range(0.01..0.4)];
+            let near = NearWindow::new(&m, bounds);
+            let [xa, xb, ya, yb] = bounds.map(|v| v as f32);
+            let inverse = pose.inverse();
+            let (mut zs, mut rays) = (Vec::new(), Vec::new());
+            for k in 0..NearWindow::CHUNK {
+                // A color-frame point on or near an edge of the bounds, taken to the depth frame.
+                let z = rng.random_range(0.3..6.0);
+                let (mut x, mut y) = (rng.random_range(bounds[0]..bounds[1]), rng.random_range(bounds[2]..bounds[3]));
+                // Within rounding of an edge, or well off the top edge.
+                let nudge = rng.random_range(-1e-6..1e-6);
+                match k % 4 {
+                    0 => x = bounds[0] + nudge,
+                    1 => x = bounds[1] + nudge,
+                    2 => y = bounds[2] + nudge,
+                    _ => y = bounds[3] + rng.random_range(-0.3..0.3),
+                }
+                let p = inverse.transform_point(&nalgebra::Point3::new(x * z, y * z, z));
+                let depth = if k % 29 == 0 { f64::NAN } else { p.z };
+                zs.push(depth as f32);
+                rays.push(((p.x / p.z) as f32, (p.y / p.z) as f32));
+            }
+            let mut keep = [0u8; NearWindow::CHUNK];
+            near.mark(&zs, &rays, &mut keep);
+            for ((&z, &(rx, ry)), &kept) in zs.iter().zip(&rays).zip(&keep) {
+                let q = m.transform_point(&nalgebra::Point3::new(rx * z, ry * z, z));
+                if q.z > 0.0 && q.x >= xa * q.z && q.x <= xb * q.z && q.y >= ya * q.z && q.y <= yb * q.z {
+                    assert_eq!(kept, 1, "shed a point the exact test keeps: q = {q:?}, bounds {bounds:?}");
+                    exact_kept += 1;
+                } else {
+                    shed += usize::from(kept == 0);
+                }
+            }
+        }
+        assert!(exact_kept > 1000 && shed > 1000, "{exact_kept} kept, {shed} shed");
     }
 }
