@@ -78,10 +78,12 @@ fn normalized_bounds(camera: &PinholeCamera, window: PixelWindow) -> [f64; 4] {
 }
 
 /// The prefilter of [`DepthRegistration::with_projector_in`]: whether a depth point may land
-/// in the window's normalized bounds, for a chunk of pixels at a time in a branch-free loop
-/// that the compiler vectorizes (the per-point test with its early exits was 2.7 ms of a 512×424
-/// frame on the 2.0 GHz Xeon of BENCHMARKS.md, most of it in mispredicted branches). The bounds
-/// are widened by a hair so that the exact test, run again on every point kept, decides alone.
+/// in the window, by its ray against the window's normalized bounds (which hold the window with
+/// two pixels to spare), for a chunk of pixels at a time in a branch-free loop that the compiler
+/// vectorizes. The same test point by point, with its early exits, was 2.7 ms of a 512×424 frame
+/// on the 2.0 GHz Xeon of BENCHMARKS.md, most of it in mispredicted branches. The bounds are
+/// widened by a hair more so that rounding cannot shed a point the test keeps; the projection
+/// and the window check decide for the points kept.
 struct NearWindow {
     rows: [[f32; 4]; 3],
     bounds: [f32; 4],
@@ -174,11 +176,10 @@ impl DepthRegistration {
         let mut z_in_color = vec![f32::NAN; ww * wh];
         if ww > 0 && wh > 0 {
             // Most points land outside a small window: a test on the undistorted ray (no division,
-            // no distortion polynomial) sheds them before the exact projection.
-            let bounds = normalized_bounds(color_camera, window);
-            let [xa, xb, ya, yb] = bounds.map(|v| v as f32);
+            // no distortion polynomial) sheds them, a chunk at a time, before the exact projection
+            // and the window check decide.
             let m = color_from_depth.to_matrix().cast::<f32>();
-            let near = NearWindow::new(&m, bounds);
+            let near = NearWindow::new(&m, normalized_bounds(color_camera, window));
             let mut keep = [0u8; NearWindow::CHUNK];
             let chunks = depth.as_slice().chunks(NearWindow::CHUNK).zip(projector.rays().chunks(NearWindow::CHUNK));
             for (zs, rays) in chunks {
@@ -186,10 +187,6 @@ impl DepthRegistration {
                 for (k, _) in keep[..zs.len()].iter().enumerate().filter(|(_, keep)| **keep != 0) {
                     let (z, (rx, ry)) = (zs[k], rays[k]);
                     let q = m.transform_point(&nalgebra::Point3::new(rx * z, ry * z, z));
-                    // False for NaN depth as well.
-                    if !(q.z > 0.0 && q.x >= xa * q.z && q.x <= xb * q.z && q.y >= ya * q.z && q.y <= yb * q.z) {
-                        continue;
-                    }
                     let Some(px) = color_camera.project(&q.cast::<f64>()) else { continue };
                     // Nearest pixel, as `round`, without the libm call.
                     let (u, v) = (px.x - x0 + 0.5, px.y - y0 + 0.5);
@@ -271,8 +268,9 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    /// The prefilter keeps every point the exact test keeps — points aimed at the bounds' edges,
-    /// under random poses — and sheds most of the others.
+    /// The prefilter keeps every point whose ray lies within the bounds in front of the camera,
+    /// computed as a point transform — points aimed at the bounds' edges, under random poses —
+    /// and sheds most of the others.
     #[test]
     fn the_prefilter_keeps_every_point_of_the_exact_test() {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
@@ -318,7 +316,7 @@ mod tests {
             for ((&z, &(rx, ry)), &kept) in zs.iter().zip(&rays).zip(&keep) {
                 let q = m.transform_point(&nalgebra::Point3::new(rx * z, ry * z, z));
                 if q.z > 0.0 && q.x >= xa * q.z && q.x <= xb * q.z && q.y >= ya * q.z && q.y <= yb * q.z {
-                    assert_eq!(kept, 1, "shed a point the exact test keeps: q = {q:?}, bounds {bounds:?}");
+                    assert_eq!(kept, 1, "shed a point within the bounds: q = {q:?}, bounds {bounds:?}");
                     exact_kept += 1;
                 } else {
                     shed += usize::from(kept == 0);
