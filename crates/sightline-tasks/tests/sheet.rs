@@ -142,6 +142,11 @@ fn a_part_outside_the_view_is_not_visible_and_errors_are_clear() {
             .unwrap();
     let err = analyzer.analyze(&DepthImage::new(2, 2, vec![1.0; 4]).unwrap(), None).unwrap_err().to_string();
     assert!(err.contains("2x2"), "{err}");
+    // A temporal mean of another size than the median is refused, naming both sizes.
+    let median = shot.frames[0].depth.as_ref().unwrap();
+    let err = analyzer.analyze(median, Some(&DepthImage::new(320, 240, vec![1.0; 320 * 240]).unwrap()));
+    let err = err.unwrap_err().to_string();
+    assert!(err.contains("temporal mean is 320x240") && err.contains("640x480"), "{err}");
     // The locator answers by kind and id.
     let locator = sightline_tasks::sheet::SheetLocator::new(shot.layout.clone(), SheetConfig::default()).unwrap();
     assert_eq!(locator.name(), "sheet");

@@ -475,37 +475,29 @@ impl SheetAnalyzer {
         crop_to_roi_into(depth, &self.projector, &self.base_from_camera, &self.roi, cloud)
     }
 
-    fn check_cloud(&self, cloud: &OrganizedCloud) -> Result<(), TaskError> {
+    /// Checks that the cloud has the depth camera's size, and the temporal mean, if any, the
+    /// cloud's.
+    fn check_inputs(&self, cloud: &OrganizedCloud, mean: Option<&DepthImage>) -> Result<(), TaskError> {
         let c = self.camera();
+        let bad = |what: String| Err(TaskError::BadFrame { index: 0, what });
         if cloud.width != c.width
             || cloud.height != c.height
             || cloud.points.len() != c.pixel_count()
             || cloud.valid.len() != c.pixel_count()
         {
-            return Err(TaskError::BadFrame {
-                index: 0,
-                what: format!(
-                    "depth image is {}x{} but the depth camera is {}x{}",
-                    cloud.width, cloud.height, c.width, c.height
-                ),
-            });
+            return bad(format!(
+                "depth image is {}x{} but the depth camera is {}x{}",
+                cloud.width, cloud.height, c.width, c.height
+            ));
         }
-        Ok(())
-    }
-
-    /// Checks that the temporal mean, if any, is a depth image of the cloud's size.
-    fn check_mean(&self, cloud: &OrganizedCloud, mean: Option<&DepthImage>) -> Result<(), TaskError> {
         match mean {
-            Some(m) if (m.width(), m.height()) != (cloud.width, cloud.height) => Err(TaskError::BadFrame {
-                index: 0,
-                what: format!(
-                    "temporal mean is {}x{} but the median's cloud is {}x{}",
-                    m.width(),
-                    m.height(),
-                    cloud.width,
-                    cloud.height
-                ),
-            }),
+            Some(m) if (m.width(), m.height()) != (cloud.width, cloud.height) => bad(format!(
+                "temporal mean is {}x{} but the median's cloud is {}x{}",
+                m.width(),
+                m.height(),
+                cloud.width,
+                cloud.height
+            )),
             _ => Ok(()),
         }
     }
@@ -518,8 +510,7 @@ impl SheetAnalyzer {
         cloud: &OrganizedCloud,
         mean: Option<&DepthImage>,
     ) -> Result<Vec<PartResult>, TaskError> {
-        self.check_cloud(cloud)?;
-        self.check_mean(cloud, mean)?;
+        self.check_inputs(cloud, mean)?;
         Ok(self
             .layout
             .parts
@@ -535,8 +526,7 @@ impl SheetAnalyzer {
         cloud: &OrganizedCloud,
         mean: Option<&DepthImage>,
     ) -> Result<Vec<PartResult>, TaskError> {
-        self.check_cloud(cloud)?;
-        self.check_mean(cloud, mean)?;
+        self.check_inputs(cloud, mean)?;
         let mut scratch = Scratch::default();
         Ok(self
             .layout

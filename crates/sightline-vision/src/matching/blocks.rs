@@ -309,6 +309,8 @@ fn scan_blocks(
         // distance; the runner-up the least of the other lanes' bests and the winner's second.
         let nearest = _mm512_reduce_min_epu64(best);
         let at_nearest = _mm512_cmpeq_epu64_mask(best, _mm512_set1_epi64(nearest as i64));
+        // `block · LANES + lane`, LANES being the 8 u64 lanes of a 512-bit register.
+        const _: () = assert!(LANES == 8);
         let index = _mm512_add_epi64(_mm512_slli_epi64::<3>(block_of_best), _mm512_set_epi64(7, 6, 5, 4, 3, 2, 1, 0));
         let winner = _mm512_mask_reduce_min_epu64(at_nearest, index);
         let runner_up = _mm512_reduce_min_epu64(_mm512_mask_blend_epi64(1 << (winner % LANES as u64), best, second));
