@@ -1,11 +1,14 @@
 //! 100 parts on one 640×480 Kinect v1 frame of sightline-sim's `sheet` cell, classified on one
-//! core after the temporal median (`cargo bench -p sightline-tasks --bench sheet`). Every stage
-//! runs inside a one-thread rayon pool, so the times are one core's.
+//! core after the temporal median and mean, which the planes and the floor height measure on as
+//! `sightline sheet` does (`cargo bench -p sightline-tasks --bench sheet`). Every stage runs
+//! inside a one-thread rayon pool, so the times are one core's.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use sightline_sim::{CellKind, render_cell};
 use sightline_tasks::sheet::eval::hedge_allowed;
-use sightline_tasks::sheet::{Layout, PartState, SheetAnalyzer, SheetConfig, empty_cloud, temporal_median};
+use sightline_tasks::sheet::{
+    Layout, PartState, SheetAnalyzer, SheetConfig, empty_cloud, temporal_mean, temporal_median,
+};
 use std::hint::black_box;
 
 /// 10 × 10 parts (rect, disc, L; about 0.1 m) on a 1.2 × 1.0 m sheet seen from 1.6 m at 70°:
@@ -41,9 +44,10 @@ fn bench(c: &mut Criterion) {
     let depths: Vec<_> = shots.iter().filter_map(|(f, _)| f.depth.as_ref()).collect();
     let one_core = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
     let median = temporal_median(&depths).expect("median");
+    let mean = temporal_mean(&depths).expect("mean");
     let mut cloud = empty_cloud();
     analyzer.crop(&median, &mut cloud).expect("crop");
-    let results = analyzer.analyze_cloud_sequential(&cloud, None).expect("parts");
+    let results = analyzer.analyze_cloud_sequential(&cloud, Some(&mean)).expect("parts");
     let truth = &shots[2].1;
     let (mut wrong, mut hedges) = (0, 0);
     for r in &results {
@@ -64,19 +68,22 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             one_core.install(|| {
                 analyzer.crop(black_box(&median), &mut cloud).expect("crop");
-                analyzer.analyze_cloud_sequential(&cloud, None).expect("parts")
+                analyzer.analyze_cloud_sequential(&cloud, Some(&mean)).expect("parts")
             })
         })
     });
     c.bench_function("sheet/100 parts, per-part stage only, one core", |b| {
         analyzer.crop(&median, &mut cloud).expect("crop");
-        b.iter(|| analyzer.analyze_cloud_sequential(black_box(&cloud), None).expect("parts"))
+        b.iter(|| analyzer.analyze_cloud_sequential(black_box(&cloud), Some(&mean)).expect("parts"))
     });
     c.bench_function("sheet/roi crop 640x480, one core", |b| {
         b.iter(|| one_core.install(|| analyzer.crop(black_box(&median), &mut cloud).expect("crop")))
     });
     c.bench_function("sheet/temporal median of 3, 640x480, one core", |b| {
         b.iter(|| one_core.install(|| temporal_median(black_box(&depths)).expect("median")))
+    });
+    c.bench_function("sheet/temporal mean of 3, 640x480, one core", |b| {
+        b.iter(|| one_core.install(|| temporal_mean(black_box(&depths)).expect("mean")))
     });
 }
 

@@ -100,6 +100,39 @@ fn fallen_and_absent_parts_are_never_pickable() {
     assert!(has(sightline_tasks::annotate::RED));
 }
 
+/// The planes' least squares take the frames' mean depth only where it lies within one raw count
+/// of the median: a stray reading in one frame (here 60 mm too far over the left half of an
+/// aligned part) moves the tilt no more than it moves the median's, which there takes the
+/// farther of the two clean frames (0.13° → 0.74° on the median alone, 0.14° → 0.76° so).
+/// Measured on the unguarded mean, that half sinks by 20 mm and the part reads tilted 19.2°.
+#[test]
+fn a_stray_reading_in_one_frame_does_not_tilt_a_part() {
+    let scenario = mixed_scenario();
+    let shot = sim_shot(&scenario, 0, 3).unwrap();
+    let config = SheetConfig::default();
+    let clean = analyze_sheet(&shot.frames, &shot.layout, &config).unwrap();
+    let part = clean.part(1).unwrap();
+    assert_eq!(part.state, PartState::Aligned, "{}", part.reason);
+    let ([cu, cv], radius) = (part.centre_px.unwrap(), part.radius_px.unwrap());
+    let mut frames = shot.frames.clone();
+    let depth = frames[0].depth.as_mut().unwrap();
+    let width = depth.width() as usize;
+    let mut strays = 0;
+    for (i, z) in depth.as_mut_slice().iter_mut().enumerate() {
+        let (u, v) = ((i % width) as f64, (i / width) as f64);
+        if u < cu && (u - cu).hypot(v - cv) < radius && z.is_finite() {
+            *z += 0.06;
+            strays += 1;
+        }
+    }
+    assert!(strays > 100, "{strays} stray pixels");
+    let stray = analyze_sheet(&frames, &shot.layout, &config).unwrap();
+    let part_after = stray.part(1).unwrap();
+    assert_eq!(part_after.state, PartState::Aligned, "{}", part_after.reason);
+    let (before, after) = (part.tilt_deg.unwrap(), part_after.tilt_deg.unwrap());
+    assert!((after - before).abs() < 1.0, "tilt {before:.2}° → {after:.2}° with {strays} stray pixels");
+}
+
 /// The verdict against the truth: exact, or `fallen_or_absent` (saying why) for a part that fell
 /// or was picked where the ground truth says the depth camera could not tell.
 fn assert_four_way(result: &PartResult, gt: &sightline_scene::GtObject, truth: PartState) {

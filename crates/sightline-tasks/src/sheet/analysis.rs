@@ -21,7 +21,12 @@
 //!    ray with a σ that grows with z², i.e. is near-constant in `1/z`; the SVD (total least
 //!    squares) treats it as isotropic and tilts the normal towards the ray by
 //!    ≈ σ²/(r²/4)·sin 2α/2 — about 1° for a 4 cm circle at 1.7 m. The SVD tilt is kept in the
-//!    report (`tilt_svd_deg`) so both candidates are visible. *Second departure:* the plane is
+//!    report (`tilt_svd_deg`) so both candidates are visible. These least squares take each
+//!    inlier at the frames' temporal mean depth when the caller gives the mean: the median chooses
+//!    the points (robust to a stray reading), the mean measures them (finer than one raw count).
+//!    On the confusion sheets of seeds 1–6 the largest tilt measured on an aligned part fell from
+//!    5.54° to 4.13° (one `aligned` part had been called `tilted`), and the largest error on a
+//!    tilted one from 4.65° to 3.94°. *Second departure:* the plane is
 //!    refit once over the whole part — the points within the threshold of it whose place on it,
 //!    turned flat about its horizontal line through the part centre, lies `edge_margin_m`
 //!    inside the outline — when that holds more points than the circle. Tilt precision grows with
@@ -351,8 +356,12 @@ impl PartResult {
 /// step, for the default RANSAC threshold.
 pub fn kinect_v1_threshold_m(z: f64) -> f64 {
     let sigma = 0.0012 + 0.0019 * (z - 0.4).powi(2);
-    let step = 0.1236 / 2842.5 * (1.0 + (z / 0.1236).powi(2));
-    (3.0 * sigma + 0.5 * step).max(0.004)
+    (3.0 * sigma + 0.5 * kinect_v1_step_m(z)).max(0.004)
+}
+
+/// Depth step of one Kinect v1 raw count at depth `z` (Eq. 1's derivative), metres.
+fn kinect_v1_step_m(z: f64) -> f64 {
+    0.1236 / 2842.5 * (1.0 + (z / 0.1236).powi(2))
 }
 
 /// The per-part stage for one camera pose and layout: the back-projection rays (sightline-geometry's
@@ -402,7 +411,11 @@ struct PartMask {
 /// Reusable per-thread buffers (no allocation per point or per part after warm-up).
 #[derive(Default)]
 struct Scratch {
+    /// The footprint's valid points (the median's).
     points: Vec<nalgebra::Point3<f32>>,
+    /// The same points moved along their rays to the temporal mean's depth, for the least
+    /// squares (the median's points when there is no mean).
+    fit_points: Vec<nalgebra::Point3<f32>>,
 }
 
 /// An empty organized cloud, to pass to [`SheetAnalyzer::crop`] and reuse.
@@ -503,8 +516,9 @@ impl SheetAnalyzer {
     }
 
     /// Analyses every part on a cropped cloud from [`SheetAnalyzer::crop`], parallel over parts.
-    /// `mean` is the frames' [`temporal_mean`](super::temporal_mean), for the floor height below
-    /// an empty cut-out (module doc, step 6); `None` measures it on the cloud.
+    /// `mean` is the frames' [`temporal_mean`](super::temporal_mean), for the planes' least
+    /// squares and the floor height below an empty cut-out (module doc, steps 3 and 6); `None`
+    /// measures both on the cloud.
     pub fn analyze_cloud(
         &self,
         cloud: &OrganizedCloud,
@@ -576,10 +590,12 @@ impl SheetAnalyzer {
             return result;
         }
         scratch.points.clear();
+        scratch.fit_points.clear();
         for &i in &mask.pixels {
             let i = i as usize;
             if cloud.valid[i] {
                 scratch.points.push(cloud.points[i]);
+                scratch.fit_points.push(at_mean_depth((cloud, mean), i));
             }
         }
         let inside = mask.pixels.len();
@@ -597,7 +613,7 @@ impl SheetAnalyzer {
             return result;
         }
         let needed = cfg.min_points.max((cfg.min_coverage * inside as f64).ceil() as usize).max(3);
-        if let Err(why) = self.part_in_cut_out(cloud, part, mask, needed, scratch, &mut result) {
+        if let Err(why) = self.part_in_cut_out((cloud, mean), part, mask, needed, scratch, &mut result) {
             self.empty_cut_out((cloud, mean), mask, &why, &mut result);
         }
         result
@@ -608,7 +624,7 @@ impl SheetAnalyzer {
     /// at sheet level (the cut-out is empty).
     fn part_in_cut_out(
         &self,
-        cloud: &OrganizedCloud,
+        (cloud, mean): (&OrganizedCloud, Option<&DepthImage>),
         part: &Part,
         mask: &PartMask,
         needed: usize,
@@ -638,13 +654,13 @@ impl SheetAnalyzer {
         let svd_normal = self.rotation * fit.model.normal;
         result.tilt_svd_deg = Some(svd_normal.z.abs().min(1.0).acos().to_degrees());
         // Disparity-space least squares on the inliers (see the module doc), one re-selection.
-        let mut plane = disparity_plane(points, &fit.inliers);
+        let mut plane = disparity_plane(&scratch.fit_points, &fit.inliers);
         if let Some((n, d)) = plane {
             let (mut sums, mut count) = (DisparitySums::default(), 0usize);
-            for p in points {
+            for (p, fit_point) in points.iter().zip(&scratch.fit_points) {
                 let dist = (n.x * p.x as f64 + n.y * p.y as f64 + n.z * p.z as f64 + d).abs();
                 if dist <= threshold {
-                    sums.add(p);
+                    sums.add(fit_point);
                     count += 1;
                 }
             }
@@ -658,7 +674,7 @@ impl SheetAnalyzer {
         // Fall back on the SVD plane.
         let (mut normal_cam, mut d_cam) = plane.unwrap_or((fit.model.normal, fit.model.d));
         let circle_inliers = result.inliers;
-        if let Some((refit, count)) = self.whole_part_plane(cloud, mask, (normal_cam, d_cam), threshold)
+        if let Some((refit, count)) = self.whole_part_plane((cloud, mean), mask, (normal_cam, d_cam), threshold)
             && count > circle_inliers
         {
             (normal_cam, d_cam) = refit;
@@ -750,7 +766,7 @@ impl SheetAnalyzer {
     /// spreads it over more than 16 times the footprint's pixels.
     fn whole_part_plane(
         &self,
-        cloud: &OrganizedCloud,
+        (cloud, mean): (&OrganizedCloud, Option<&DepthImage>),
         mask: &PartMask,
         plane: (Vector3<f64>, f64),
         threshold: f64,
@@ -796,7 +812,9 @@ impl SheetAnalyzer {
         let (mut sums, mut count) = (DisparitySums::default(), 0usize);
         for v in v0..=v1 {
             let row = v * camera.width as usize;
-            for (valid, p) in cloud.valid[row + u0..=row + u1].iter().zip(&cloud.points[row + u0..=row + u1]) {
+            for (i, (valid, p)) in
+                (row + u0..).zip(cloud.valid[row + u0..=row + u1].iter().zip(&cloud.points[row + u0..=row + u1]))
+            {
                 if !valid {
                     continue;
                 }
@@ -808,7 +826,7 @@ impl SheetAnalyzer {
                 let fx = m[(0, 0)] * x + m[(0, 1)] * y + m[(0, 2)] * z + shift.x;
                 let fy = m[(1, 0)] * x + m[(1, 1)] * y + m[(1, 2)] * z + shift.y;
                 if mask.inset.contains(cx + fx, cy + fy) {
-                    sums.add(p);
+                    sums.add(&at_mean_depth((cloud, mean), i));
                     count += 1;
                 }
             }
@@ -891,11 +909,7 @@ impl SheetAnalyzer {
             if !cloud.valid[i] {
                 continue;
             }
-            // The median's point moved along its ray to the mean depth (module doc, step 6).
-            let p = match mean {
-                Some(m) => cloud.points[i] * (m.as_slice()[i] / cloud.points[i].z),
-                None => cloud.points[i],
-            };
+            let p = at_mean_depth((cloud, mean), i);
             let z = r[(2, 0)] * p.x as f64 + r[(2, 1)] * p.y as f64 + r[(2, 2)] * p.z as f64 + o.z;
             if (z - middle).abs() <= kinect_v1_threshold_m(p.z as f64) {
                 count += 1;
@@ -903,6 +917,18 @@ impl SheetAnalyzer {
             }
         }
         (count, sum)
+    }
+}
+
+/// The median's point `i` moved along its ray to the temporal mean's depth (module doc, steps 3
+/// and 6). The median's point without a mean, or where the mean lies more than one raw count
+/// from the median: a stray reading in one frame drags the mean but not the median.
+#[inline]
+fn at_mean_depth((cloud, mean): (&OrganizedCloud, Option<&DepthImage>), i: usize) -> nalgebra::Point3<f32> {
+    let point = cloud.points[i];
+    match mean.map(|m| m.as_slice()[i]) {
+        Some(z) if ((z - point.z) as f64).abs() <= kinect_v1_step_m(point.z as f64) => point * (z / point.z),
+        _ => point,
     }
 }
 
