@@ -6,13 +6,14 @@
 //! Written with intrinsics because the compiler does not vectorize the scalar scan: its
 //! running minimum is a loop-carried dependency, and enabling `avx512vpopcntdq` on it gained
 //! nothing (BENCH_NOTES.md, "Hardware popcount"). The kernel is chosen at run time; CPUs
-//! with AVX-512BW but not VPOPCNTDQ count bits by nibble lookup in the same scan, and CPUs
-//! without AVX-512 scan the same layout with scalar `popcnt`. All give the answer
-//! of a linear scan exactly, ties going to the lowest index.
+//! with AVX-512BW but not VPOPCNTDQ count bits by nibble lookup in the same scan, CPUs with
+//! AVX2 alone (AMD Zen 2 and 3, for one) do the same on 256-bit registers, a block as two
+//! halves of four lanes, and the rest scan the same layout with scalar `popcnt`. All give the
+//! answer of a linear scan exactly, ties going to the lowest index.
 
 use crate::features::Descriptor;
 #[cfg(target_arch = "x86_64")]
-use std::arch::x86_64::__m512i;
+use std::arch::x86_64::{__m256i, __m512i};
 
 const LANES: usize = 8;
 /// Eight descriptors, word-major.
@@ -34,6 +35,8 @@ enum Kernel {
     Vpopcnt,
     /// AVX-512F and BW, no VPOPCNTDQ.
     Nibble,
+    /// AVX2, no AVX-512.
+    Avx2,
     /// Scalar hardware `popcnt`.
     Popcnt,
     /// Software bit counts.
@@ -49,6 +52,9 @@ fn kernel() -> Kernel {
         }
         if avx512 && std::arch::is_x86_feature_detected!("avx512bw") {
             return Kernel::Nibble;
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return Kernel::Avx2;
         }
         if std::arch::is_x86_feature_detected!("popcnt") {
             return Kernel::Popcnt;
@@ -93,6 +99,8 @@ impl DescriptorBlocks {
             #[cfg(target_arch = "x86_64")]
             Kernel::Nibble => unsafe { best_two_avx512bw(blocks, len, q) },
             #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => unsafe { best_two_avx2(blocks, len, q) },
+            #[cfg(target_arch = "x86_64")]
             Kernel::Popcnt => unsafe { best_two_popcnt(blocks, len, q) },
             _ => best_two_scalar(blocks, len, q),
         }
@@ -111,6 +119,8 @@ impl DescriptorBlocks {
             Kernel::Vpopcnt => unsafe { nearest_outside_avx512(blocks, groups, len, q, group) },
             #[cfg(target_arch = "x86_64")]
             Kernel::Nibble => unsafe { nearest_outside_avx512bw(blocks, groups, len, q, group) },
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => unsafe { nearest_outside_avx2(blocks, groups, len, q, group) },
             #[cfg(target_arch = "x86_64")]
             Kernel::Popcnt => unsafe { nearest_outside_popcnt(blocks, groups, len, q, group) },
             _ => nearest_outside_scalar(blocks, groups, len, q, group),
@@ -318,6 +328,132 @@ fn scan_blocks(
     }
 }
 
+/// Half `half` (lanes `4·half..4·half + 4`) of a block's distances to the query with AVX2, one
+/// per 64-bit lane: [`nibble_distances`]' count on 256-bit registers.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn half_block_distances(block: &Block, half: usize, query: &[__m256i; 4]) -> __m256i {
+    use std::arch::x86_64::{
+        _mm256_add_epi8, _mm256_and_si256, _mm256_loadu_si256, _mm256_sad_epu8, _mm256_set1_epi8, _mm256_setr_epi8,
+        _mm256_setzero_si256, _mm256_shuffle_epi8, _mm256_srli_epi16, _mm256_xor_si256,
+    };
+    #[rustfmt::skip]
+    let table = _mm256_setr_epi8(
+        0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4,
+    );
+    let low_nibbles = _mm256_set1_epi8(0x0F);
+    let byte_counts = |w: usize| {
+        // SAFETY: `block[w][4 * half..]` holds four u64 (half is 0 or 1), the 32 bytes of an
+        // unaligned 256-bit load.
+        let train = unsafe { _mm256_loadu_si256(block[w][4 * half..].as_ptr().cast::<__m256i>()) };
+        let x = _mm256_xor_si256(train, query[w]);
+        let low = _mm256_shuffle_epi8(table, _mm256_and_si256(x, low_nibbles));
+        let high = _mm256_shuffle_epi8(table, _mm256_and_si256(_mm256_srli_epi16(x, 4), low_nibbles));
+        _mm256_add_epi8(low, high)
+    };
+    let bytes = _mm256_add_epi8(
+        _mm256_add_epi8(byte_counts(0), byte_counts(1)),
+        _mm256_add_epi8(byte_counts(2), byte_counts(3)),
+    );
+    _mm256_sad_epu8(bytes, _mm256_setzero_si256())
+}
+
+/// The query's words broadcast to 256-bit registers.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn broadcast_avx2(q: &Descriptor) -> [__m256i; 4] {
+    use std::arch::x86_64::_mm256_set1_epi64x;
+    [0, 1, 2, 3].map(|w| _mm256_set1_epi64x(q[w] as i64))
+}
+
+/// Lane-wise minimum of 64-bit lanes holding values below 2⁶³ (AVX2 has only the signed
+/// compare).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn min_epi64(a: __m256i, b: __m256i) -> __m256i {
+    use std::arch::x86_64::{_mm256_blendv_epi8, _mm256_cmpgt_epi64};
+    _mm256_blendv_epi8(a, b, _mm256_cmpgt_epi64(a, b))
+}
+
+/// Nearest two with AVX2: per lane of each half block a running best, second and the block of
+/// the best, as in [`scan_blocks`], merged in a scalar pass over the eight lanes.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn best_two_avx2(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
+    use std::arch::x86_64::{
+        _mm256_blendv_epi8, _mm256_cmpgt_epi64, _mm256_set1_epi64x, _mm256_setr_epi64x, _mm256_setzero_si256,
+        _mm256_storeu_si256,
+    };
+    let query = broadcast_avx2(q);
+    let far = _mm256_set1_epi64x(i64::from(u32::MAX));
+    let (mut best, mut second, mut block_of_best) = ([far; 2], [far; 2], [_mm256_setzero_si256(); 2]);
+    for (b, block) in blocks.iter().enumerate() {
+        let valid = len - b * LANES;
+        for half in 0..2 {
+            let mut d = half_block_distances(block, half, &query);
+            if valid < LANES {
+                // The last block's empty lanes are never nearer than anything.
+                let lane = _mm256_setr_epi64x(0, 1, 2, 3);
+                let first = _mm256_set1_epi64x((valid as i64) - 4 * half as i64);
+                d = _mm256_blendv_epi8(far, d, _mm256_cmpgt_epi64(first, lane));
+            }
+            let closer = _mm256_cmpgt_epi64(best[half], d);
+            let larger = _mm256_blendv_epi8(best[half], d, _mm256_cmpgt_epi64(d, best[half]));
+            second[half] = min_epi64(second[half], larger);
+            best[half] = _mm256_blendv_epi8(best[half], d, closer);
+            block_of_best[half] = _mm256_blendv_epi8(block_of_best[half], _mm256_set1_epi64x(b as i64), closer);
+        }
+    }
+    let lanes = |v: [__m256i; 2]| {
+        let mut out = [0u64; LANES];
+        for (half, v) in v.into_iter().enumerate() {
+            // SAFETY: `out[4 * half..]` holds four u64, the 32 bytes of an unaligned store.
+            unsafe { _mm256_storeu_si256(out[4 * half..].as_mut_ptr().cast::<__m256i>(), v) };
+        }
+        out
+    };
+    let (best, second, block_of_best) = (lanes(best), lanes(second), lanes(block_of_best));
+    // The winner is the lowest index among the lanes at the least distance; the runner-up the
+    // least of the other lanes' bests and the winner's second.
+    let nearest = best.iter().copied().min().unwrap_or(u64::from(u32::MAX));
+    let winner = (0..LANES).filter(|&l| best[l] == nearest).map(|l| block_of_best[l] as usize * LANES + l).min();
+    let winner = winner.unwrap_or(0);
+    let runner_up = (0..LANES).map(|l| if l == winner % LANES { second[l] } else { best[l] }).min();
+    (winner, nearest as u32, runner_up.unwrap_or(u64::from(u32::MAX)) as u32)
+}
+
+/// Nearest outside a group with AVX2, as [`scan_outside`] on half blocks.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn nearest_outside_avx2(blocks: &[Block], groups: &[[u64; LANES]], len: usize, q: &Descriptor, group: u32) -> u32 {
+    use std::arch::x86_64::{
+        _mm256_blendv_epi8, _mm256_cmpeq_epi64, _mm256_loadu_si256, _mm256_or_si256, _mm256_set1_epi64x,
+        _mm256_storeu_si256,
+    };
+    let query = broadcast_avx2(q);
+    let far = _mm256_set1_epi64x(i64::from(u32::MAX));
+    let (own, empty) = (_mm256_set1_epi64x(i64::from(group)), _mm256_set1_epi64x(-1));
+    let mut best = [far; 2];
+    for (block, ids) in blocks.iter().zip(groups).take(len.div_ceil(LANES)) {
+        for (half, best) in best.iter_mut().enumerate() {
+            let d = half_block_distances(block, half, &query);
+            // SAFETY: `ids[4 * half..]` holds four u64, the 32 bytes of an unaligned load.
+            let ids = unsafe { _mm256_loadu_si256(ids[4 * half..].as_ptr().cast::<__m256i>()) };
+            let skip = _mm256_or_si256(_mm256_cmpeq_epi64(ids, own), _mm256_cmpeq_epi64(ids, empty));
+            *best = min_epi64(*best, _mm256_blendv_epi8(d, far, skip));
+        }
+    }
+    let mut out = [0u64; LANES];
+    for (half, v) in best.into_iter().enumerate() {
+        // SAFETY: `out[4 * half..]` holds four u64, the 32 bytes of an unaligned store.
+        unsafe { _mm256_storeu_si256(out[4 * half..].as_mut_ptr().cast::<__m256i>(), v) };
+    }
+    out.into_iter().min().unwrap_or(u64::from(u32::MAX)) as u32
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -366,6 +502,10 @@ mod tests {
                     // SAFETY: AVX-512F and VPOPCNTDQ checked just above.
                     prop_assert_eq!(unsafe { best_two_avx512(&blocks.blocks, blocks.len, &q) }, linear(&q, &train));
                 }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: AVX2 checked just above.
+                    prop_assert_eq!(unsafe { best_two_avx2(&blocks.blocks, blocks.len, &q) }, linear(&q, &train));
+                }
             }
         }
 
@@ -394,6 +534,10 @@ mod tests {
                 if avx512 && std::arch::is_x86_feature_detected!("avx512vpopcntdq") {
                     // SAFETY: AVX-512F and VPOPCNTDQ checked just above.
                     prop_assert_eq!(unsafe { nearest_outside_avx512(b, g, len, &q, group) }, expected);
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: AVX2 checked just above.
+                    prop_assert_eq!(unsafe { nearest_outside_avx2(b, g, len, &q, group) }, expected);
                 }
             }
         }
