@@ -181,9 +181,29 @@ fn vpopcnt_distances(train: [__m512i; 4], query: &[__m512i; 4]) -> __m512i {
     _mm512_add_epi64(_mm512_add_epi64(word(0), word(1)), _mm512_add_epi64(word(2), word(3)))
 }
 
-/// The same with AVX-512BW alone (Skylake-SP and Cascade Lake have no VPOPCNTDQ): each byte
-/// counted by a 16-entry nibble table (`vpshufb`), the bytes of the four words added (at most
-/// 32 a byte) and summed per 64-bit lane by `vpsadbw` (Muła, Kurz & Lemire 2018).
+/// The nibble-table bit count of four XOR-ed words, summed per 64-bit lane, written once for
+/// both register widths: each byte counted by a 16-entry table (`vpshufb`, the table repeated
+/// per 128-bit lane), the bytes of the four words added (at most 32 a byte) and summed per
+/// 64-bit lane by `vpsadbw` (Muła, Kurz & Lemire 2018). The callers name the intrinsics of
+/// their width and give `$train` as a closure from word index to register.
+#[cfg(target_arch = "x86_64")]
+macro_rules! nibble_count {
+    ($train:expr, $query:expr, $set1_epi8:ident, $and:ident, $xor:ident, $srli_epi16:ident, $shuffle_epi8:ident,
+     $add_epi8:ident, $sad_epu8:ident, $setzero:ident, $table:expr) => {{
+        let (table, low_nibbles) = ($table, $set1_epi8(0x0F));
+        let byte_counts = |w: usize| {
+            let x = $xor($train(w), $query[w]);
+            let low = $shuffle_epi8(table, $and(x, low_nibbles));
+            let high = $shuffle_epi8(table, $and($srli_epi16(x, 4), low_nibbles));
+            $add_epi8(low, high)
+        };
+        let bytes = $add_epi8($add_epi8(byte_counts(0), byte_counts(1)), $add_epi8(byte_counts(2), byte_counts(3)));
+        $sad_epu8(bytes, $setzero())
+    }};
+}
+
+/// The same with AVX-512BW alone (Skylake-SP and Cascade Lake have no VPOPCNTDQ):
+/// [`nibble_count!`] on 512-bit registers.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bw")]
 #[inline]
@@ -198,18 +218,19 @@ fn nibble_distances(train: [__m512i; 4], query: &[__m512i; 4]) -> __m512i {
         4, 3, 3, 2, 3, 2, 2, 1, 3, 2, 2, 1, 2, 1, 1, 0, 4, 3, 3, 2, 3, 2, 2, 1, 3, 2, 2, 1, 2, 1, 1, 0,
         4, 3, 3, 2, 3, 2, 2, 1, 3, 2, 2, 1, 2, 1, 1, 0, 4, 3, 3, 2, 3, 2, 2, 1, 3, 2, 2, 1, 2, 1, 1, 0,
     );
-    let low_nibbles = _mm512_set1_epi8(0x0F);
-    let byte_counts = |w: usize| {
-        let x = _mm512_xor_si512(train[w], query[w]);
-        let low = _mm512_shuffle_epi8(table, _mm512_and_si512(x, low_nibbles));
-        let high = _mm512_shuffle_epi8(table, _mm512_and_si512(_mm512_srli_epi16(x, 4), low_nibbles));
-        _mm512_add_epi8(low, high)
-    };
-    let bytes = _mm512_add_epi8(
-        _mm512_add_epi8(byte_counts(0), byte_counts(1)),
-        _mm512_add_epi8(byte_counts(2), byte_counts(3)),
-    );
-    _mm512_sad_epu8(bytes, _mm512_setzero_si512())
+    nibble_count!(
+        |w: usize| train[w],
+        query,
+        _mm512_set1_epi8,
+        _mm512_and_si512,
+        _mm512_xor_si512,
+        _mm512_srli_epi16,
+        _mm512_shuffle_epi8,
+        _mm512_add_epi8,
+        _mm512_sad_epu8,
+        _mm512_setzero_si512,
+        table
+    )
 }
 
 /// Nearest two by [`vpopcnt_distances`].
@@ -329,7 +350,7 @@ fn scan_blocks(
 }
 
 /// Half `half` (lanes `4·half..4·half + 4`) of a block's distances to the query with AVX2, one
-/// per 64-bit lane: [`nibble_distances`]' count on 256-bit registers.
+/// per 64-bit lane: [`nibble_count!`] on 256-bit registers.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
@@ -342,21 +363,22 @@ fn half_block_distances(block: &Block, half: usize, query: &[__m256i; 4]) -> __m
     let table = _mm256_setr_epi8(
         0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4,
     );
-    let low_nibbles = _mm256_set1_epi8(0x0F);
-    let byte_counts = |w: usize| {
-        // SAFETY: `block[w][4 * half..]` holds four u64 (half is 0 or 1), the 32 bytes of an
-        // unaligned 256-bit load.
-        let train = unsafe { _mm256_loadu_si256(block[w][4 * half..].as_ptr().cast::<__m256i>()) };
-        let x = _mm256_xor_si256(train, query[w]);
-        let low = _mm256_shuffle_epi8(table, _mm256_and_si256(x, low_nibbles));
-        let high = _mm256_shuffle_epi8(table, _mm256_and_si256(_mm256_srli_epi16(x, 4), low_nibbles));
-        _mm256_add_epi8(low, high)
-    };
-    let bytes = _mm256_add_epi8(
-        _mm256_add_epi8(byte_counts(0), byte_counts(1)),
-        _mm256_add_epi8(byte_counts(2), byte_counts(3)),
-    );
-    _mm256_sad_epu8(bytes, _mm256_setzero_si256())
+    // SAFETY: `block[w][4 * half..]` holds four u64 (half is 0 or 1), the 32 bytes of an
+    // unaligned 256-bit load.
+    let train = |w: usize| unsafe { _mm256_loadu_si256(block[w][4 * half..].as_ptr().cast::<__m256i>()) };
+    nibble_count!(
+        train,
+        query,
+        _mm256_set1_epi8,
+        _mm256_and_si256,
+        _mm256_xor_si256,
+        _mm256_srli_epi16,
+        _mm256_shuffle_epi8,
+        _mm256_add_epi8,
+        _mm256_sad_epu8,
+        _mm256_setzero_si256,
+        table
+    )
 }
 
 /// The query's words broadcast to 256-bit registers.
