@@ -22,6 +22,7 @@ pub mod homography;
 pub mod matching;
 mod planar;
 pub mod preprocess;
+pub mod remap;
 pub mod synthetic;
 
 pub use error::VisionError;

@@ -2,24 +2,22 @@
 //! of the colour image, and the mapping of its pixels back to colour pixels.
 
 use super::config::RectifyConfig;
-use image::{GrayImage, ImageBuffer, Pixel as ImagePixel, Rgb, RgbImage};
+use image::{GrayImage, RgbImage};
 use sightline_geometry::{PinholeCamera, Pixel, Point3, RigidTransform};
+use sightline_vision::remap::BilinearMap;
 use std::sync::Arc;
 
 /// Where each top-view pixel samples the colour image (a look-up table, cached per camera pose).
 #[derive(Debug)]
 pub(crate) struct TopView {
     pub config: RectifyConfig,
-    pub width: u32,
-    pub height: u32,
     /// First row of each strip, and one past the last row of the last.
     strip_rows: Vec<u32>,
     camera: PinholeCamera,
     base_from_camera: RigidTransform,
     camera_from_base: RigidTransform,
-    /// Per top-view pixel: index of the top-left colour pixel (u32::MAX = outside) and the
-    /// bilinear weights of x and y in 1/256.
-    lut: Vec<(u32, u8, u8)>,
+    /// Where each top-view pixel samples the colour image.
+    map: BilinearMap,
 }
 
 impl TopView {
@@ -36,33 +34,16 @@ impl TopView {
         let camera_from_base = base_from_camera.inverse();
         let mut view = Self {
             config,
-            width,
-            height,
             strip_rows,
             camera: *camera,
             base_from_camera: *base_from_camera,
             camera_from_base,
-            lut: Vec::new(),
+            map: BilinearMap::default(),
         };
-        let (cw, ch) = (camera.width, camera.height);
-        let mut lut = Vec::with_capacity(width as usize * height as usize);
-        for v in 0..height {
-            for u in 0..width {
-                let entry = view
-                    .to_color(f64::from(u), f64::from(v))
-                    .filter(|p| p.x >= 0.0 && p.y >= 0.0 && p.x < f64::from(cw - 1) && p.y < f64::from(ch - 1))
-                    .map(|p| {
-                        let (x0, y0) = (p.x.floor(), p.y.floor());
-                        let idx = y0 as u32 * cw + x0 as u32;
-                        let fx = ((p.x - x0) * 256.0).round().min(255.0) as u8;
-                        let fy = ((p.y - y0) * 256.0).round().min(255.0) as u8;
-                        (idx, fx, fy)
-                    })
-                    .unwrap_or((u32::MAX, 0, 0));
-                lut.push(entry);
-            }
-        }
-        view.lut = lut;
+        let map = BilinearMap::new((width, height), (camera.width, camera.height), |u, v| {
+            view.to_color(f64::from(u), f64::from(v)).map(|p| (p.x, p.y))
+        });
+        view.map = map;
         view
     }
 
@@ -96,46 +77,13 @@ impl TopView {
 
     /// Resamples the colour image into the top view (bilinear; black outside the image).
     pub fn warp(&self, color: &RgbImage) -> RgbImage {
-        self.warp_with(color, |rgb, out| out.copy_from_slice(&rgb))
+        self.map.remap_rgb(color)
     }
 
     /// The top view in grey: per pixel the luma of [`TopView::warp`]'s colour (the same as
     /// converting that image, in one pass and a third of the memory).
     pub fn warp_gray(&self, color: &RgbImage) -> GrayImage {
-        self.warp_with(color, |rgb, out| out[0] = Rgb(rgb).to_luma().0[0])
-    }
-
-    /// The bilinear resampling, each sampled colour written into its output pixel by `write`.
-    fn warp_with<P: ImagePixel<Subpixel = u8>>(
-        &self,
-        color: &RgbImage,
-        write: impl Fn([u8; 3], &mut [u8]),
-    ) -> ImageBuffer<P, Vec<u8>> {
-        let mut out = ImageBuffer::<P, Vec<u8>>::new(self.width, self.height);
-        if color.width() != self.camera.width || color.height() != self.camera.height {
-            return out;
-        }
-        let row = color.width() as usize * 3;
-        let src: &[u8] = color.as_raw();
-        let dst: &mut [u8] = &mut out;
-        for (px, &(idx, fx, fy)) in dst.chunks_exact_mut(usize::from(P::CHANNEL_COUNT)).zip(&self.lut) {
-            if idx == u32::MAX {
-                continue;
-            }
-            let i = idx as usize * 3;
-            // The LUT keeps the 2×2 neighbourhood inside the image.
-            let (top, bottom) = (&src[i..i + 6], &src[i + row..i + row + 6]);
-            let (wx, wy) = (u32::from(fx), u32::from(fy));
-            // A plain loop: `std::array::from_fn` here was not inlined and cost as much again.
-            let mut sample = [0u8; 3];
-            for (c, out) in sample.iter_mut().enumerate() {
-                let t = u32::from(top[c]) * (256 - wx) + u32::from(top[c + 3]) * wx;
-                let b = u32::from(bottom[c]) * (256 - wx) + u32::from(bottom[c + 3]) * wx;
-                *out = ((t * (256 - wy) + b * wy + (1 << 15)) >> 16) as u8;
-            }
-            write(sample, px);
-        }
-        out
+        self.map.remap_luma(color)
     }
 }
 
