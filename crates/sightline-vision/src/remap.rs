@@ -125,8 +125,10 @@ impl BilinearMap {
         let row = self.source_width as usize * 3;
         // A gather element reads 4 bytes: the bottom-right one of pixel `i` reads up to byte
         // `3i + row + 6`, one past what the scalar loop reads. Blocks with a larger index go
-        // scalar (in practice only a neighbourhood touching the image's last pixel).
-        let Some(limit) = src.len().checked_sub(row + 7).map(|n| (n / 3) as i32) else {
+        // scalar (in practice only a neighbourhood touching the image's last pixel). The
+        // gathers take 32-bit signed byte offsets, so images of 2 GB and more go scalar too.
+        let limit = src.len().checked_sub(row + 7).and_then(|n| i32::try_from(n / 3).ok());
+        let Some(limit) = limit.filter(|_| i32::try_from(src.len()).is_ok()) else {
             self.remap_luma_scalar(src, out, 0);
             return;
         };
@@ -150,7 +152,7 @@ impl BilinearMap {
                 )
             };
             let outside = _mm256_cmpeq_epi32(index, none);
-            // Signed compare: indices below 2³¹ (a 2 GB image) compare as unsigned.
+            // Signed compare: every index but `u32::MAX` is below 2³¹ (the image is).
             let too_far = _mm256_andnot_si256(outside, _mm256_cmpgt_epi32(index, limit_v));
             if _mm256_movemask_epi8(too_far) != 0 {
                 self.remap_luma_scalar(src, &mut out[..at + 8], at);
