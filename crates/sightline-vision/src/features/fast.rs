@@ -321,8 +321,10 @@ fn best_even_run4<const BRIGHT: bool>(r: &[std::arch::x86_64::__m256i; 16]) -> s
 }
 
 /// Over the 16 arcs of 9 of the circle, the best arc: `max_k min(r[k], …, r[k + 8])` for the
-/// bright polarity, `min_k max(…)` for the dark (indices mod 16), by doubling: arcs of 2, 4,
-/// 8, then 8 + 1.
+/// bright polarity, `min_k max(…)` for the dark (indices mod 16). By pairs, so that 8 registers
+/// carry each step (16 spilled to the stack before): `oct[j]` covers the 8 points from `2j`,
+/// so the arc from `2j` is `oct[j]` and `r[2j + 8]`, and the arc from `2j + 1` is `r[2j + 1]`
+/// and `oct[j + 1]` (55 operations instead of 79).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
@@ -330,10 +332,11 @@ fn best_arc<const BRIGHT: bool>(r: &[std::arch::x86_64::__m256i; 16]) -> std::ar
     use std::arch::x86_64::{__m256i, _mm256_max_epu8, _mm256_min_epu8};
     let inner = |a, b| if BRIGHT { _mm256_min_epu8(a, b) } else { _mm256_max_epu8(a, b) };
     let outer = |a, b| if BRIGHT { _mm256_max_epu8(a, b) } else { _mm256_min_epu8(a, b) };
-    let arc2: [__m256i; 16] = std::array::from_fn(|k| inner(r[k], r[(k + 1) % 16]));
-    let arc4: [__m256i; 16] = std::array::from_fn(|k| inner(arc2[k], arc2[(k + 2) % 16]));
-    let arc9 = |k: usize| inner(inner(arc4[k], arc4[(k + 4) % 16]), r[(k + 8) % 16]);
-    (1..16).fold(arc9(0), |acc, k| outer(acc, arc9(k)))
+    let pair: [__m256i; 8] = std::array::from_fn(|j| inner(r[2 * j], r[2 * j + 1]));
+    let quad: [__m256i; 8] = std::array::from_fn(|j| inner(pair[j], pair[(j + 1) % 8]));
+    let oct: [__m256i; 8] = std::array::from_fn(|j| inner(quad[j], quad[(j + 2) % 8]));
+    let arcs = |j: usize| outer(inner(oct[j], r[(2 * j + 8) % 16]), inner(r[2 * j + 1], oct[(j + 1) % 8]));
+    (1..8).fold(arcs(0), |acc, j| outer(acc, arcs(j)))
 }
 
 /// Finds all corners in `rect`, writing their scores, and appends those that survive 3x3
