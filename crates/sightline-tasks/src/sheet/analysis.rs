@@ -23,7 +23,8 @@
 //!    ≈ σ²/(r²/4)·sin 2α/2 — about 1° for a 4 cm circle at 1.7 m. The SVD tilt is kept in the
 //!    report (`tilt_svd_deg`) so both candidates are visible. These least squares take each
 //!    inlier at the frames' temporal mean depth when the caller gives the mean: the median chooses
-//!    the points (robust to a stray reading), the mean measures them (finer than one raw count).
+//!    the points (robust to a stray reading), the mean measures them (finer than one raw count),
+//!    wherever it lies within one raw count of the median (else the median's depth stands).
 //!    On the confusion sheets of seeds 1–6 the largest tilt measured on an aligned part fell from
 //!    5.54° to 4.13° (one `aligned` part had been called `tilted`), and the largest error on a
 //!    tilted one from 4.65° to 3.94°. *Second departure:* the plane is
