@@ -122,6 +122,8 @@ impl BilinearMap {
             _mm256_permutevar8x32_epi32, _mm256_set1_epi32, _mm256_set1_ps, _mm256_setr_epi32, _mm256_slli_epi32,
             _mm256_srli_epi32, _mm256_sub_epi32,
         };
+        // The stores below write `out[at..at + 8]` for every block of the table.
+        assert_eq!(out.len(), self.index.len(), "one output byte per table entry");
         let row = self.source_width as usize * 3;
         // A gather element reads 4 bytes: the bottom-right one of pixel `i` reads up to byte
         // `3i + row + 6`, one past what the scalar loop reads. Blocks with a larger index go
@@ -192,7 +194,8 @@ impl BilinearMap {
                 _mm256_andnot_si256(outside, _mm256_cvttps_epi32(_mm256_div_ps(_mm256_cvtepi32_ps(sum), divisor)));
             let packed = _mm256_packus_epi16(_mm256_packus_epi32(grey, grey), _mm256_set1_epi32(0));
             let bytes = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(packed, order));
-            // SAFETY: `at + 8 ≤ out.len()`; an unaligned 8-byte store.
+            // SAFETY: `at + 8 ≤ index.len() = out.len()` (asserted above); an unaligned 8-byte
+            // store.
             unsafe { _mm_storel_epi64(out.as_mut_ptr().add(at).cast::<__m128i>(), bytes) };
         }
         self.remap_luma_scalar(src, out, 8 * blocks);
