@@ -400,6 +400,20 @@ fn min_epi64(a: __m256i, b: __m256i) -> __m256i {
     _mm256_blendv_epi8(a, b, _mm256_cmpgt_epi64(a, b))
 }
 
+/// The eight 64-bit lanes of a block's two halves, in lane order.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn to_lanes(halves: [__m256i; 2]) -> [u64; LANES] {
+    use std::arch::x86_64::_mm256_storeu_si256;
+    let mut out = [0u64; LANES];
+    for (half, v) in halves.into_iter().enumerate() {
+        // SAFETY: `out[4 * half..]` holds four u64, the 32 bytes of an unaligned store.
+        unsafe { _mm256_storeu_si256(out[4 * half..].as_mut_ptr().cast::<__m256i>(), v) };
+    }
+    out
+}
+
 /// Nearest two with AVX2: per lane of each half block a running best, second and the block of
 /// the best, as in [`scan_blocks`], merged in a scalar pass over the eight lanes.
 #[cfg(target_arch = "x86_64")]
@@ -407,7 +421,6 @@ fn min_epi64(a: __m256i, b: __m256i) -> __m256i {
 fn best_two_avx2(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
     use std::arch::x86_64::{
         _mm256_blendv_epi8, _mm256_cmpgt_epi64, _mm256_set1_epi64x, _mm256_setr_epi64x, _mm256_setzero_si256,
-        _mm256_storeu_si256,
     };
     let query = broadcast_avx2(q);
     let far = _mm256_set1_epi64x(i64::from(u32::MAX));
@@ -429,15 +442,7 @@ fn best_two_avx2(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u
             block_of_best[half] = _mm256_blendv_epi8(block_of_best[half], _mm256_set1_epi64x(b as i64), closer);
         }
     }
-    let lanes = |v: [__m256i; 2]| {
-        let mut out = [0u64; LANES];
-        for (half, v) in v.into_iter().enumerate() {
-            // SAFETY: `out[4 * half..]` holds four u64, the 32 bytes of an unaligned store.
-            unsafe { _mm256_storeu_si256(out[4 * half..].as_mut_ptr().cast::<__m256i>(), v) };
-        }
-        out
-    };
-    let (best, second, block_of_best) = (lanes(best), lanes(second), lanes(block_of_best));
+    let (best, second, block_of_best) = (to_lanes(best), to_lanes(second), to_lanes(block_of_best));
     // The winner is the lowest index among the lanes at the least distance; the runner-up the
     // least of the other lanes' bests and the winner's second.
     let nearest = best.iter().copied().min().unwrap_or(u64::from(u32::MAX));
@@ -453,7 +458,6 @@ fn best_two_avx2(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u
 fn nearest_outside_avx2(blocks: &[Block], groups: &[[u64; LANES]], len: usize, q: &Descriptor, group: u32) -> u32 {
     use std::arch::x86_64::{
         _mm256_blendv_epi8, _mm256_cmpeq_epi64, _mm256_loadu_si256, _mm256_or_si256, _mm256_set1_epi64x,
-        _mm256_storeu_si256,
     };
     let query = broadcast_avx2(q);
     let far = _mm256_set1_epi64x(i64::from(u32::MAX));
@@ -468,12 +472,7 @@ fn nearest_outside_avx2(blocks: &[Block], groups: &[[u64; LANES]], len: usize, q
             *best = min_epi64(*best, _mm256_blendv_epi8(d, far, skip));
         }
     }
-    let mut out = [0u64; LANES];
-    for (half, v) in best.into_iter().enumerate() {
-        // SAFETY: `out[4 * half..]` holds four u64, the 32 bytes of an unaligned store.
-        unsafe { _mm256_storeu_si256(out[4 * half..].as_mut_ptr().cast::<__m256i>(), v) };
-    }
-    out.into_iter().min().unwrap_or(u64::from(u32::MAX)) as u32
+    to_lanes(best).into_iter().min().unwrap_or(u64::from(u32::MAX)) as u32
 }
 
 #[cfg(test)]
