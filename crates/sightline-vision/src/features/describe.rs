@@ -14,8 +14,8 @@
 //! Speed (all bit-exact with the straightforward loops): the moments are summed per disc
 //! column in 16-bit lanes (exact, see [`ic_angle`]) and the Harris sums in `i32`, over
 //! fixed-width rows with precomputed disc masks, so they vectorise; with AVX2,
-//! [`steered_brief_avx2`] rotates 8 pattern pairs at a time in registers and fetches their
-//! pixels with two gathers instead of 512 bounds-checked loads.
+//! [`steered_brief_avx2`] rotates 8 pattern pairs at a time in registers, fetches the 512
+//! pixels without bounds checks and compares 32 pairs per instruction.
 
 use std::sync::OnceLock;
 
@@ -249,32 +249,31 @@ pub(crate) fn steered_brief(blurred: &[u8], width: usize, x: usize, y: usize, an
     desc
 }
 
-/// Bytes [`steered_brief_avx2`] may read past the last pixel it samples (its gathers load
-/// 4 bytes per sample).
-const BRIEF_PAD: usize = 3;
-
 /// Farthest a rotated pattern point lands from the keypoint along either axis, px:
 /// `round(13 · √2)`.
 const PATTERN_REACH: usize = 18;
 
-/// [`steered_brief`] with AVX2: 8 pairs at a time, the rotation and rounding in registers (the
-/// same `f32` operations in the same order, so the same offsets) and the 16 pixels fetched by
-/// two gathers. Needs [`BRIEF_PAD`] readable bytes after the farthest sample (checked).
+/// [`steered_brief`] with AVX2: the rotation and rounding 8 pairs at a time in registers (the
+/// same `f32` operations in the same order, so the same offsets), the 512 pixels fetched by
+/// scalar loads into two 256-byte rows, and each 32 comparisons one `vpmaxub`/`vpcmpeqb` and a
+/// `vpmovmskb`. Scalar loads rather than gathers: on the AMD Zen 3 of the ninth session 2.62 ms
+/// against 3.21 ms for 8000 keypoints, the same descriptors (on the Xeon before it, scalar
+/// loads were within the noise of the gathers).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 pub(crate) fn steered_brief_avx2(blurred: &[u8], width: usize, x: usize, y: usize, angle: f32) -> [u64; 4] {
     use std::arch::x86_64::{
         __m256, __m256i, _MM_FROUND_NO_EXC, _MM_FROUND_TO_ZERO, _mm256_add_epi32, _mm256_add_ps, _mm256_and_ps,
-        _mm256_and_si256, _mm256_castsi256_ps, _mm256_cmpgt_epi32, _mm256_cvttps_epi32, _mm256_i32gather_epi32,
-        _mm256_loadu_ps, _mm256_movemask_ps, _mm256_mul_ps, _mm256_mullo_epi32, _mm256_or_ps, _mm256_round_ps,
-        _mm256_set1_epi32, _mm256_set1_ps, _mm256_sub_ps,
+        _mm256_cmpeq_epi8, _mm256_cvttps_epi32, _mm256_loadu_ps, _mm256_loadu_si256, _mm256_max_epu8,
+        _mm256_movemask_epi8, _mm256_mul_ps, _mm256_mullo_epi32, _mm256_or_ps, _mm256_round_ps, _mm256_set1_epi32,
+        _mm256_set1_ps, _mm256_storeu_si256, _mm256_sub_ps,
     };
     let (sin, cos) = angle.sin_cos();
     let soa = pattern_soa();
     let center = y * width + x;
     let reach = PATTERN_REACH * width + PATTERN_REACH;
-    // Every sample is within `reach` of the centre, and a gather reads 4 bytes from it.
-    assert!(center >= reach && center + reach + BRIEF_PAD < blurred.len(), "BRIEF samples outside the image");
+    // Every sample is within `reach` of the centre.
+    assert!(center >= reach && center + reach < blurred.len(), "BRIEF samples outside the image");
     let (cos_v, sin_v) = (_mm256_set1_ps(cos), _mm256_set1_ps(sin));
     let (half, sign) = (_mm256_set1_ps(0.5), _mm256_set1_ps(-0.0));
     let (w, center_v) = (_mm256_set1_epi32(width as i32), _mm256_set1_epi32(center as i32));
@@ -290,9 +289,7 @@ pub(crate) fn steered_brief_avx2(blurred: &[u8], width: usize, x: usize, y: usiz
         };
         _mm256_add_epi32(_mm256_add_epi32(_mm256_mullo_epi32(round(fy), w), round(fx)), center_v)
     };
-    let byte = _mm256_set1_epi32(0xFF);
-    let base = blurred.as_ptr().cast::<i32>();
-    let mut desc = [0u64; 4];
+    let (mut index_a, mut index_b) = ([0u32; 256], [0u32; 256]);
     for (g, (((ax, ay), bx), by)) in soa
         .ax
         .chunks_exact(8)
@@ -301,16 +298,31 @@ pub(crate) fn steered_brief_avx2(blurred: &[u8], width: usize, x: usize, y: usiz
         .zip(soa.by.chunks_exact(8))
         .enumerate()
     {
-        let (oa, ob) = (offsets(ax, ay), offsets(bx, by));
+        // SAFETY: `index_a[8g..]` and `index_b[8g..]` hold 8 u32 (g < 32); unaligned stores.
+        unsafe {
+            _mm256_storeu_si256(index_a[8 * g..].as_mut_ptr().cast::<__m256i>(), offsets(ax, ay));
+            _mm256_storeu_si256(index_b[8 * g..].as_mut_ptr().cast::<__m256i>(), offsets(bx, by));
+        }
+    }
+    let (mut first, mut second) = ([0u8; 256], [0u8; 256]);
+    for ((a, b), (&ia, &ib)) in first.iter_mut().zip(second.iter_mut()).zip(index_a.iter().zip(&index_b)) {
         // SAFETY: every index is within `reach` of `center` (|rotated point| ≤ 13·√2 < 18.5,
         // so each rounded coordinate is within 18 px), and the assertion above keeps
-        // `center ± reach` plus the 3 bytes each 4-byte gather element reads inside `blurred`.
-        let (va, vb) = unsafe { (_mm256_i32gather_epi32::<1>(base, oa), _mm256_i32gather_epi32::<1>(base, ob)) };
-        let less = _mm256_cmpgt_epi32(_mm256_and_si256(vb, byte), _mm256_and_si256(va, byte));
-        let bits = _mm256_movemask_ps(_mm256_castsi256_ps(less)) as u64;
-        desc[g / 8] |= bits << (8 * (g % 8));
+        // `center ± reach` inside `blurred`.
+        unsafe { (*a, *b) = (*blurred.get_unchecked(ia as usize), *blurred.get_unchecked(ib as usize)) };
     }
-    desc
+    // Bits `32h..32h + 32`: first < second, i.e. not max(first, second) == first.
+    let bits = |h: usize| {
+        // SAFETY: `first[32h..]` and `second[32h..]` hold 32 bytes (h < 8); unaligned loads.
+        let (a, b) = unsafe {
+            (
+                _mm256_loadu_si256(first[32 * h..].as_ptr().cast::<__m256i>()),
+                _mm256_loadu_si256(second[32 * h..].as_ptr().cast::<__m256i>()),
+            )
+        };
+        u64::from(!(_mm256_movemask_epi8(_mm256_cmpeq_epi8(_mm256_max_epu8(a, b), a)) as u32))
+    };
+    std::array::from_fn(|word| bits(2 * word) | bits(2 * word + 1) << 32)
 }
 
 #[cfg(test)]
@@ -335,15 +347,15 @@ mod tests {
 
     #[cfg(target_arch = "x86_64")]
     #[test]
-    fn gathered_brief_equals_the_scalar_one() {
+    fn avx2_brief_equals_the_scalar_one() {
         if !std::arch::is_x86_feature_detected!("avx2") {
             return;
         }
-        // A noise patch laid out as `describe_level` does (37 x 37 plus the padding), and a
+        // A noise patch laid out as `describe_level` does (37 x 37, nothing past it), and a
         // wider image sampled near its bottom-right corner, at many angles.
         let side = 2 * PATTERN_REACH + 1;
         let mut state = 99u32;
-        let img: Vec<u8> = (0..side * side + BRIEF_PAD)
+        let img: Vec<u8> = (0..side * side)
             .map(|_| {
                 state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
                 (state >> 24) as u8
@@ -356,8 +368,8 @@ mod tests {
             let r = PATTERN_REACH;
             let scalar = steered_brief(&img, side, r, r, angle);
             // SAFETY: AVX2 is available, checked above.
-            let gathered = unsafe { steered_brief_avx2(&img, side, r, r, angle) };
-            assert_eq!(scalar, gathered, "patch, angle {angle}");
+            let avx2 = unsafe { steered_brief_avx2(&img, side, r, r, angle) };
+            assert_eq!(scalar, avx2, "patch, angle {angle}");
             let (x, y) = (w - 20, h - 20);
             // SAFETY: as above.
             assert_eq!(steered_brief(&wide, w, x, y, angle), unsafe { steered_brief_avx2(&wide, w, x, y, angle) });

@@ -334,7 +334,7 @@ fn describe_level(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoi
     describe_level_with(level, chosen, out, steered_brief);
 }
 
-/// [`describe_level_with`] compiled with AVX2, BRIEF by [`steered_brief_avx2`]'s gathers.
+/// [`describe_level_with`] compiled with AVX2, BRIEF by [`steered_brief_avx2`].
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn describe_level_avx2(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) {
@@ -351,7 +351,6 @@ fn describe_level_with(
 ) {
     let (w, h) = (level.width, level.height);
     let size = 2.0 * HALF_PATCH as f32 + 1.0;
-    // The stride's slack after the last patch pixel also covers what `brief` may read past it.
     let mut patch = [0u8; PATCH * PATCH_STRIDE];
     // Blurring each keypoint's patch costs about as much per pixel as blurring the level, so
     // dense levels (small images, many keypoints) blur the level once instead: same values.
