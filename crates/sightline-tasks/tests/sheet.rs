@@ -5,7 +5,7 @@ use sightline_tasks::sheet::eval::hedge_allowed;
 use sightline_tasks::sheet::simulated::{sim_shot, sim_shot_with};
 use sightline_tasks::sheet::{
     Layout, Part, PartResult, PartShape, PartState, SheetAnalyzer, SheetConfig, SheetEvalConfig, SheetScenario,
-    analyze_sheet, annotate_depth, evaluate_sheet, format_evaluation, table1_scenario,
+    analyze_sheet, annotate_depth, evaluate_sheet, format_evaluation, table1_scenario, temporal_median,
 };
 use sightline_tasks::{Locator, TargetQuery, TaskError};
 
@@ -102,9 +102,10 @@ fn fallen_and_absent_parts_are_never_pickable() {
 
 /// The planes' least squares take the frames' mean depth only where it lies within one raw count
 /// of the median: a stray reading in one frame (here 60 mm too far over the left half of an
-/// aligned part) moves the tilt no more than it moves the median's, which there takes the
-/// farther of the two clean frames (0.13° → 0.74° on the median alone, 0.14° → 0.76° so).
-/// Measured on the unguarded mean, that half sinks by 20 mm and the part reads tilted 19.2°.
+/// aligned part) moves the tilt as much as it moves the median's, which there takes the farther
+/// of the two clean frames (0.13° → 0.74° on the median alone, 0.14° → 0.76° with the mean).
+/// The oracle is the same frames analysed on the median alone; on the unguarded mean that half
+/// sinks by 20 mm and the part reads tilted 19.2°.
 #[test]
 fn a_stray_reading_in_one_frame_does_not_tilt_a_part() {
     let scenario = mixed_scenario();
@@ -129,8 +130,17 @@ fn a_stray_reading_in_one_frame_does_not_tilt_a_part() {
     let stray = analyze_sheet(&frames, &shot.layout, &config).unwrap();
     let part_after = stray.part(1).unwrap();
     assert_eq!(part_after.state, PartState::Aligned, "{}", part_after.reason);
+    // The same frames on the median alone (no mean handed to the analyzer).
+    let camera = frames[2].rig.depth.unwrap();
+    let analyzer = SheetAnalyzer::new(&camera, frames[2].base_from_depth_camera(), &shot.layout, &config).unwrap();
+    let depths: Vec<&DepthImage> = frames.iter().map(|f| f.depth.as_ref().unwrap()).collect();
+    let median_only = analyzer.analyze(&temporal_median(&depths).unwrap(), None).unwrap();
+    let oracle = median_only.iter().find(|r| r.id == 1).unwrap().tilt_deg.unwrap();
     let (before, after) = (part.tilt_deg.unwrap(), part_after.tilt_deg.unwrap());
-    assert!((after - before).abs() < 1.0, "tilt {before:.2}° → {after:.2}° with {strays} stray pixels");
+    assert!(
+        (after - oracle).abs() < 0.2,
+        "tilt {before:.2}° → {after:.2}° with {strays} stray pixels; {oracle:.2}° on the median alone"
+    );
 }
 
 /// The verdict against the truth: exact, or `fallen_or_absent` (saying why) for a part that fell
