@@ -1,13 +1,14 @@
 //! 100 parts on one 640×480 Kinect v1 frame of sightline-sim's `sheet` cell, classified on one
-//! core after the temporal median and mean, which the planes and the floor height measure on as
-//! `sightline sheet` does (`cargo bench -p sightline-tasks --bench sheet`). Every stage runs
-//! inside a one-thread rayon pool, so the times are one core's.
+//! core after the temporal median and mean, which the planes and the floor measure on as
+//! `sightline sheet` does (`cargo bench -p sightline-tasks --bench sheet`): the first look (mean
+//! of the median's 3 frames) and the second look at the empty cut-outs (mean of 15). Every stage
+//! runs inside a one-thread rayon pool, so the times are one core's.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use sightline_sim::{CellKind, render_cell};
 use sightline_tasks::sheet::eval::hedge_allowed;
 use sightline_tasks::sheet::{
-    Layout, PartState, SheetAnalyzer, SheetConfig, empty_cloud, temporal_mean, temporal_median,
+    FrameMean, Layout, PartState, SheetAnalyzer, SheetConfig, empty_cloud, temporal_mean, temporal_median,
 };
 use std::hint::black_box;
 
@@ -34,55 +35,71 @@ fn hundred_parts() -> Vec<(String, String)> {
 
 fn bench(c: &mut Criterion) {
     let overrides = hundred_parts();
-    let shots: Vec<_> = (0..3).map(|i| render_cell(CellKind::Sheet, 1, i, &overrides).expect("sim frame")).collect();
+    let config = SheetConfig::default();
+    let shots: Vec<_> = (0..config.second_look_frames)
+        .map(|i| render_cell(CellKind::Sheet, 1, i, &overrides).expect("sim frame"))
+        .collect();
     let csv = sightline_sim::SheetConfig::from_overrides(&overrides).and_then(|c| c.layout_csv()).expect("layout");
     let layout = Layout::from_csv_str(&csv, "layout.csv").expect("layout");
-    let frame = &shots[2].0;
+    let frame = &shots[shots.len() - 1].0;
     let camera = frame.rig.depth.expect("depth camera");
-    let config = SheetConfig::default();
     let analyzer = SheetAnalyzer::new(&camera, frame.base_from_depth_camera(), &layout, &config).expect("analyzer");
     let depths: Vec<_> = shots.iter().filter_map(|(f, _)| f.depth.as_ref()).collect();
     let one_core = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
-    let median = temporal_median(&depths).expect("median");
-    let mean = temporal_mean(&depths).expect("mean");
+    let latest = &depths[depths.len() - config.frames..];
+    let median = temporal_median(latest).expect("median");
+    let short = temporal_mean(latest).expect("mean");
+    let long = temporal_mean(&depths).expect("mean");
+    let mean = Some(FrameMean { depth: &short, frames: latest.len() });
+    let second_look = Some(FrameMean { depth: &long, frames: depths.len() });
     let mut cloud = empty_cloud();
     analyzer.crop(&median, &mut cloud).expect("crop");
-    let results = analyzer.analyze_cloud_sequential(&cloud, Some(&mean)).expect("parts");
-    let truth = &shots[2].1;
-    let (mut wrong, mut hedges) = (0, 0);
-    for r in &results {
-        let gt = truth.iter().find(|g| g.obj_id == r.id).expect("ground truth of every part");
-        let state = gt.state.as_deref().and_then(PartState::parse).expect("a part state");
-        if r.state == PartState::FallenOrAbsent && hedge_allowed(gt, state, &config) {
-            hedges += 1;
-        } else if r.state != state {
-            wrong += 1;
-            eprintln!("part {:>3} {} -> {}: {}", r.id, state.name(), r.state.name(), r.reason);
+    let truth = &shots[shots.len() - 1].1;
+    for (look, means) in [("first look", mean), ("second look", second_look)] {
+        let results = analyzer.analyze_cloud_sequential(&cloud, means).expect("parts");
+        let (mut wrong, mut hedges) = (0, 0);
+        for r in &results {
+            let gt = truth.iter().find(|g| g.obj_id == r.id).expect("ground truth of every part");
+            let state = gt.state.as_deref().and_then(PartState::parse).expect("a part state");
+            if r.state == PartState::FallenOrAbsent && hedge_allowed(gt, state) {
+                hedges += 1;
+            } else if r.state != state {
+                wrong += 1;
+                eprintln!("{look}: part {:>3} {} -> {}: {}", r.id, state.name(), r.state.name(), r.reason);
+            }
         }
+        eprintln!(
+            "100-part bench frame, {look}: {wrong} of {} wrong, {hedges} fallen_or_absent where the camera could not \
+             tell",
+            results.len()
+        );
     }
-    eprintln!(
-        "100-part bench frame: {wrong} of {} wrong, {hedges} fallen_or_absent where the camera could not tell",
-        results.len()
-    );
     c.bench_function("sheet/100 parts, 640x480, one core (after median: crop + parts)", |b| {
         b.iter(|| {
             one_core.install(|| {
                 analyzer.crop(black_box(&median), &mut cloud).expect("crop");
-                analyzer.analyze_cloud_sequential(&cloud, Some(&mean)).expect("parts")
+                analyzer.analyze_cloud_sequential(&cloud, mean).expect("parts")
             })
         })
     });
     c.bench_function("sheet/100 parts, per-part stage only, one core", |b| {
         analyzer.crop(&median, &mut cloud).expect("crop");
-        b.iter(|| analyzer.analyze_cloud_sequential(black_box(&cloud), Some(&mean)).expect("parts"))
+        b.iter(|| analyzer.analyze_cloud_sequential(black_box(&cloud), mean).expect("parts"))
     });
     c.bench_function("sheet/roi crop 640x480, one core", |b| {
         b.iter(|| one_core.install(|| analyzer.crop(black_box(&median), &mut cloud).expect("crop")))
     });
+    c.bench_function("sheet/100 parts, second look (mean of 15), per-part stage only, one core", |b| {
+        analyzer.crop(&median, &mut cloud).expect("crop");
+        b.iter(|| analyzer.analyze_cloud_sequential(black_box(&cloud), second_look).expect("parts"))
+    });
     c.bench_function("sheet/temporal median of 3, 640x480, one core", |b| {
-        b.iter(|| one_core.install(|| temporal_median(black_box(&depths)).expect("median")))
+        b.iter(|| one_core.install(|| temporal_median(black_box(latest)).expect("median")))
     });
     c.bench_function("sheet/temporal mean of 3, 640x480, one core", |b| {
+        b.iter(|| one_core.install(|| temporal_mean(black_box(latest)).expect("mean")))
+    });
+    c.bench_function("sheet/temporal mean of 15, 640x480, one core", |b| {
         b.iter(|| one_core.install(|| temporal_mean(black_box(&depths)).expect("mean")))
     });
 }

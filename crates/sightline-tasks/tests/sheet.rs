@@ -4,8 +4,8 @@ use sightline_geometry::DepthImage;
 use sightline_tasks::sheet::eval::hedge_allowed;
 use sightline_tasks::sheet::simulated::{sim_shot, sim_shot_with};
 use sightline_tasks::sheet::{
-    Layout, Part, PartResult, PartShape, PartState, SheetAnalyzer, SheetConfig, SheetEvalConfig, SheetScenario,
-    analyze_sheet, annotate_depth, evaluate_sheet, format_evaluation, table1_scenario, temporal_median,
+    FrameMean, Layout, Part, PartResult, PartShape, PartState, SheetAnalyzer, SheetConfig, SheetEvalConfig,
+    SheetScenario, analyze_sheet, annotate_depth, evaluate_sheet, format_evaluation, table1_scenario, temporal_median,
 };
 use sightline_tasks::{Locator, TargetQuery, TaskError};
 
@@ -100,6 +100,42 @@ fn fallen_and_absent_parts_are_never_pickable() {
     assert!(has(sightline_tasks::annotate::RED));
 }
 
+/// A second look: given `second_look_frames` frames, the fallen part of the mixed sheet (an L,
+/// slid and turned on the tray, seen from above) is `fallen`, found where the ground truth put it (within one 5 mm
+/// cell and one 10° turn step), and the picked one is not called fallen. On the median's 3 frames
+/// alone the report asks for the second look.
+#[test]
+fn a_second_look_finds_the_part_that_fell_where_it_lies() {
+    // Seen from nearly overhead, where the floor below the cut-outs is in view.
+    let scenario = SheetScenario { elevation_deg: 84.0, distance_m: 1.5, ..mixed_scenario() };
+    let config = SheetConfig::default();
+    let shot = sim_shot(&scenario, 0, config.second_look_frames).unwrap();
+    let first = analyze_sheet(&shot.frames[..config.frames], &shot.layout, &config).unwrap();
+    assert!(first.wants_second_look && first.mean_frames == config.frames);
+    let report = analyze_sheet(&shot.frames, &shot.layout, &config).unwrap();
+    assert!(!report.wants_second_look);
+    assert_eq!((report.frames_used, report.mean_frames), (config.frames, config.second_look_frames));
+    let fallen = report.part(3).unwrap();
+    assert_eq!(fallen.state, PartState::Fallen, "{}", fallen.reason);
+    let gt = shot.truth.iter().find(|g| g.obj_id == 3).unwrap();
+    let part = shot.layout.part(3).unwrap();
+    let [dx, dy, turn] = fallen.floor_place.unwrap();
+    let at = gt.base_from_object.translation();
+    let true_turn = gt.base_from_object.rotation().euler_angles().2.to_degrees();
+    assert!(
+        (dx - 1000.0 * (at.x - part.x_m)).abs() <= 5.0 && (dy - 1000.0 * (at.y - part.y_m)).abs() <= 5.0,
+        "found {dx:+.0}, {dy:+.0} mm; truth {:+.1}, {:+.1} mm",
+        1000.0 * (at.x - part.x_m),
+        1000.0 * (at.y - part.y_m)
+    );
+    let off = (turn - true_turn).rem_euclid(360.0);
+    assert!(off.min(360.0 - off) <= 10.0, "found turned {turn}°, truth {true_turn:.1}°");
+    assert!(fallen.floor_height_mm.unwrap() > 2.0, "{}", fallen.reason);
+    let absent = report.part(4).unwrap();
+    assert_ne!(absent.state, PartState::Fallen, "{}", absent.reason);
+    assert_four_way(absent, shot.truth.iter().find(|g| g.obj_id == 4).unwrap(), PartState::Absent);
+}
+
 /// The planes' least squares take the frames' mean depth only where it lies within one raw count
 /// of the median: a stray reading in one frame (here 60 mm too far over the left half of an
 /// aligned part) moves the tilt as much as it moves the median's, which there takes the farther
@@ -147,8 +183,8 @@ fn a_stray_reading_in_one_frame_does_not_tilt_a_part() {
 /// or was picked where the ground truth says the depth camera could not tell.
 fn assert_four_way(result: &PartResult, gt: &sightline_scene::GtObject, truth: PartState) {
     if result.state == PartState::FallenOrAbsent {
-        assert!(hedge_allowed(gt, truth, &SheetConfig::default()), "part {} ({truth:?}): {}", result.id, result.reason);
-        assert!(result.reason.contains("hide where it would have fallen"), "part {}: {}", result.id, result.reason);
+        assert!(hedge_allowed(gt, truth), "part {} ({truth:?}): {}", result.id, result.reason);
+        assert!(result.reason.contains("cannot tell"), "part {}: {}", result.id, result.reason);
     } else {
         assert_eq!(result.state, truth, "part {}: {}", result.id, result.reason);
     }
@@ -187,7 +223,8 @@ fn a_part_outside_the_view_is_not_visible_and_errors_are_clear() {
     assert!(err.contains("2x2"), "{err}");
     // A temporal mean of another size than the median is refused, naming both sizes.
     let median = shot.frames[0].depth.as_ref().unwrap();
-    let err = analyzer.analyze(median, Some(&DepthImage::new(320, 240, vec![1.0; 320 * 240]).unwrap()));
+    let small = DepthImage::new(320, 240, vec![1.0; 320 * 240]).unwrap();
+    let err = analyzer.analyze(median, Some(FrameMean { depth: &small, frames: 3 }));
     let err = err.unwrap_err().to_string();
     assert!(err.contains("temporal mean is 320x240") && err.contains("640x480"), "{err}");
     // The locator answers by kind and id.

@@ -46,24 +46,37 @@
 //!    and `tilted` above.
 //! 6. **Empty cut-out: fallen, absent, or fallen or absent.** Otherwise the cut-out is empty and
 //!    the part fell onto the floor (`floor_depth_m` below the sheet) or is gone. A part that fell
-//!    lies on the floor below its cut-out, its top `thickness_m` above the floor: the depth
-//!    pixels whose ray meets that plane inside the footprint are the floor below the part; their
-//!    points within the Kinect v1 threshold of it give a mean height above the floor. `fallen`
-//!    when it is at least half the thickness. A 3 mm part at 1.7–1.9 m is under one raw count of
-//!    the Kinect v1 (≈ 8 mm there), so these heights come from the frames' temporal mean, which
-//!    resolves finer steps than the median's raw counts (noise is added before the rounding).
-//!    Saying `absent` (picked) needs more: a falling part lands up to `fall_slide_m` away, so at
-//!    least `min_landing_seen` of that landing zone (the footprint grown by `fall_slide_m`) must
-//!    be seen as bare floor. Seen obliquely through the sheet (elevation 50–70°, 0.2 m drop)
-//!    most of the floor below a cut-out is hidden by the sheet and the slats — the camera looks
-//!    through the cut-out at the floor 75–170 mm farther on — and then the verdict is
-//!    `fallen_or_absent`, with the fraction seen: the sensor cannot tell a part that fell out of
-//!    sight from a picked one, and says so rather than guess. All three are red in Fig. 6b and
+//!    lies flat on the floor up to `fall_slide_m` off straight below its cut-out and turned by any
+//!    angle, its top `thickness_m` above the floor. The depth pixels whose ray meets that plane
+//!    around the cut-out, at floor level (within the Kinect v1 threshold), give heights above the
+//!    floor, and [`super::landing`] searches every place the part could lie for the one whose
+//!    points stand highest above bare floor, scored against the standard error of their mean.
+//!    `fallen` when the best place scores at least `fallen_min_score`, `absent` when every place
+//!    is in view and scores at most `absent_max_score`, else `fallen_or_absent` with the numbers:
+//!    the sensor cannot tell, and says so rather than guess. All three are red in Fig. 6b and
 //!    never pickable, which is the paper's decision ("absent or fallen piece").
+//!    *Departures from the paper*, which only tells a part in its place from one that is not:
+//!    - A 3 mm part at 1.5–2.1 m is under one raw count of the Kinect v1 (≈ 8 mm there), so the
+//!      heights come from the frames' temporal mean, which resolves finer steps than the
+//!      median's raw counts (noise is added before the rounding).
+//!    - Three frames are not enough: half the noise is shared over the 9×9 correlation window,
+//!      so the mean height of a few hundred points still errs by ≈ 0.8 mm, against a 1.5 mm
+//!      margin. An empty cut-out is therefore judged on the mean of `second_look_frames` (15,
+//!      0.5 s at 30 fps): the report of the first 3 frames asks for the second look
+//!      ([`super::SheetReport::wants_second_look`]) and the caller hands over that many frames.
+//!    - Searching the places rather than measuring straight below the cut-out: a part that slid
+//!      20 mm shows bare floor over part of its footprint, which pulled its mean height below the
+//!      threshold.
+//!
+//!    On the confusion sheets of seeds 1–6, the best place of every picked part scored at most
+//!    +0.69 on 15 frames. Every fallen part with at least 10 % of its top in view scored at least
+//!    +1.81, except two that show only 30–35 points (+0.42, +0.62). On 3 frames the picked parts
+//!    reached +1.3. Hence `fallen_min_score` = 1.5, chosen on seeds 1–6 and checked on 7 and 8.
 //! 7. **Tool frame** (Eq. 4–5): `y_n = z_n × x_w`, `x_n = y_n × z_n`, at the point of the fitted
 //!    plane above the part's centre; for a tilted part also an approach pose `approach_distance_m`
 //!    out along `z_n`. The tool z axis is the part's outward normal (pointing up).
 
+use super::landing::{self, LandingGrid};
 use super::layout::{Layout, Part};
 use super::preprocess::{Roi, crop_to_roi_into};
 use crate::TaskError;
@@ -131,9 +144,16 @@ pub struct SheetConfig {
     /// A falling part lands up to this far from straight below its cut-out, metres: the landing
     /// zone is the footprint grown by it.
     pub fall_slide_m: f64,
-    /// Fewest fraction of the landing zone seen as bare floor to call an empty cut-out `absent`;
-    /// less is `fallen_or_absent`.
-    pub min_landing_seen: f64,
+    /// An empty cut-out is `fallen` when the best place of the landing zone for the part scores
+    /// at least this (module `landing`: `(height − thickness/2) / standard error`).
+    pub fallen_min_score: f64,
+    /// ... and `absent` when every place scores at most this; between the two,
+    /// `fallen_or_absent`.
+    pub absent_max_score: f64,
+    /// Frames of the temporal mean on which an empty cut-out is judged: a sheet with one is
+    /// looked at a second time ([`super::SheetReport::wants_second_look`]); the mean's noise
+    /// falls as 1/√frames (15: 0.5 s at 30 fps).
+    pub second_look_frames: usize,
     /// Distance of the approach pose from the part along its normal, metres.
     pub approach_distance_m: f64,
     /// The world axis `x_w` of Eq. 4.
@@ -164,7 +184,9 @@ impl Default for SheetConfig {
             thickness_m: 0.003,
             floor_depth_m: 0.203,
             fall_slide_m: 0.03,
-            min_landing_seen: 0.8,
+            fallen_min_score: 1.5,
+            absent_max_score: -3.0,
+            second_look_frames: 15,
             approach_distance_m: 0.10,
             reference_x: [1.0, 0.0, 0.0],
             min_visible_fraction: 0.5,
@@ -210,14 +232,25 @@ impl SheetConfig {
                 self.aligned_max_deg, self.max_tilt_deg
             )));
         }
-        if ![self.min_coverage, self.min_visible_fraction, self.min_landing_seen]
-            .iter()
-            .all(|f| (0.0..=1.0).contains(f))
-        {
-            return Err(bad("min_coverage, min_visible_fraction and min_landing_seen must lie in 0..=1".into()));
+        if ![self.min_coverage, self.min_visible_fraction].iter().all(|f| (0.0..=1.0).contains(f)) {
+            return Err(bad("min_coverage and min_visible_fraction must lie in 0..=1".into()));
         }
-        if !(0.0..1.0).contains(&self.fall_slide_m) {
-            return Err(bad(format!("fall_slide_m = {} (expected 0 ≤ s < 1)", self.fall_slide_m)));
+        if !(0.0..=0.1).contains(&self.fall_slide_m) {
+            return Err(bad(format!("fall_slide_m = {} (expected 0 ≤ s ≤ 0.1)", self.fall_slide_m)));
+        }
+        if !(self.absent_max_score.is_finite() && self.fallen_min_score > self.absent_max_score) {
+            return Err(bad(format!(
+                "fallen_min_score = {} must exceed absent_max_score = {} (both finite)",
+                self.fallen_min_score, self.absent_max_score
+            )));
+        }
+        if !(self.frames..=super::preprocess::MAX_MEDIAN_FRAMES).contains(&self.second_look_frames) {
+            return Err(bad(format!(
+                "second_look_frames = {} (expected frames = {} ..= {})",
+                self.second_look_frames,
+                self.frames,
+                super::preprocess::MAX_MEDIAN_FRAMES
+            )));
         }
         if Vector3::from(self.reference_x).norm() < 1e-9 {
             return Err(bad("reference_x has zero length".into()));
@@ -311,12 +344,16 @@ pub struct PartResult {
     pub surface_points: usize,
     /// RMS point-to-plane distance of the inliers, millimetres.
     pub rms_mm: Option<f64>,
-    /// Empty cut-out: valid points at floor level straight below the cut-out.
+    /// Empty cut-out: valid points at floor level in the best place for a part that fell.
     pub floor_points: usize,
     /// Empty cut-out: their mean height above the floor, millimetres (a part lying there: its
     /// thickness).
     pub floor_height_mm: Option<f64>,
-    /// Empty cut-out, no part seen: the fraction of the landing zone seen as floor.
+    /// Empty cut-out: that place's score, `(height − thickness/2) / standard error`.
+    pub floor_score: Option<f64>,
+    /// Empty cut-out: that place, `[x mm, y mm, turn °]` from straight below the cut-out.
+    pub floor_place: Option<[f64; 3]>,
+    /// Empty cut-out: the fraction of the landing zone seen at floor level.
     pub landing_seen: Option<f64>,
     /// `base_from_tool` at the part centre (Eq. 4–5).
     pub pose: Option<RigidTransform>,
@@ -346,6 +383,8 @@ impl PartResult {
             rms_mm: None,
             floor_points: 0,
             floor_height_mm: None,
+            floor_score: None,
+            floor_place: None,
             landing_seen: None,
             pose: None,
             approach_pose: None,
@@ -356,8 +395,12 @@ impl PartResult {
 /// Kinect v1 axial σ (Nguyen et al. 2012, at normal incidence) plus half the Eq. 1 quantisation
 /// step, for the default RANSAC threshold.
 pub fn kinect_v1_threshold_m(z: f64) -> f64 {
-    let sigma = 0.0012 + 0.0019 * (z - 0.4).powi(2);
-    (3.0 * sigma + 0.5 * kinect_v1_step_m(z)).max(0.004)
+    (3.0 * kinect_v1_sigma_m(z) + 0.5 * kinect_v1_step_m(z)).max(0.004)
+}
+
+/// Kinect v1 axial σ at depth `z` and normal incidence (Nguyen et al. 2012), metres.
+pub(crate) fn kinect_v1_sigma_m(z: f64) -> f64 {
+    0.0012 + 0.0019 * (z - 0.4).powi(2)
 }
 
 /// Depth step of one Kinect v1 raw count at depth `z` (Eq. 1's derivative), metres.
@@ -393,11 +436,12 @@ struct PartMask {
     pixels: Vec<u32>,
     /// Footprint pixels outside the image.
     outside: usize,
-    /// Pixels whose ray meets the top of a part lying on the floor below the footprint.
-    floor_pixels: Vec<u32>,
-    /// Pixels whose ray meets the floor in the landing zone (the footprint grown by
-    /// `fall_slide_m`).
+    /// Pixels whose ray meets the top of a part lying on the floor on the landing grid, and
+    /// their cells.
     landing_pixels: Vec<u32>,
+    landing_cells: Vec<u32>,
+    /// The places a part that fell through the cut-out can lie.
+    landing: LandingGrid,
     /// Radius of the measured region around the part centre, metres.
     reach_m: f64,
     /// The part's outline in the sheet frame and its centre (for the whole-part refit).
@@ -417,6 +461,20 @@ struct Scratch {
     /// The same points moved along their rays to the temporal mean's depth, for the least
     /// squares (the median's points when there is no mean).
     fit_points: Vec<nalgebra::Point3<f32>>,
+    /// The landing grid's sums (empty cut-outs).
+    landing: landing::Sums,
+}
+
+/// The temporal mean behind a median ([`temporal_mean`](super::temporal_mean)) and how many
+/// frames it averages: the finer depth for the planes' least squares and for the floor below an
+/// empty cut-out (module doc, steps 3 and 6). It may average more frames than the median (a
+/// second look at an empty cut-out, [`SheetConfig::second_look_frames`]).
+#[derive(Debug, Clone, Copy)]
+pub struct FrameMean<'a> {
+    /// Per-pixel mean depth, the median's size.
+    pub depth: &'a DepthImage,
+    /// Frames averaged.
+    pub frames: usize,
 }
 
 /// An empty organized cloud, to pass to [`SheetAnalyzer::crop`] and reuse.
@@ -491,7 +549,7 @@ impl SheetAnalyzer {
 
     /// Checks that the cloud has the depth camera's size, and the temporal mean, if any, the
     /// cloud's.
-    fn check_inputs(&self, cloud: &OrganizedCloud, mean: Option<&DepthImage>) -> Result<(), TaskError> {
+    fn check_inputs(&self, cloud: &OrganizedCloud, mean: Option<FrameMean<'_>>) -> Result<(), TaskError> {
         let c = self.camera();
         let bad = |what: String| Err(TaskError::BadFrame { index: 0, what });
         if cloud.width != c.width
@@ -505,10 +563,10 @@ impl SheetAnalyzer {
             ));
         }
         match mean {
-            Some(m) if (m.width(), m.height()) != (cloud.width, cloud.height) => bad(format!(
+            Some(m) if (m.depth.width(), m.depth.height()) != (cloud.width, cloud.height) => bad(format!(
                 "temporal mean is {}x{} but the median's cloud is {}x{}",
-                m.width(),
-                m.height(),
+                m.depth.width(),
+                m.depth.height(),
                 cloud.width,
                 cloud.height
             )),
@@ -523,7 +581,7 @@ impl SheetAnalyzer {
     pub fn analyze_cloud(
         &self,
         cloud: &OrganizedCloud,
-        mean: Option<&DepthImage>,
+        mean: Option<FrameMean<'_>>,
     ) -> Result<Vec<PartResult>, TaskError> {
         self.check_inputs(cloud, mean)?;
         Ok(self
@@ -539,7 +597,7 @@ impl SheetAnalyzer {
     pub fn analyze_cloud_sequential(
         &self,
         cloud: &OrganizedCloud,
-        mean: Option<&DepthImage>,
+        mean: Option<FrameMean<'_>>,
     ) -> Result<Vec<PartResult>, TaskError> {
         self.check_inputs(cloud, mean)?;
         let mut scratch = Scratch::default();
@@ -554,7 +612,7 @@ impl SheetAnalyzer {
 
     /// Crops a (median-filtered) depth image and analyses every part, parallel over parts;
     /// `mean` as in [`SheetAnalyzer::analyze_cloud`].
-    pub fn analyze(&self, depth: &DepthImage, mean: Option<&DepthImage>) -> Result<Vec<PartResult>, TaskError> {
+    pub fn analyze(&self, depth: &DepthImage, mean: Option<FrameMean<'_>>) -> Result<Vec<PartResult>, TaskError> {
         let mut cloud = empty_cloud();
         self.crop(depth, &mut cloud)?;
         self.analyze_cloud(&cloud, mean)
@@ -575,7 +633,7 @@ impl SheetAnalyzer {
 
     fn analyze_part(
         &self,
-        (cloud, mean): (&OrganizedCloud, Option<&DepthImage>),
+        (cloud, mean): (&OrganizedCloud, Option<FrameMean<'_>>),
         part: &Part,
         mask: &PartMask,
         scratch: &mut Scratch,
@@ -615,7 +673,7 @@ impl SheetAnalyzer {
         }
         let needed = cfg.min_points.max((cfg.min_coverage * inside as f64).ceil() as usize).max(3);
         if let Err(why) = self.part_in_cut_out((cloud, mean), part, mask, needed, scratch, &mut result) {
-            self.empty_cut_out((cloud, mean), mask, &why, &mut result);
+            self.empty_cut_out((cloud, mean), mask, &why, scratch, &mut result);
         }
         result
     }
@@ -625,7 +683,7 @@ impl SheetAnalyzer {
     /// at sheet level (the cut-out is empty).
     fn part_in_cut_out(
         &self,
-        (cloud, mean): (&OrganizedCloud, Option<&DepthImage>),
+        (cloud, mean): (&OrganizedCloud, Option<FrameMean<'_>>),
         part: &Part,
         mask: &PartMask,
         needed: usize,
@@ -767,7 +825,7 @@ impl SheetAnalyzer {
     /// spreads it over more than 16 times the footprint's pixels.
     fn whole_part_plane(
         &self,
-        (cloud, mean): (&OrganizedCloud, Option<&DepthImage>),
+        (cloud, mean): (&OrganizedCloud, Option<FrameMean<'_>>),
         mask: &PartMask,
         plane: (Vector3<f64>, f64),
         threshold: f64,
@@ -835,89 +893,97 @@ impl SheetAnalyzer {
         Some((sums.solve()?, count))
     }
 
-    /// The verdict for an empty cut-out (`why`), step 6 of the module doc: the points seen on the
-    /// floor straight below the cut-out (within the Kinect v1 threshold at each point's depth of
-    /// the height of a part lying there). A part there raises the floor by its thickness:
-    /// `fallen` when their mean height above the floor is at least half the thickness. Else
-    /// `absent` when at least `min_landing_seen` of the landing zone is seen as floor, and
-    /// `fallen_or_absent` when less.
+    /// The verdict for an empty cut-out (`why`), step 6 of the module doc: the floor-level
+    /// points of the landing area (within the Kinect v1 threshold at each point's depth of the
+    /// height of a part lying there) searched for the place of a part that fell
+    /// ([`LandingGrid::search`]). `fallen` when the best place scores at least
+    /// `fallen_min_score`; `absent` when every place scores at most `absent_max_score` (each one
+    /// covers enough points, all at floor level); else `fallen_or_absent`.
     fn empty_cut_out(
         &self,
-        cloud: (&OrganizedCloud, Option<&DepthImage>),
+        (cloud, mean): (&OrganizedCloud, Option<FrameMean<'_>>),
         mask: &PartMask,
         why: &str,
+        scratch: &mut Scratch,
         result: &mut PartResult,
     ) {
-        let cfg = &self.config;
-        let (count, sum) = self.floor_level_points(cloud, &mask.floor_pixels);
-        result.floor_points = count;
-        result.pose = None;
-        result.approach_pose = None;
-        result.pickable = false;
-        let mut below = format!("{count} floor points below the cut-out");
-        if count >= cfg.min_points {
-            let mean = sum / count as f64;
-            result.floor_height_mm = Some(1000.0 * mean);
-            below = format!(
-                "{below}, {:.1} mm above the floor on average (a {:.0} mm part lying there: {:.1} mm)",
-                1000.0 * mean,
-                1000.0 * cfg.thickness_m,
-                1000.0 * cfg.thickness_m
-            );
-            if mean >= 0.5 * cfg.thickness_m {
-                result.state = PartState::Fallen;
-                result.reason = format!("fell through: {below}; empty cut-out ({why})");
-                return;
-            }
-        }
-        let (seen, _) = self.floor_level_points(cloud, &mask.landing_pixels);
-        let fraction = seen as f64 / mask.landing_pixels.len().max(1) as f64;
-        result.landing_seen = Some(fraction);
-        let landing = format!(
-            "{:.0} % of the landing zone (footprint + {:.0} mm) seen as floor, need {:.0} %",
-            100.0 * fraction,
-            1000.0 * cfg.fall_slide_m,
-            100.0 * cfg.min_landing_seen
-        );
-        if fraction >= cfg.min_landing_seen {
-            result.state = PartState::Absent;
-            result.reason =
-                format!("absent, no part where it would have fallen: {landing}; {below}; empty cut-out ({why})");
-        } else {
-            result.state = PartState::FallenOrAbsent;
-            result.reason = format!(
-                "fallen or absent, the sheet and the slats hide where it would have fallen: {landing}; {below}; empty \
-                 cut-out ({why})"
-            );
-        }
-    }
-
-    /// Valid points of `pixels` at floor level (within the Kinect v1 threshold at their depth of
-    /// half a part thickness above the floor): their count and the sum of their heights above the
-    /// floor, metres.
-    fn floor_level_points(
-        &self,
-        (cloud, mean): (&OrganizedCloud, Option<&DepthImage>),
-        pixels: &[u32],
-    ) -> (usize, f64) {
         let cfg = &self.config;
         let (r, o) = (&self.rotation, &self.translation);
         let floor_z = cfg.sheet_z_m - cfg.floor_depth_m;
         let middle = floor_z + 0.5 * cfg.thickness_m;
-        let (mut count, mut sum) = (0usize, 0.0);
-        for &i in pixels {
+        let floor_level = mask.landing_pixels.iter().zip(&mask.landing_cells).filter_map(|(&i, &cell)| {
             let i = i as usize;
             if !cloud.valid[i] {
-                continue;
+                return None;
             }
             let p = at_mean_depth((cloud, mean), i);
             let z = r[(2, 0)] * p.x as f64 + r[(2, 1)] * p.y as f64 + r[(2, 2)] * p.z as f64 + o.z;
-            if (z - middle).abs() <= kinect_v1_threshold_m(p.z as f64) {
-                count += 1;
-                sum += z - floor_z;
+            ((z - middle).abs() <= kinect_v1_threshold_m(p.z as f64)).then_some((cell, z - floor_z, p.z as f64))
+        });
+        let frames = mean.map_or(1, |m| m.frames);
+        let search = mask.landing.search(
+            floor_level,
+            &mask.landing_cells,
+            (cfg.thickness_m, frames, cfg.min_points),
+            &mut scratch.landing,
+        );
+        result.pose = None;
+        result.approach_pose = None;
+        result.pickable = false;
+        result.landing_seen = Some(search.zone_seen);
+        let zone = format!(
+            "{:.0} % of the landing zone (footprint + {:.0} mm) seen at floor level, mean of {frames} frame{}",
+            100.0 * search.zone_seen,
+            1000.0 * cfg.fall_slide_m,
+            if frames == 1 { "" } else { "s" }
+        );
+        let best = match search.best {
+            Some(place) => {
+                result.floor_points = place.points;
+                result.floor_height_mm = Some(1000.0 * place.height_m);
+                result.floor_score = Some(place.score);
+                result.floor_place = Some([1000.0 * place.offset_m[0], 1000.0 * place.offset_m[1], place.turn_deg]);
+                format!(
+                    "best place for a part that fell {:+.0}, {:+.0} mm off, turned {:.0}°: {} points {:.1} mm above \
+                     the floor on average (a {:.0} mm part: {:.1} mm), score {:+.1}",
+                    1000.0 * place.offset_m[0],
+                    1000.0 * place.offset_m[1],
+                    place.turn_deg,
+                    place.points,
+                    1000.0 * place.height_m,
+                    1000.0 * cfg.thickness_m,
+                    1000.0 * cfg.thickness_m,
+                    place.score
+                )
             }
+            None => format!("no place of the landing zone shows {} points at floor level", cfg.min_points),
+        };
+        if search.best.is_some_and(|p| p.score >= cfg.fallen_min_score) {
+            result.state = PartState::Fallen;
+            result.reason =
+                format!("fell through: {best} (need {:+.1}); {zone}; empty cut-out ({why})", cfg.fallen_min_score);
+        } else if let Some(worst) =
+            search.best.map(|p| p.score).filter(|&s| !search.unseen_place && s <= cfg.absent_max_score)
+        {
+            result.state = PartState::Absent;
+            result.reason = format!(
+                "absent, no part where it could have fallen: every place scores at most {:+.1} (limit {:+.1}); {best}; \
+                 {zone}; empty cut-out ({why})",
+                worst, cfg.absent_max_score
+            );
+        } else {
+            result.state = PartState::FallenOrAbsent;
+            let hidden = if search.unseen_place {
+                "some places are hidden by the sheet and the slats"
+            } else {
+                "the best place scores between the two"
+            };
+            result.reason = format!(
+                "fallen or absent, cannot tell ({hidden}; fallen needs {:+.1}, absent every place at most {:+.1}): \
+                 {best}; {zone}; empty cut-out ({why})",
+                cfg.fallen_min_score, cfg.absent_max_score
+            );
         }
-        (count, sum)
     }
 }
 
@@ -925,9 +991,9 @@ impl SheetAnalyzer {
 /// and 6). The median's point without a mean, or where the mean lies more than one raw count
 /// from the median: a stray reading in one frame drags the mean but not the median.
 #[inline]
-fn at_mean_depth((cloud, mean): (&OrganizedCloud, Option<&DepthImage>), i: usize) -> nalgebra::Point3<f32> {
+fn at_mean_depth((cloud, mean): (&OrganizedCloud, Option<FrameMean<'_>>), i: usize) -> nalgebra::Point3<f32> {
     let point = cloud.points[i];
-    match mean.map(|m| m.as_slice()[i]) {
+    match mean.map(|m| m.depth.as_slice()[i]) {
         Some(z) if ((z - point.z) as f64).abs() <= kinect_v1_step_m(point.z as f64) => point * (z / point.z),
         _ => point,
     }
@@ -987,8 +1053,9 @@ fn part_mask(
         radius_px: None,
         pixels: Vec::new(),
         outside: 0,
-        floor_pixels: Vec::new(),
         landing_pixels: Vec::new(),
+        landing_cells: Vec::new(),
+        landing: LandingGrid::default(),
         reach_m,
         outline: Vec::new(),
         centre_xy: [part.x_m, part.y_m],
@@ -1010,27 +1077,30 @@ fn part_mask(
         within: Some(([part.x_m, part.y_m], reach_m)),
     };
     match sheet.pixels(camera, base_from_camera, camera_from_base) {
-        Some((pixels, outside)) => (mask.pixels, mask.outside) = (pixels, outside),
+        Some((pixels, _, outside)) => (mask.pixels, mask.outside) = (pixels, outside),
         None => {
             mask.not_visible = Some("the part's footprint reaches behind the camera".to_string());
             return mask;
         }
     }
-    let floor = Footprint {
-        outline: &outline,
+    // The landing grid's square on the top of a part lying on the floor.
+    mask.landing = LandingGrid::new(part, &outline, cfg.fall_slide_m);
+    let e = mask.landing.half_side_m();
+    let square = [[-e, -e], [e, -e], [e, e], [-e, e]].map(|[x, y]| [part.x_m + x, part.y_m + y]);
+    let landing = Footprint {
+        outline: &square,
         plane_z: cfg.sheet_z_m - cfg.floor_depth_m + cfg.thickness_m,
         inset_m: 0.0,
         within: None,
     };
-    mask.floor_pixels = floor.pixels(camera, base_from_camera, camera_from_base).map(|(p, _)| p).unwrap_or_default();
-    let landing = Footprint {
-        outline: &outline,
-        plane_z: cfg.sheet_z_m - cfg.floor_depth_m,
-        inset_m: -cfg.fall_slide_m,
-        within: None,
-    };
-    mask.landing_pixels =
-        landing.pixels(camera, base_from_camera, camera_from_base).map(|(p, _)| p).unwrap_or_default();
+    if let Some((pixels, hits, _)) = landing.pixels(camera, base_from_camera, camera_from_base) {
+        for (pixel, [x, y]) in pixels.into_iter().zip(hits) {
+            if let Some(cell) = mask.landing.cell(x - part.x_m, y - part.y_m) {
+                mask.landing_pixels.push(pixel);
+                mask.landing_cells.push(cell);
+            }
+        }
+    }
     mask.outline = outline;
     mask
 }
@@ -1093,14 +1163,14 @@ struct Footprint<'a> {
 
 impl Footprint<'_> {
     /// The depth pixels whose ray (Eq. 2 inverted, then Eq. 3) meets the plane inside the region:
-    /// row-major indices inside the image and the count outside it; `None` when the region
-    /// reaches behind the camera.
+    /// row-major indices inside the image, where their rays meet the plane (`[x, y]`, base
+    /// frame) and the count outside the image; `None` when the region reaches behind the camera.
     fn pixels(
         &self,
         camera: &PinholeCamera,
         base_from_camera: &RigidTransform,
         camera_from_base: &RigidTransform,
-    ) -> Option<(Vec<u32>, usize)> {
+    ) -> Option<(Vec<u32>, Vec<[f64; 2]>, usize)> {
         // Image bounding box: the corners of the (grown) outline's box.
         let grow = (-self.inset_m).max(0.0);
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
@@ -1123,7 +1193,7 @@ impl Footprint<'_> {
         let (w, h) = (camera.width as i64, camera.height as i64);
         let r = base_from_camera.rotation_matrix();
         let o = base_from_camera.translation();
-        let (mut pixels, mut outside) = (Vec::new(), 0);
+        let (mut pixels, mut hits, mut outside) = (Vec::new(), Vec::new(), 0);
         for v in v0..=v1 {
             for u in u0..=u1 {
                 let (rx, ry) = camera.normalized(&Pixel::new(u as f64, v as f64));
@@ -1145,11 +1215,12 @@ impl Footprint<'_> {
                 }
                 if u >= 0 && v >= 0 && u < w && v < h {
                     pixels.push((v * w + u) as u32);
+                    hits.push([qx, qy]);
                 } else {
                     outside += 1;
                 }
             }
         }
-        Some((pixels, outside))
+        Some((pixels, hits, outside))
     }
 }

@@ -12,29 +12,36 @@
 //!   19°, 19°, 20°), printed beside the paper's figures.
 //! * **Confusion matrix** ([`confusion_scenarios`]): random sheets of 6 × 4 parts (40 % aligned,
 //!   30 % tilted 8–30°, 15 % fallen, 15 % absent) under varied camera poses; truth from the
-//!   generator's ground truth (`state` of class `part`), one median of `frames` frames each.
+//!   generator's ground truth (`state` of class `part`), one median of `frames` frames each;
+//!   a sheet with an empty cut-out ([`super::SheetReport::wants_second_look`]) gets the
+//!   following frames up to `second_look_frames` and is analysed again, as a cell would
+//!   (`second_looks` counts them).
 //!   An answer is correct when it is the true state, or when it is `fallen_or_absent` for a part
 //!   that fell or was picked and the ground truth says the depth camera could not have told
 //!   which: for a fallen part, less than [`HEDGE_MAX_TOP_SEEN`] of its top in view
 //!   (sightline-sim's `seen_top`, ray cast from the depth camera); for a picked one, less than
-//!   `min_landing_seen` of its landing zone (`seen_landing_zone`) — the analyzer's own bar for
-//!   saying `absent`. A hedge where the camera could see is an error (`needless_hedges`), and so
-//!   is a hedge on a frame without those attributes.
+//!   [`HEDGE_MAX_LANDING_SEEN`] of its landing zone (`seen_landing_zone`). A hedge where the
+//!   camera could see is an error (`needless_hedges`), and so is a hedge on a frame without
+//!   those attributes.
 
 use super::analysis::{PartState, SheetAnalyzer, SheetConfig};
+use super::analyze_with;
 use super::layout::Layout;
-use super::{analyze_with, temporal_mean, temporal_median};
 use crate::TaskError;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sightline_scene::{Frame, GtObject};
-use std::time::Instant;
 
 /// A fallen part of whose top less than this fraction is in the depth camera's view may be
 /// answered `fallen_or_absent` (the detected fallen parts of the default evaluation show 5 % and
 /// more of their top).
 pub const HEDGE_MAX_TOP_SEEN: f64 = 0.1;
+
+/// A picked part of whose landing zone less than this fraction is in the depth camera's view
+/// may be answered `fallen_or_absent`: a part covers about 40 % of its landing zone (the
+/// footprint grown by 30 mm), so with 80 % in view no place hides most of it.
+pub const HEDGE_MAX_LANDING_SEEN: f64 = 0.8;
 
 /// Seed 003 Table 1 as published: measured tilt, three fits, μ, μ − M, σ.
 pub const PAPER_TABLE1: [(f64, [f64; 3], f64, f64, f64); 4] = [
@@ -316,6 +323,10 @@ pub struct SheetEvaluation {
     pub hedged_fallen: usize,
     /// `fallen_or_absent` answers where the camera could have told (counted wrong).
     pub needless_hedges: usize,
+    /// Confusion sheets.
+    pub sheets: usize,
+    /// Of those, the sheets analysed a second time on `second_look_frames` frames.
+    pub second_looks: usize,
     /// Median time of the ROI crop and per-part stage per frame over the random sheets (after
     /// the median filter, all cores, in whatever profile the caller built), milliseconds.
     pub parts_stage_ms: f64,
@@ -345,11 +356,11 @@ fn median(values: &mut [f64]) -> f64 {
 /// True when `fallen_or_absent` is a right answer for a part whose true state is `truth`: the
 /// ground truth's `seen_top` / `seen_landing_zone` say the depth camera could not tell (module
 /// doc). `false` without those attributes.
-pub fn hedge_allowed(gt: &GtObject, truth: PartState, cfg: &SheetConfig) -> bool {
+pub fn hedge_allowed(gt: &GtObject, truth: PartState) -> bool {
     let seen = |name: &str| gt.attributes.get(name).and_then(serde_json::Value::as_f64);
     match truth {
         PartState::Fallen => seen("seen_top").is_some_and(|f| f < HEDGE_MAX_TOP_SEEN),
-        PartState::Absent => seen("seen_landing_zone").is_some_and(|f| f < cfg.min_landing_seen),
+        PartState::Absent => seen("seen_landing_zone").is_some_and(|f| f < HEDGE_MAX_LANDING_SEEN),
         _ => false,
     }
 }
@@ -440,8 +451,9 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
     let mut unsafe_picks = 0;
     let (mut hedges, mut hedged_fallen, mut needless_hedges) = (0, 0, 0);
     let (mut parts_ms, mut median_ms) = (Vec::new(), Vec::new());
+    let mut second_looks = 0;
     for scenario in confusion_scenarios(config.seed, config.sheets) {
-        let shot = scenes.frames(&scenario, 0, frames_per_run)?;
+        let mut shot = scenes.frames(&scenario, 0, frames_per_run)?;
         check_shot(&shot, &scenario, frames_per_run)?;
         let Some(last) = shot.frames.last() else { continue };
         let camera = last
@@ -449,15 +461,19 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
             .depth
             .ok_or_else(|| TaskError::BadFrame { index: last.index, what: "no depth camera in the rig".into() })?;
         let analyzer = SheetAnalyzer::new(&camera, last.base_from_depth_camera(), &shot.layout, cfg)?;
-        let start = Instant::now();
-        let depths: Vec<_> = shot.frames.iter().filter_map(|f| f.depth.as_ref()).collect();
-        let filtered = temporal_median(&depths)?;
-        let mean = temporal_mean(&depths)?;
-        median_ms.push(start.elapsed().as_secs_f64() * 1000.0);
-        let start = Instant::now();
-        let results = analyzer.analyze(&filtered, Some(&mean))?;
-        parts_ms.push(start.elapsed().as_secs_f64() * 1000.0);
-        for result in &results {
+        let mut report = analyze_with(&analyzer, &shot.frames)?;
+        median_ms.push(report.timing_ms("median"));
+        parts_ms.push(report.timing_ms("roi") + report.timing_ms("parts"));
+        if report.wants_second_look {
+            let more = cfg.second_look_frames - shot.frames.len();
+            let extra = scenes.frames(&scenario, shot.frames.len(), more)?;
+            check_shot(&extra, &scenario, more)?;
+            shot.frames.extend(extra.frames);
+            shot.truth = extra.truth;
+            report = analyze_with(&analyzer, &shot.frames)?;
+            second_looks += 1;
+        }
+        for result in &report.parts {
             let gt = truth_for(&shot.truth, result.id)?;
             let truth = truth_state(gt)?;
             confusion.add(truth, result.state);
@@ -465,7 +481,7 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
                 unsafe_picks += 1;
             }
             if result.state == PartState::FallenOrAbsent {
-                if hedge_allowed(gt, truth, cfg) {
+                if hedge_allowed(gt, truth) {
                     hedges += 1;
                     hedged_fallen += usize::from(truth == PartState::Fallen);
                 } else {
@@ -488,6 +504,8 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
         hedges,
         hedged_fallen,
         needless_hedges,
+        sheets: config.sheets,
+        second_looks,
         table,
         confusion,
         parts_stage_ms: median(&mut parts_ms),
@@ -541,8 +559,13 @@ pub fn format_evaluation(evaluation: &SheetEvaluation) -> String {
         out.push('\n');
     }
     out.push_str(&format!(
-        "fallen_or_absent where the depth camera could not tell: {} ({} of them fell); where it could: {}\n",
-        evaluation.hedges, evaluation.hedged_fallen, evaluation.needless_hedges
+        "fallen_or_absent where the depth camera could not tell: {} ({} of them fell); where it could: {}\n\
+         sheets given a second look (an empty cut-out): {} of {}\n",
+        evaluation.hedges,
+        evaluation.hedged_fallen,
+        evaluation.needless_hedges,
+        evaluation.second_looks,
+        evaluation.sheets
     ));
     out.push_str(&format!(
         "classification accuracy {:.1} % (target 100 %; {:.1} % counting no hedge as right), pick-decision accuracy {:.1} % (target 100 %), fallen/absent reported pickable: {}\nROI + per-part stage {:.2} ms per 24-part frame, median filter {:.2} ms\n",

@@ -18,11 +18,12 @@
 
 pub mod analysis;
 pub mod eval;
+pub mod landing;
 pub mod layout;
 pub mod preprocess;
 pub mod simulated;
 
-pub use analysis::{PartResult, PartState, SheetAnalyzer, SheetConfig, empty_cloud, kinect_v1_threshold_m};
+pub use analysis::{FrameMean, PartResult, PartState, SheetAnalyzer, SheetConfig, empty_cloud, kinect_v1_threshold_m};
 pub use eval::{
     ConfusionMatrix, SheetEvalConfig, SheetEvaluation, SheetScenario, SheetScenes, SheetShot, TableRow,
     confusion_scenarios, evaluate_sheet, format_evaluation, table1_scenario,
@@ -46,6 +47,12 @@ pub struct SheetReport {
     pub frame_index: usize,
     /// Frames in the temporal median.
     pub frames_used: usize,
+    /// Frames in the temporal mean (more than the median's on a second look).
+    pub mean_frames: usize,
+    /// True when a cut-out is empty and its verdict (`fallen`, `absent`, `fallen_or_absent`)
+    /// rests on fewer than `second_look_frames` frames: call again with that many consecutive
+    /// frames (a median of the latest `frames`, a finer mean).
+    pub wants_second_look: bool,
     /// Per part, in layout order.
     pub parts: Vec<PartResult>,
     /// Milliseconds per stage (`median`, `roi`, `parts`, `total`).
@@ -58,6 +65,11 @@ pub struct SheetReport {
 }
 
 impl SheetReport {
+    /// Milliseconds of one stage of `timings_ms` (0 when absent).
+    pub fn timing_ms(&self, stage: &str) -> f64 {
+        self.timings_ms.iter().find(|(name, _)| name == stage).map_or(0.0, |(_, ms)| *ms)
+    }
+
     /// The result for one part.
     pub fn part(&self, id: u32) -> Option<&PartResult> {
         self.parts.iter().find(|p| p.id == id)
@@ -175,8 +187,11 @@ fn check_frame<'a>(frame: &'a Frame, camera: &PinholeCamera) -> Result<&'a Depth
 }
 
 /// Runs the whole pipeline on consecutive frames of one static sheet: median of the last
-/// `config.frames` frames (all given frames when fewer), ROI crop, per-part analysis. Every
-/// frame must come from the same depth camera and pose as the last one.
+/// `config.frames` frames (all given frames when fewer), temporal mean of the last
+/// `config.second_look_frames` (at least the median's), ROI crop, per-part analysis. Every frame
+/// must come from the same depth camera and pose as the last one. Given just the median's
+/// frames, the report says when an empty cut-out wants a second look
+/// ([`SheetReport::wants_second_look`]).
 pub fn analyze_sheet(frames: &[Frame], layout: &Layout, config: &SheetConfig) -> Result<SheetReport, TaskError> {
     let Some(last) = frames.last() else {
         return Err(TaskError::BadInput { source_name: "sheet".into(), message: "no frames".into() });
@@ -193,24 +208,29 @@ pub fn analyze_with(analyzer: &SheetAnalyzer, frames: &[Frame]) -> Result<SheetR
         return Err(TaskError::BadInput { source_name: "sheet".into(), message: "no frames".into() });
     };
     let camera = *analyzer.camera();
-    let n = analyzer.config().frames.min(frames.len());
-    let used = &frames[frames.len() - n..];
-    let mut depths = Vec::with_capacity(n);
-    for f in used {
+    let config = analyzer.config();
+    let n = config.frames.min(frames.len());
+    let n_mean = config.second_look_frames.max(n).min(frames.len());
+    let mut depths = Vec::with_capacity(n_mean);
+    for f in &frames[frames.len() - n_mean..] {
         depths.push(check_frame(f, &camera)?);
     }
-    let median = temporal_median(&depths)?;
-    let mean = (n > 1).then(|| temporal_mean(&depths)).transpose()?;
+    let median = temporal_median(&depths[n_mean - n..])?;
+    let mean = (n_mean > 1).then(|| temporal_mean(&depths)).transpose()?;
     let t_median = start.elapsed().as_secs_f64() * 1000.0;
     let mut cloud = analysis::empty_cloud();
     analyzer.crop(&median, &mut cloud)?;
     let t_roi = start.elapsed().as_secs_f64() * 1000.0;
-    let parts = analyzer.analyze_cloud(&cloud, mean.as_ref())?;
+    let parts = analyzer.analyze_cloud(&cloud, mean.as_ref().map(|depth| FrameMean { depth, frames: n_mean }))?;
+    let wants_second_look = n_mean < config.second_look_frames
+        && parts.iter().any(|p| matches!(p.state, PartState::Fallen | PartState::Absent | PartState::FallenOrAbsent));
     let t_parts = start.elapsed().as_secs_f64() * 1000.0;
     let cropped = cloud_depth(&cloud)?;
     Ok(SheetReport {
         frame_index: last.index,
         frames_used: n,
+        mean_frames: n_mean,
+        wants_second_look,
         parts,
         timings_ms: vec![
             ("median".into(), t_median),

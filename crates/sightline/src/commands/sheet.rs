@@ -1,6 +1,8 @@
 //! `sightline sheet SCENE --layout parts.csv|job.dxf [--frames 3] [--serial /dev/ttyUSB0]`:
 //! the laser-cut part check of seed 003 on a recorded or simulated scene — per-part table, the
-//! Fig. 6b picture, and optionally each pick sent to an ABB robot over a serial line.
+//! Fig. 6b picture, and optionally each pick sent to an ABB robot over a serial line. A sheet
+//! with an empty cut-out is looked at a second time on the scene's following frames, up to
+//! `second_look_frames` (the fallen/absent verdict rests on their mean).
 
 use crate::dataset::Dataset;
 use anyhow::{Context, Result, bail};
@@ -53,6 +55,7 @@ pub fn run(args: Args) -> Result<()> {
         bail!("--frames must be at least 1");
     }
     config.frames = args.frames;
+    config.second_look_frames = config.second_look_frames.max(args.frames);
     let end = args.first + args.frames;
     if end > dataset.len() {
         bail!(
@@ -63,8 +66,25 @@ pub fn run(args: Args) -> Result<()> {
             dataset.len()
         );
     }
-    let frames = (args.first..end).map(|i| dataset.frame(i)).collect::<Result<Vec<_>>>()?;
-    let report = analyze_sheet(&frames, &layout, &config)?;
+    let mut frames = (args.first..end).map(|i| dataset.frame(i)).collect::<Result<Vec<_>>>()?;
+    let mut report = analyze_sheet(&frames, &layout, &config)?;
+    if report.wants_second_look {
+        // An empty cut-out is judged on the mean of `second_look_frames` frames.
+        let look_end = (args.first + config.second_look_frames).min(dataset.len());
+        if look_end > end {
+            frames.extend((end..look_end).map(|i| dataset.frame(i)).collect::<Result<Vec<_>>>()?);
+            report = analyze_sheet(&frames, &layout, &config)?;
+            eprintln!("second look at the empty cut-outs: temporal mean of {} frames", report.mean_frames);
+        } else {
+            eprintln!(
+                "an empty cut-out is judged on {} frames of the scene's {} (second_look_frames = {}): its \
+                 verdict is less sure",
+                report.mean_frames,
+                dataset.len(),
+                config.second_look_frames
+            );
+        }
+    }
     let base_from_depth = frames[frames.len() - 1].base_from_depth_camera();
     let picture = annotate_depth(&report, &base_from_depth);
     picture.save(&args.picture).with_context(|| format!("writing {}", args.picture.display()))?;
