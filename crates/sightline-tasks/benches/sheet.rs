@@ -70,8 +70,9 @@ fn bench(c: &mut Criterion) {
         }
         eprintln!(
             "100-part bench frame, {look}: {wrong} of {} wrong, {hedges} fallen_or_absent where the camera could not \
-             tell",
-            results.len()
+             tell; wants a second look: {}",
+            results.len(),
+            config.wants_second_look(&results, means.map_or(1, |m| m.frames))
         );
     }
     c.bench_function("sheet/100 parts, 640x480, one core (after median: crop + parts)", |b| {

@@ -136,6 +136,28 @@ fn a_second_look_finds_the_part_that_fell_where_it_lies() {
     assert_four_way(absent, shot.truth.iter().find(|g| g.obj_id == 4).unwrap(), PartState::Absent);
 }
 
+/// Which verdicts want the second look: an empty cut-out, or a tilt within the band around the
+/// aligned line; none once the mean has `second_look_frames`.
+#[test]
+fn a_near_line_tilt_or_an_empty_cut_out_wants_a_second_look() {
+    let scenario = SheetScenario { states: vec![PartState::Aligned; 6], ..mixed_scenario() };
+    let shot = sim_shot(&scenario, 0, 3).unwrap();
+    let config = SheetConfig::default();
+    let report = analyze_sheet(&shot.frames, &shot.layout, &config).unwrap();
+    assert!(report.parts.iter().all(|p| p.state == PartState::Aligned && p.tilt_deg.unwrap() < 2.0));
+    assert!(!report.wants_second_look, "aligned parts reading under 2°");
+    let mut parts = report.parts.clone();
+    for (tilt, wants) in [(2.1, true), (5.0, true), (7.9, true), (8.1, false), (30.0, false)] {
+        parts[1].tilt_deg = Some(tilt);
+        parts[1].state = if tilt < 5.0 { PartState::Aligned } else { PartState::Tilted };
+        assert_eq!(config.wants_second_look(&parts, 3), wants, "tilt {tilt}°");
+        assert!(!config.wants_second_look(&parts, config.second_look_frames), "tilt {tilt}° on 15 frames");
+    }
+    parts[1].state = PartState::FallenOrAbsent;
+    parts[1].tilt_deg = None;
+    assert!(config.wants_second_look(&parts, 3));
+}
+
 /// The planes' least squares take the frames' mean depth only where it lies within one raw count
 /// of the median: a stray reading in one frame (here 60 mm too far over the left half of an
 /// aligned part) moves the tilt as much as it moves the median's, which there takes the farther

@@ -63,7 +63,8 @@
 //!      so the mean height of a few hundred points still errs by ≈ 0.8 mm, against a 1.5 mm
 //!      margin. An empty cut-out is therefore judged on the mean of `second_look_frames` (15,
 //!      0.5 s at 30 fps): the report of the first 3 frames asks for the second look
-//!      ([`super::SheetReport::wants_second_look`]) and the caller hands over that many frames.
+//!      ([`SheetConfig::wants_second_look`]) and the caller hands over that many frames. A part
+//!      whose tilt reads near the 5° line asks for it too; the planes then measure on that mean.
 //!    - Searching the places rather than measuring straight below the cut-out: a part that slid
 //!      20 mm shows bare floor over part of its footprint, which pulled its mean height below the
 //!      threshold.
@@ -151,9 +152,12 @@ pub struct SheetConfig {
     /// `fallen_or_absent`.
     pub absent_max_score: f64,
     /// Frames of the temporal mean on which an empty cut-out is judged: a sheet with one is
-    /// looked at a second time ([`super::SheetReport::wants_second_look`]); the mean's noise
-    /// falls as 1/√frames (15: 0.5 s at 30 fps).
+    /// looked at a second time ([`SheetConfig::wants_second_look`]); the mean's noise falls as
+    /// 1/√frames (15: 0.5 s at 30 fps).
     pub second_look_frames: usize,
+    /// ... and so is a sheet with a part whose tilt reads within this of `aligned_max_deg`,
+    /// degrees: on 3 frames a small aligned part far off can read 5–8°.
+    pub second_look_tilt_band_deg: f64,
     /// Distance of the approach pose from the part along its normal, metres.
     pub approach_distance_m: f64,
     /// The world axis `x_w` of Eq. 4.
@@ -187,6 +191,7 @@ impl Default for SheetConfig {
             fallen_min_score: 1.5,
             absent_max_score: -3.0,
             second_look_frames: 15,
+            second_look_tilt_band_deg: 3.0,
             approach_distance_m: 0.10,
             reference_x: [1.0, 0.0, 0.0],
             min_visible_fraction: 0.5,
@@ -206,6 +211,21 @@ impl SheetConfig {
             min_m: [lo[0] - m, lo[1] - m, self.sheet_z_m + self.roi_z_m[0]],
             max_m: [hi[0] + m, hi[1] + m, self.sheet_z_m + self.roi_z_m[1]],
         }
+    }
+
+    /// True when the verdicts `parts`, measured on a temporal mean of `mean_frames`, want a
+    /// second look on `second_look_frames`: an empty cut-out (`fallen`, `absent`,
+    /// `fallen_or_absent`), or a part whose tilt reads within `second_look_tilt_band_deg` of
+    /// `aligned_max_deg`.
+    pub fn wants_second_look(&self, parts: &[PartResult], mean_frames: usize) -> bool {
+        mean_frames < self.second_look_frames
+            && parts.iter().any(|p| match p.state {
+                PartState::Fallen | PartState::Absent | PartState::FallenOrAbsent => true,
+                PartState::Aligned | PartState::Tilted => {
+                    p.tilt_deg.is_some_and(|t| (t - self.aligned_max_deg).abs() < self.second_look_tilt_band_deg)
+                }
+                PartState::NotVisible => false,
+            })
     }
 
     /// Checks ranges; errors name the field.
@@ -243,6 +263,9 @@ impl SheetConfig {
                 "fallen_min_score = {} must exceed absent_max_score = {} (both finite)",
                 self.fallen_min_score, self.absent_max_score
             )));
+        }
+        if self.second_look_tilt_band_deg.is_nan() || self.second_look_tilt_band_deg < 0.0 {
+            return Err(bad(format!("second_look_tilt_band_deg = {} (expected ≥ 0)", self.second_look_tilt_band_deg)));
         }
         if !(self.frames..=super::preprocess::MAX_MEDIAN_FRAMES).contains(&self.second_look_frames) {
             return Err(bad(format!(

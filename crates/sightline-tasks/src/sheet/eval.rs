@@ -13,9 +13,9 @@
 //! * **Confusion matrix** ([`confusion_scenarios`]): random sheets of 6 × 4 parts (40 % aligned,
 //!   30 % tilted 8–30°, 15 % fallen, 15 % absent) under varied camera poses; truth from the
 //!   generator's ground truth (`state` of class `part`), one median of `frames` frames each;
-//!   a sheet with an empty cut-out ([`super::SheetReport::wants_second_look`]) gets the
-//!   following frames up to `second_look_frames` and is analysed again, as a cell would
-//!   (`second_looks` counts them).
+//!   a sheet whose report wants a second look (an empty cut-out, or a tilt near the 5° line:
+//!   [`super::SheetConfig::wants_second_look`]) gets the following frames up to
+//!   `second_look_frames` and is analysed again, as a cell would (`second_looks` counts them).
 //!   An answer is correct when it is the true state, or when it is `fallen_or_absent` for a part
 //!   that fell or was picked and the ground truth says the depth camera could not have told
 //!   which: for a fallen part, less than [`HEDGE_MAX_TOP_SEEN`] of its top in view
@@ -560,7 +560,7 @@ pub fn format_evaluation(evaluation: &SheetEvaluation) -> String {
     }
     out.push_str(&format!(
         "fallen_or_absent where the depth camera could not tell: {} ({} of them fell); where it could: {}\n\
-         sheets given a second look (an empty cut-out): {} of {}\n",
+         sheets given a second look (an empty cut-out or a tilt near the 5° line): {} of {}\n",
         evaluation.hedges,
         evaluation.hedged_fallen,
         evaluation.needless_hedges,

@@ -49,9 +49,9 @@ pub struct SheetReport {
     pub frames_used: usize,
     /// Frames in the temporal mean (more than the median's on a second look).
     pub mean_frames: usize,
-    /// True when a cut-out is empty and its verdict (`fallen`, `absent`, `fallen_or_absent`)
-    /// rests on fewer than `second_look_frames` frames: call again with that many consecutive
-    /// frames (a median of the latest `frames`, a finer mean).
+    /// True when a verdict wants a second look ([`SheetConfig::wants_second_look`]): call again
+    /// with `second_look_frames` consecutive frames (a median of the latest `frames`, a finer
+    /// mean).
     pub wants_second_look: bool,
     /// Per part, in layout order.
     pub parts: Vec<PartResult>,
@@ -222,8 +222,7 @@ pub fn analyze_with(analyzer: &SheetAnalyzer, frames: &[Frame]) -> Result<SheetR
     analyzer.crop(&median, &mut cloud)?;
     let t_roi = start.elapsed().as_secs_f64() * 1000.0;
     let parts = analyzer.analyze_cloud(&cloud, mean.as_ref().map(|depth| FrameMean { depth, frames: n_mean }))?;
-    let wants_second_look = n_mean < config.second_look_frames
-        && parts.iter().any(|p| matches!(p.state, PartState::Fallen | PartState::Absent | PartState::FallenOrAbsent));
+    let wants_second_look = config.wants_second_look(&parts, n_mean);
     let t_parts = start.elapsed().as_secs_f64() * 1000.0;
     let cropped = cloud_depth(&cloud)?;
     Ok(SheetReport {

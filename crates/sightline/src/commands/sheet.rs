@@ -1,8 +1,8 @@
 //! `sightline sheet SCENE --layout parts.csv|job.dxf [--frames 3] [--serial /dev/ttyUSB0]`:
 //! the laser-cut part check of seed 003 on a recorded or simulated scene — per-part table, the
 //! Fig. 6b picture, and optionally each pick sent to an ABB robot over a serial line. A sheet
-//! with an empty cut-out is looked at a second time on the scene's following frames, up to
-//! `second_look_frames` (the fallen/absent verdict rests on their mean).
+//! with an empty cut-out, or a tilt near the aligned line, is looked at a second time on the
+//! scene's following frames, up to `second_look_frames` (those verdicts rest on their mean).
 
 use crate::dataset::Dataset;
 use anyhow::{Context, Result, bail};
@@ -69,16 +69,16 @@ pub fn run(args: Args) -> Result<()> {
     let mut frames = (args.first..end).map(|i| dataset.frame(i)).collect::<Result<Vec<_>>>()?;
     let mut report = analyze_sheet(&frames, &layout, &config)?;
     if report.wants_second_look {
-        // An empty cut-out is judged on the mean of `second_look_frames` frames.
+        // An empty cut-out or a near-line tilt is judged on the mean of `second_look_frames`.
         let look_end = (args.first + config.second_look_frames).min(dataset.len());
         if look_end > end {
             frames.extend((end..look_end).map(|i| dataset.frame(i)).collect::<Result<Vec<_>>>()?);
             report = analyze_sheet(&frames, &layout, &config)?;
-            eprintln!("second look at the empty cut-outs: temporal mean of {} frames", report.mean_frames);
+            eprintln!("second look: temporal mean of {} frames", report.mean_frames);
         } else {
             eprintln!(
-                "an empty cut-out is judged on {} frames of the scene's {} (second_look_frames = {}): its \
-                 verdict is less sure",
+                "a second look wants {2} frames (second_look_frames) but the scene has {1}: the verdicts \
+                 rest on a mean of {0}",
                 report.mean_frames,
                 dataset.len(),
                 config.second_look_frames
