@@ -422,7 +422,7 @@ pub fn kinect_v1_threshold_m(z: f64) -> f64 {
 }
 
 /// Kinect v1 axial σ at depth `z` and normal incidence (Nguyen et al. 2012), metres.
-pub(crate) fn kinect_v1_sigma_m(z: f64) -> f64 {
+pub fn kinect_v1_sigma_m(z: f64) -> f64 {
     0.0012 + 0.0019 * (z - 0.4).powi(2)
 }
 

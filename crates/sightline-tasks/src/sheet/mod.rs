@@ -8,8 +8,11 @@
 //!    where every frame is valid (Fig. 4), then the world-frame ROI crop (§3.2).
 //! 3. **Per part** ([`analysis`]) — the part's footprint from the layout mapped into the depth
 //!    map at its known position, RANSAC + SVD plane, tilt against the sheet normal; for an empty
-//!    cut-out the floor below it; `aligned` / `tilted` / `fallen` / `absent` / `not_visible` with
-//!    the numbers behind it (§3.3).
+//!    cut-out the search of the floor below it for the part that fell ([`landing`]);
+//!    `aligned` / `tilted` / `fallen` / `absent` / `fallen_or_absent` / `not_visible` with the
+//!    numbers behind it (§3.3). A sheet with an empty cut-out or a tilt near the aligned line is
+//!    looked at a second time on the mean of `second_look_frames` (15) frames
+//!    ([`SheetReport::wants_second_look`]).
 //! 4. **Tool frame** — Eq. 4–5 at the part centre, and an approach pose along the normal.
 //! 5. **Outputs** — [`SheetReport`] (text table, JSON, the common [`Report`]), the Fig. 6b
 //!    picture ([`annotate_depth`]), the [`SheetLocator`] for transports, and the Table 1
@@ -23,7 +26,9 @@ pub mod layout;
 pub mod preprocess;
 pub mod simulated;
 
-pub use analysis::{FrameMean, PartResult, PartState, SheetAnalyzer, SheetConfig, empty_cloud, kinect_v1_threshold_m};
+pub use analysis::{
+    FrameMean, PartResult, PartState, SheetAnalyzer, SheetConfig, empty_cloud, kinect_v1_sigma_m, kinect_v1_threshold_m,
+};
 pub use eval::{
     ConfusionMatrix, SheetEvalConfig, SheetEvaluation, SheetScenario, SheetScenes, SheetShot, TableRow,
     confusion_scenarios, evaluate_sheet, format_evaluation, table1_scenario,
