@@ -19,9 +19,10 @@
 //! pixels does not average away. This is a generalised likelihood-ratio test: the best place
 //! against bare floor. The places of one turn and row offset are summed for every slide along x
 //! at once (contiguous windows of the prefix sums) and `g(N)` comes from a table: on the 100-part
-//! bench frame (40 empty cut-outs) the per-part stage went from 2.17–2.50 ms to 3.57 ms with
-//! the search, 25–35 µs a landing area (crop + parts 4.9 ms; 8.5 ms with a first version that
-//! summed each place on its own and took a square root per place).
+//! bench frame (40 empty cut-outs) the per-part stage went from 2.17–2.50 ms to 3.28 ms with
+//! the search, 20–28 µs a landing area (crop + parts 4.7 ms; 8.5 ms with a first version that
+//! summed each place on its own and took a square root per place). Only the pixels of cells some
+//! place covers are kept (not the grid square's corners).
 //!
 //! Written here rather than taken from a crate: this is a template search over a few thousand
 //! cells with a custom score, which no image-processing crate offers in this form.
@@ -58,6 +59,9 @@ pub struct LandingGrid {
     /// For each cell, whether it lies in the landing zone proper (the footprint grown by the
     /// slide), over which the seen fraction is reported.
     in_zone: Vec<bool>,
+    /// For each cell, whether some place covers it or it is in the zone: the pixels of the
+    /// other cells (the grid square's corners) change nothing and are not kept.
+    kept: Vec<bool>,
 }
 
 /// The best place found for a fallen part.
@@ -119,7 +123,7 @@ impl LandingGrid {
             _ => 360.0,
         };
         let steps = if period == 0.0 { 1 } else { (period / TURN_STEP_DEG).round() as usize };
-        let turns = (0..steps)
+        let turns: Vec<(f64, Vec<Run>)> = (0..steps)
             .map(|k| {
                 let turn = k as f64 * TURN_STEP_DEG;
                 let (s, c) = turn.to_radians().sin_cos();
@@ -144,13 +148,34 @@ impl LandingGrid {
                 (turn, runs)
             })
             .collect();
-        let in_zone = (0..side * side)
+        let in_zone: Vec<bool> = (0..side * side)
             .map(|i| {
                 let (col, row) = ((i % side) as i32 - half, (i / side) as i32 - half);
                 signed_edge_distance(&relative, [col as f64 * CELL_M, row as f64 * CELL_M]) >= -slide_m
             })
             .collect();
-        Self { side, slide_cells, turns, in_zone }
+        // The cells some place covers: the union of the turned footprints, dilated by the slide
+        // along rows, then along columns.
+        let mut covered = vec![false; side * side];
+        for (_, runs) in &turns {
+            for run in runs {
+                let row = (run.row + half) as usize * side;
+                covered[row + (run.first + half) as usize..row + (run.end + half) as usize].fill(true);
+            }
+        }
+        let s = slide_cells as usize;
+        let dilate = |cells: &[bool], at: &dyn Fn(usize, usize) -> usize| {
+            let mut out = vec![false; side * side];
+            for line in 0..side {
+                for k in 0..side {
+                    out[at(line, k)] = (k.saturating_sub(s)..(k + s + 1).min(side)).any(|j| cells[at(line, j)]);
+                }
+            }
+            out
+        };
+        let covered = dilate(&dilate(&covered, &|row, col| row * side + col), &|col, row| row * side + col);
+        let kept = covered.iter().zip(&in_zone).map(|(c, z)| *c || *z).collect();
+        Self { side, slide_cells, turns, in_zone, kept }
     }
 
     /// Half the grid's side, metres (to the outer edge of the outer cells).
@@ -158,12 +183,16 @@ impl LandingGrid {
         (self.side / 2) as f64 * CELL_M + 0.5 * CELL_M
     }
 
-    /// The cell of a point `[x, y]` relative to the part's centre, if on the grid.
+    /// The cell of a point `[x, y]` relative to the part's centre, if on the grid and covered by
+    /// a place or in the zone.
     pub fn cell(&self, x: f64, y: f64) -> Option<u32> {
         let half = (self.side / 2) as i64;
         let (col, row) = ((x / CELL_M).round() as i64 + half, (y / CELL_M).round() as i64 + half);
         let side = self.side as i64;
-        ((0..side).contains(&col) && (0..side).contains(&row)).then(|| (row * side + col) as u32)
+        ((0..side).contains(&col) && (0..side).contains(&row))
+            .then_some((row * side + col) as usize)
+            .filter(|&cell| self.kept[cell])
+            .map(|cell| cell as u32)
     }
 
     /// Searches the places, given the floor-level points as `(cell, height above the floor,
@@ -341,6 +370,33 @@ mod tests {
             let (bare, cells) = lattice(&grid, |_, _| 0.0);
             let empty = grid.search(bare.into_iter(), &cells, (0.003, 15, 30), &mut Sums::default());
             prop_assert!(!empty.unseen_place && empty.best.is_some_and(|b| b.score < -3.0), "{empty:?}");
+        }
+    }
+
+    /// Every cell of every place is kept (the dilation of the turned footprints by the slide),
+    /// and the grid square's corners, which no place covers, are not.
+    #[test]
+    fn the_kept_cells_are_those_some_place_covers() {
+        for shape in [PartShape::Rectangle, PartShape::Circle, PartShape::L] {
+            let part = part(shape);
+            let grid = LandingGrid::new(&part, &part.outline(), 0.03);
+            let (side, half, s) = (grid.side as i32, grid.side as i32 / 2, grid.slide_cells);
+            let mut covered = vec![false; grid.kept.len()];
+            for (_, runs) in &grid.turns {
+                for run in runs {
+                    for dy in -s..=s {
+                        for dx in -s..=s {
+                            for col in run.first..run.end {
+                                covered[((run.row + dy + half) * side + col + dx + half) as usize] = true;
+                            }
+                        }
+                    }
+                }
+            }
+            for (i, (&kept, (&covered, &zone))) in grid.kept.iter().zip(covered.iter().zip(&grid.in_zone)).enumerate() {
+                assert_eq!(kept, covered || zone, "{shape:?} cell {i}");
+            }
+            assert!(!grid.kept[0] && grid.kept.iter().filter(|k| !**k).count() > 50, "{shape:?}");
         }
     }
 
