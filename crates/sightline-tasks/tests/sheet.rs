@@ -5,7 +5,8 @@ use sightline_tasks::sheet::eval::hedge_allowed;
 use sightline_tasks::sheet::simulated::{sim_shot, sim_shot_with};
 use sightline_tasks::sheet::{
     FrameMean, Layout, Part, PartResult, PartShape, PartState, SheetAnalyzer, SheetConfig, SheetEvalConfig,
-    SheetScenario, analyze_sheet, annotate_depth, evaluate_sheet, format_evaluation, table1_scenario, temporal_median,
+    SheetScenario, analyze_sheet, analyze_with_second_look, annotate_depth, evaluate_sheet, format_evaluation,
+    table1_scenario, temporal_median,
 };
 use sightline_tasks::{Locator, TargetQuery, TaskError};
 
@@ -100,19 +101,30 @@ fn fallen_and_absent_parts_are_never_pickable() {
     assert!(has(sightline_tasks::annotate::RED));
 }
 
-/// A second look: given `second_look_frames` frames, the fallen part of the mixed sheet (an L,
-/// slid and turned on the tray, seen from above) is `fallen`, found where the ground truth put it (within one 5 mm
-/// cell and one 10° turn step), and the picked one is not called fallen. On the median's 3 frames
-/// alone the report asks for the second look.
+/// A second look: the fallen part of the mixed sheet (an L, slid and turned on the tray, seen
+/// from above) is `fallen` on `second_look_frames` frames, found where the ground truth put it
+/// (within one 5 mm cell and one 10° turn step), and the picked one is not called fallen. The
+/// median's 3 frames alone ask for the second look, which asks for the 12 frames that follow.
 #[test]
 fn a_second_look_finds_the_part_that_fell_where_it_lies() {
     // Seen from nearly overhead, where the floor below the cut-outs is in view.
     let scenario = SheetScenario { elevation_deg: 84.0, distance_m: 1.5, ..mixed_scenario() };
     let config = SheetConfig::default();
     let shot = sim_shot(&scenario, 0, config.second_look_frames).unwrap();
-    let first = analyze_sheet(&shot.frames[..config.frames], &shot.layout, &config).unwrap();
-    assert!(first.wants_second_look && first.mean_frames == config.frames);
-    let report = analyze_sheet(&shot.frames, &shot.layout, &config).unwrap();
+    let last = &shot.frames[shot.frames.len() - 1];
+    let analyzer =
+        SheetAnalyzer::new(&last.rig.depth.unwrap(), last.base_from_depth_camera(), &shot.layout, &config).unwrap();
+    let mut frames = shot.frames[..config.frames].to_vec();
+    let mut asked = Vec::new();
+    let looks = analyze_with_second_look(&analyzer, &mut frames, |count| {
+        asked.push(count);
+        Ok(shot.frames[config.frames..config.frames + count].to_vec())
+    })
+    .unwrap();
+    assert_eq!(asked, [config.second_look_frames - config.frames]);
+    assert_eq!(looks.len(), 2);
+    assert!(looks[0].wants_second_look && looks[0].mean_frames == config.frames);
+    let report = &looks[1];
     assert!(!report.wants_second_look);
     assert_eq!((report.frames_used, report.mean_frames), (config.frames, config.second_look_frames));
     let fallen = report.part(3).unwrap();

@@ -25,8 +25,8 @@
 //!   those attributes.
 
 use super::analysis::{PartState, SheetAnalyzer, SheetConfig};
-use super::analyze_with;
 use super::layout::Layout;
+use super::{analyze_with, analyze_with_second_look};
 use crate::TaskError;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -461,18 +461,22 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
             .depth
             .ok_or_else(|| TaskError::BadFrame { index: last.index, what: "no depth camera in the rig".into() })?;
         let analyzer = SheetAnalyzer::new(&camera, last.base_from_depth_camera(), &shot.layout, cfg)?;
-        let mut report = analyze_with(&analyzer, &shot.frames)?;
-        median_ms.push(report.timing_ms("median"));
-        parts_ms.push(report.timing_ms("roi") + report.timing_ms("parts"));
-        if report.wants_second_look {
-            let more = cfg.second_look_frames - shot.frames.len();
-            let extra = scenes.frames(&scenario, shot.frames.len(), more)?;
-            check_shot(&extra, &scenario, more)?;
-            shot.frames.extend(extra.frames);
-            shot.truth = extra.truth;
-            report = analyze_with(&analyzer, &shot.frames)?;
-            second_looks += 1;
+        let first_extra = shot.frames.len();
+        let mut extra_truth = None;
+        let looks = analyze_with_second_look(&analyzer, &mut shot.frames, |count| {
+            let extra = scenes.frames(&scenario, first_extra, count)?;
+            check_shot(&extra, &scenario, count)?;
+            extra_truth = Some(extra.truth);
+            Ok(extra.frames)
+        })?;
+        if let Some(truth) = extra_truth {
+            shot.truth = truth;
         }
+        // The per-frame cost is the first look's; the verdicts are the last look's.
+        median_ms.push(looks[0].timing_ms("median"));
+        parts_ms.push(looks[0].timing_ms("roi") + looks[0].timing_ms("parts"));
+        second_looks += looks.len() - 1;
+        let report = &looks[looks.len() - 1];
         for result in &report.parts {
             let gt = truth_for(&shot.truth, result.id)?;
             let truth = truth_state(gt)?;

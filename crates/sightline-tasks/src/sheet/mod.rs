@@ -195,8 +195,8 @@ fn check_frame<'a>(frame: &'a Frame, camera: &PinholeCamera) -> Result<&'a Depth
 /// `config.frames` frames (all given frames when fewer), temporal mean of the last
 /// `config.second_look_frames` (at least the median's), ROI crop, per-part analysis. Every frame
 /// must come from the same depth camera and pose as the last one. Given just the median's
-/// frames, the report says when an empty cut-out wants a second look
-/// ([`SheetReport::wants_second_look`]).
+/// frames, the report says when a verdict wants a second look
+/// ([`SheetReport::wants_second_look`]; [`analyze_with_second_look`] takes it).
 pub fn analyze_sheet(frames: &[Frame], layout: &Layout, config: &SheetConfig) -> Result<SheetReport, TaskError> {
     let Some(last) = frames.last() else {
         return Err(TaskError::BadInput { source_name: "sheet".into(), message: "no frames".into() });
@@ -204,6 +204,30 @@ pub fn analyze_sheet(frames: &[Frame], layout: &Layout, config: &SheetConfig) ->
     let camera = depth_camera(last)?;
     let analyzer = SheetAnalyzer::new(&camera, last.base_from_depth_camera(), layout, config)?;
     analyze_with(&analyzer, frames)
+}
+
+/// [`analyze_with`] on `frames`, and when that report wants a second look, once more after
+/// appending the frames that follow: `more(count)` gives up to `count` of them (the camera's
+/// next frames, the scene's, the simulator's), enough for `second_look_frames` in all. The
+/// looks' reports in order (one or two): the last holds the verdicts, and still wants a second
+/// look when `more` gave too few frames.
+pub fn analyze_with_second_look(
+    analyzer: &SheetAnalyzer,
+    frames: &mut Vec<Frame>,
+    mut more: impl FnMut(usize) -> Result<Vec<Frame>, TaskError>,
+) -> Result<Vec<SheetReport>, TaskError> {
+    let first = analyze_with(analyzer, frames)?;
+    let wanted = analyzer.config().second_look_frames.saturating_sub(frames.len());
+    if !first.wants_second_look || wanted == 0 {
+        return Ok(vec![first]);
+    }
+    let extra = more(wanted)?;
+    if extra.is_empty() {
+        return Ok(vec![first]);
+    }
+    frames.extend(extra);
+    let second = analyze_with(analyzer, frames)?;
+    Ok(vec![first, second])
 }
 
 /// As [`analyze_sheet`] with a prepared analyzer (repeated calls on one cell).

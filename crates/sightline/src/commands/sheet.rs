@@ -7,7 +7,8 @@
 use crate::dataset::Dataset;
 use anyhow::{Context, Result, bail};
 use sightline_serial::{LinkConfig, Pick, RobotLink};
-use sightline_tasks::sheet::{Layout, SheetConfig, analyze_sheet, annotate_depth};
+use sightline_tasks::TaskError;
+use sightline_tasks::sheet::{Layout, SheetAnalyzer, SheetConfig, analyze_with_second_look, annotate_depth};
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -67,23 +68,26 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     let mut frames = (args.first..end).map(|i| dataset.frame(i)).collect::<Result<Vec<_>>>()?;
-    let mut report = analyze_sheet(&frames, &layout, &config)?;
+    let camera = frames[frames.len() - 1].rig.depth.context("the scene's frames have no depth camera")?;
+    let analyzer = SheetAnalyzer::new(&camera, frames[frames.len() - 1].base_from_depth_camera(), &layout, &config)?;
+    // An empty cut-out or a near-line tilt is judged on the mean of `second_look_frames`.
+    let mut looks = analyze_with_second_look(&analyzer, &mut frames, |count| {
+        (end..(end + count).min(dataset.len())).map(|i| dataset.frame(i)).collect::<Result<Vec<_>>>().map_err(|e| {
+            TaskError::BadInput { source_name: args.scene.display().to_string(), message: format!("{e:#}") }
+        })
+    })?;
+    let report = looks.pop().context("no report")?;
+    if looks.len() == 1 {
+        eprintln!("second look: temporal mean of {} frames", report.mean_frames);
+    }
     if report.wants_second_look {
-        // An empty cut-out or a near-line tilt is judged on the mean of `second_look_frames`.
-        let look_end = (args.first + config.second_look_frames).min(dataset.len());
-        if look_end > end {
-            frames.extend((end..look_end).map(|i| dataset.frame(i)).collect::<Result<Vec<_>>>()?);
-            report = analyze_sheet(&frames, &layout, &config)?;
-            eprintln!("second look: temporal mean of {} frames", report.mean_frames);
-        } else {
-            eprintln!(
-                "a second look wants {2} frames (second_look_frames) but the scene has {1}: the verdicts \
-                 rest on a mean of {0}",
-                report.mean_frames,
-                dataset.len(),
-                config.second_look_frames
-            );
-        }
+        eprintln!(
+            "a second look wants {2} frames (second_look_frames) but the scene has {1}: the verdicts rest on \
+             a mean of {0}",
+            report.mean_frames,
+            dataset.len(),
+            config.second_look_frames
+        );
     }
     let base_from_depth = frames[frames.len() - 1].base_from_depth_camera();
     let picture = annotate_depth(&report, &base_from_depth);
