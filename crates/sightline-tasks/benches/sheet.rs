@@ -1,8 +1,9 @@
 //! 100 parts on one 640×480 Kinect v1 frame of sightline-sim's `sheet` cell, classified on one
 //! core after the temporal median and mean, which the planes and the floor measure on as
 //! `sightline sheet` does (`cargo bench -p sightline-tasks --bench sheet`): the first look (mean
-//! of the median's 3 frames) and the second look at the empty cut-outs (mean of 15). Every stage
-//! runs inside a one-thread rayon pool, so the times are one core's.
+//! of the median's 3 frames) and the second look at the empty cut-outs (mean of
+//! `second_look_frames`). Every stage runs inside a one-thread rayon pool, so the times are one
+//! core's.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use sightline_sim::{CellKind, render_cell};
@@ -36,9 +37,9 @@ fn hundred_parts() -> Vec<(String, String)> {
 fn bench(c: &mut Criterion) {
     let overrides = hundred_parts();
     let config = SheetConfig::default();
-    let shots: Vec<_> = (0..config.second_look_frames)
-        .map(|i| render_cell(CellKind::Sheet, 1, i, &overrides).expect("sim frame"))
-        .collect();
+    let look_frames = config.second_look_frames;
+    let shots: Vec<_> =
+        (0..look_frames).map(|i| render_cell(CellKind::Sheet, 1, i, &overrides).expect("sim frame")).collect();
     let csv = sightline_sim::SheetConfig::from_overrides(&overrides).and_then(|c| c.layout_csv()).expect("layout");
     let layout = Layout::from_csv_str(&csv, "layout.csv").expect("layout");
     let frame = &shots[shots.len() - 1].0;
@@ -90,17 +91,20 @@ fn bench(c: &mut Criterion) {
     c.bench_function("sheet/roi crop 640x480, one core", |b| {
         b.iter(|| one_core.install(|| analyzer.crop(black_box(&median), &mut cloud).expect("crop")))
     });
-    c.bench_function("sheet/100 parts, second look (mean of 15), per-part stage only, one core", |b| {
-        analyzer.crop(&median, &mut cloud).expect("crop");
-        b.iter(|| analyzer.analyze_cloud_sequential(black_box(&cloud), second_look).expect("parts"))
-    });
+    c.bench_function(
+        &format!("sheet/100 parts, second look (mean of {look_frames}), per-part stage only, one core"),
+        |b| {
+            analyzer.crop(&median, &mut cloud).expect("crop");
+            b.iter(|| analyzer.analyze_cloud_sequential(black_box(&cloud), second_look).expect("parts"))
+        },
+    );
     c.bench_function("sheet/temporal median of 3, 640x480, one core", |b| {
         b.iter(|| one_core.install(|| temporal_median(black_box(latest)).expect("median")))
     });
     c.bench_function("sheet/temporal mean of 3, 640x480, one core", |b| {
         b.iter(|| one_core.install(|| temporal_mean(black_box(latest)).expect("mean")))
     });
-    c.bench_function("sheet/temporal mean of 15, 640x480, one core", |b| {
+    c.bench_function(&format!("sheet/temporal mean of {look_frames}, 640x480, one core"), |b| {
         b.iter(|| one_core.install(|| temporal_mean(black_box(&depths)).expect("mean")))
     });
 }

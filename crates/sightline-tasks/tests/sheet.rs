@@ -1,12 +1,12 @@
 //! The sheet application on sightline-sim's `sheet` cell (Kinect v1 model, seeded).
 
 use sightline_geometry::DepthImage;
-use sightline_tasks::sheet::eval::hedge_allowed;
+use sightline_tasks::sheet::eval::{HEDGE_MAX_TOP_SEEN, hedge_allowed};
 use sightline_tasks::sheet::simulated::{sim_shot, sim_shot_with};
 use sightline_tasks::sheet::{
     FrameMean, Layout, Part, PartResult, PartShape, PartState, SheetAnalyzer, SheetConfig, SheetEvalConfig,
-    SheetScenario, analyze_sheet, analyze_with_second_look, annotate_depth, evaluate_sheet, format_evaluation,
-    table1_scenario, temporal_median,
+    SheetScenario, analyze_sheet, analyze_with, analyze_with_second_look, annotate_depth, confusion_scenarios,
+    evaluate_sheet, format_evaluation, table1_scenario, temporal_median,
 };
 use sightline_tasks::{Locator, TargetQuery, TaskError};
 
@@ -104,7 +104,8 @@ fn fallen_and_absent_parts_are_never_pickable() {
 /// A second look: the fallen part of the mixed sheet (an L, slid and turned on the tray, seen
 /// from above) is `fallen` on `second_look_frames` frames, found where the ground truth put it
 /// (within one 5 mm cell and one 10° turn step), and the picked one is not called fallen. The
-/// median's 3 frames alone ask for the second look, which asks for the 12 frames that follow.
+/// median's 3 frames alone ask for the second look, which asks for the frames that follow up to
+/// `second_look_frames`.
 #[test]
 fn a_second_look_finds_the_part_that_fell_where_it_lies() {
     // Seen from nearly overhead, where the floor below the cut-outs is in view.
@@ -148,6 +149,30 @@ fn a_second_look_finds_the_part_that_fell_where_it_lies() {
     assert_four_way(absent, shot.truth.iter().find(|g| g.obj_id == 4).unwrap(), PartState::Absent);
 }
 
+/// Why the second look is 30 frames: part 5 of the third confusion sheet of seed 3 fell and shows
+/// an eighth of its top (`seen_top` 0.125) through its cut-out. On 15 frames its best place holds
+/// 30 points at +1.9 mm (score +0.4) and it is hedged; on 30 it is `fallen`. Its true place read
+/// +1.55 mm on 15 frames (65 points, a throwaway example): there the 15-frame mean could not tell.
+#[test]
+fn a_fallen_part_with_an_eighth_of_its_top_in_view_is_found_on_thirty_frames() {
+    let scenario = &confusion_scenarios(3, 3)[2];
+    let config = SheetConfig::default();
+    assert_eq!(config.second_look_frames, 30);
+    let shot = sim_shot(scenario, 0, config.second_look_frames).unwrap();
+    let gt = shot.truth.iter().find(|g| g.obj_id == 5).unwrap();
+    assert_eq!(gt.state.as_deref(), Some("fallen"));
+    assert!(gt.attributes["seen_top"].as_f64().unwrap() > HEDGE_MAX_TOP_SEEN, "the hedge is not allowed");
+    let last = &shot.frames[shot.frames.len() - 1];
+    let analyzer =
+        SheetAnalyzer::new(&last.rig.depth.unwrap(), last.base_from_depth_camera(), &shot.layout, &config).unwrap();
+    let verdict =
+        |frames: &[sightline_scene::Frame]| analyze_with(&analyzer, frames).unwrap().part(5).cloned().unwrap();
+    let half = verdict(&shot.frames[..15]);
+    assert_eq!(half.state, PartState::FallenOrAbsent, "{}", half.reason);
+    let whole = verdict(&shot.frames);
+    assert_eq!(whole.state, PartState::Fallen, "{}", whole.reason);
+}
+
 /// Which verdicts want the second look: an empty cut-out, or a tilt within the band around the
 /// aligned line; none once the mean has `second_look_frames`.
 #[test]
@@ -163,7 +188,7 @@ fn a_near_line_tilt_or_an_empty_cut_out_wants_a_second_look() {
         parts[1].tilt_deg = Some(tilt);
         parts[1].state = if tilt < 5.0 { PartState::Aligned } else { PartState::Tilted };
         assert_eq!(config.wants_second_look(&parts, 3), wants, "tilt {tilt}°");
-        assert!(!config.wants_second_look(&parts, config.second_look_frames), "tilt {tilt}° on 15 frames");
+        assert!(!config.wants_second_look(&parts, config.second_look_frames), "tilt {tilt}° on the second look");
     }
     parts[1].state = PartState::FallenOrAbsent;
     parts[1].tilt_deg = None;

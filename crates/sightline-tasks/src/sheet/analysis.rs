@@ -61,8 +61,8 @@
 //!      median's raw counts (noise is added before the rounding).
 //!    - Three frames are not enough: half the noise is shared over the 9×9 correlation window,
 //!      so the mean height of a few hundred points still errs by ≈ 0.8 mm, against a 1.5 mm
-//!      margin. An empty cut-out is therefore judged on the mean of `second_look_frames` (15,
-//!      0.5 s at 30 fps): the report of the first 3 frames asks for the second look
+//!      margin. An empty cut-out is therefore judged on the mean of `second_look_frames` (30,
+//!      1 s at 30 fps): the report of the first 3 frames asks for the second look
 //!      ([`SheetConfig::wants_second_look`]) and the caller hands over that many frames. A part
 //!      whose tilt reads near the 5° line asks for it too; the planes then measure on that mean.
 //!    - Searching the places rather than measuring straight below the cut-out: a part that slid
@@ -73,6 +73,9 @@
 //!    +0.69 on 15 frames. Every fallen part with at least 10 % of its top in view scored at least
 //!    +1.81, except two that show only 30–35 points (+0.42, +0.62). On 3 frames the picked parts
 //!    reached +1.3. Hence `fallen_min_score` = 1.5, chosen on seeds 1–6 and checked on 7 and 8.
+//!    Those two parts read +1.55 and +2.45 mm at their true places on 15 frames, so the second
+//!    look takes 30: on seeds 1–10 the picked parts then scored at most +0.32 and every fallen
+//!    part with 10 % of its top in view at least +1.98.
 //! 7. **Tool frame** (Eq. 4–5): `y_n = z_n × x_w`, `x_n = y_n × z_n`, at the point of the fitted
 //!    plane above the part's centre; for a tilted part also an approach pose `approach_distance_m`
 //!    out along `z_n`. The tool z axis is the part's outward normal (pointing up).
@@ -153,7 +156,7 @@ pub struct SheetConfig {
     pub absent_max_score: f64,
     /// Frames of the temporal mean on which an empty cut-out is judged: a sheet with one is
     /// looked at a second time ([`SheetConfig::wants_second_look`]); the mean's noise falls as
-    /// 1/√frames (15: 0.5 s at 30 fps).
+    /// 1/√frames (30: 1 s at 30 fps).
     pub second_look_frames: usize,
     /// ... and so is a sheet with a part whose tilt reads within this of `aligned_max_deg`,
     /// degrees: on 3 frames a small aligned part far off can read 5–8°.
@@ -190,7 +193,7 @@ impl Default for SheetConfig {
             fall_slide_m: 0.03,
             fallen_min_score: 1.5,
             absent_max_score: -3.0,
-            second_look_frames: 15,
+            second_look_frames: 30,
             second_look_tilt_band_deg: 3.0,
             approach_distance_m: 0.10,
             reference_x: [1.0, 0.0, 0.0],
