@@ -153,10 +153,12 @@ fn sheet_parts_follow_the_given_states_and_tilts() {
     let z_plane = -eye.z / ray.z; // depth (along the optical axis, z = 1 per unit) where the ray meets z = 0
     assert!((z_px - z_plane).abs() < 1e-5, "depth {z_px} vs plane {z_plane}");
     assert!((1.0..1.8).contains(&z_px), "part at {z_px} m");
-    // What the depth camera could know of the empty cut-outs, only there.
+    // What the depth camera could know: every present part's top, the landing zone of the empty
+    // cut-outs only.
     let seen = |g: &sightline_scene::GtObject, key: &str| g.attributes.get(key).and_then(|v| v.as_f64());
-    assert!(seen(&gt[0], "seen_landing_zone").is_none() && seen(&gt[1], "seen_top").is_none());
+    assert!(seen(&gt[0], "seen_landing_zone").is_none() && seen(&gt[1], "seen_landing_zone").is_none());
     assert!(seen(&gt[2], "seen_top").is_some() && seen(&gt[3], "seen_top").is_none());
+    assert!(seen(&gt[0], "seen_top").unwrap() > 0.9, "an aligned part's top in full view");
 
     // Straight below an overhead camera (1.35 m above the sheet) the sheet hides most of the
     // landing zone's 30 mm ring around a 100 mm square cut-out: what shows is the 101 mm hole
@@ -179,6 +181,29 @@ fn sheet_parts_follow_the_given_states_and_tilts() {
     assert!((0.35..=0.542).contains(&zone), "absent part's landing zone seen {zone}");
     let top = seen(&gt[1], "seen_top").unwrap();
     assert!((0.0..=1.0).contains(&top), "fallen part's top seen {top}");
+}
+
+/// `seen_top` counts only what the depth model can measure: a part tilted 30° away from a camera
+/// at 40° elevation (from −x, the part's normal turned to +x) meets the rays at about 80° from its
+/// normal, past the Kinect v1's 75° grazing limit, though the whole top is in line of sight.
+#[test]
+fn a_part_seen_edge_on_beyond_the_grazing_limit_is_not_seen() {
+    let seen_top = |model: &str| {
+        let overrides = [
+            o("grid_cols", "1"),
+            o("grid_rows", "1"),
+            o("states", "tilted"),
+            o("tilts_deg", "30"),
+            o("tilt_axis_deg", "90"),
+            o("elevation_deg", "40"),
+            o("depth_model", model),
+        ];
+        let (_, gt) = render_cell(CellKind::Sheet, 3, 0, &overrides).unwrap();
+        gt[0].attributes["seen_top"].as_f64().unwrap()
+    };
+    let (ideal, kinect) = (seen_top("ideal"), seen_top("kinect_v1"));
+    assert!(ideal > 0.9, "in line of sight: {ideal}");
+    assert!(kinect < 0.1, "beyond 75°: {kinect}");
 }
 
 fn rgb_at(img: &image::RgbImage, px: [f64; 2]) -> [f64; 3] {

@@ -162,7 +162,7 @@ impl CellScene {
             }
             if let Some(depth) = &self.depth {
                 for (name, samples) in &item.depth_samples {
-                    let seen = seen_fraction(&scene, &depth.camera, samples);
+                    let seen = seen_fraction(&scene, &depth.camera, depth.model.grazing_max_deg(), samples);
                     gt.attributes.insert(format!("seen_{name}"), serde_json::json!((seen * 1000.0).round() / 1000.0));
                 }
             }
@@ -236,11 +236,14 @@ fn occluded_fraction(
     hidden as f64 / (nu * nv) as f64
 }
 
-/// Fraction of `samples` (world points) the camera sees: inside its image and with the first
-/// surface along the ray within 5 mm of the point (so a floor point under a 3 mm part lying on it
-/// counts as seen, one under the sheet or behind a slat does not). 0 for no samples.
-fn seen_fraction(scene: &CompiledScene, camera: &CameraDesc, samples: &[Point3]) -> f64 {
+/// Fraction of `samples` (world points) the depth camera can measure: inside its image, with the
+/// first surface along the ray within 5 mm of the point (so a floor point under a 3 mm part lying
+/// on it counts as seen, one under the sheet or behind a slat does not), met by the ray at no more
+/// than `grazing_max_deg` from its normal (the depth model returns nothing more edge-on). 0 for no
+/// samples.
+fn seen_fraction(scene: &CompiledScene, camera: &CameraDesc, grazing_max_deg: f64, samples: &[Point3]) -> f64 {
     const NEAR_M: f64 = 0.005;
+    let cos_grazing = grazing_max_deg.to_radians().cos();
     let camera_from_world = camera.world_from_camera.inverse();
     let eye = camera.world_from_camera.transform_point(&Point3::origin());
     let seen = samples
@@ -252,9 +255,13 @@ fn seen_fraction(scene: &CompiledScene, camera: &CameraDesc, samples: &[Point3])
                 .is_some_and(|px| camera.intrinsics.contains(&px));
             let to = *p - eye;
             let dist = to.norm();
+            let ray = to / dist;
             inside
                 && dist > NEAR_M
-                && scene.tracer.intersect(&eye, &(to / dist), dist + NEAR_M).is_none_or(|h| h.t >= dist - NEAR_M)
+                && scene
+                    .tracer
+                    .intersect(&eye, &ray, dist + NEAR_M)
+                    .is_none_or(|h| h.t >= dist - NEAR_M && h.normal.dot(&-ray) >= cos_grazing)
         })
         .count();
     if samples.is_empty() { 0.0 } else { seen as f64 / samples.len() as f64 }

@@ -14,9 +14,11 @@
 //! so no tooth passes through a part. Before, the teeth showed through tilted parts up to 16 mm
 //! above and below their surface and pulled every Table 1 reading low by up to 1.2°.
 //!
-//! Ground truth of an empty cut-out (fallen or absent part) carries what the depth camera could
-//! know, ray-cast on the 5 mm grids of the landing zone (the footprint grown by 30 mm, on the
-//! tray) and of a fallen part's top: `seen_landing_zone` and `seen_top`, fractions in 0..=1.
+//! Ground truth carries what the depth camera could know, ray-cast on 5 mm grids: `seen_top`, the
+//! fraction of a part's top it can measure wherever the part lies (in view, not hidden, and met
+//! within the depth model's grazing limit: a part tilted away from the camera can be seen edge-on
+//! beyond it), and for an empty cut-out (fallen or absent part) `seen_landing_zone`, that of the
+//! landing zone (the footprint grown by 30 mm, on the tray). Fractions in 0..=1.
 //!
 //! Layout: built-in grid (`grid_cols` × `grid_rows`, shapes cycling rect, disc, L) or a CSV file
 //! `id,x_m,y_m,shape,width_m,height_m` (`shape` = rect | disc | l; a disc's diameter is its
@@ -511,19 +513,18 @@ impl SheetConfig {
             let nominal = Point3::new(part.x_m, part.y_m, 0.0);
             gt.attributes.insert("layout_centre".into(), serde_json::json!([nominal.x, nominal.y, nominal.z]));
             let mut item = GtItem::new(gt);
+            // What the depth camera could know: the part's top wherever it lies, and for an
+            // empty cut-out the floor where a falling part lands.
+            let zone = part.outline(0.0);
+            if state != "absent" {
+                let top = floor_grid(&zone, 0.0).map(|[x, y]| base_from_part.transform_point(&Point3::new(x, y, 0.0)));
+                item.depth_samples.insert("top".into(), top.collect());
+            }
             if matches!(state, "fallen" | "absent") {
-                // What the depth camera could know: the floor where a falling part lands, and
-                // the top of the part lying there.
-                let zone = part.outline(0.0);
                 let landing = floor_grid(&zone, FALL_SLIDE_M)
                     .map(|[x, y]| Point3::new(part.x_m + x, part.y_m + y, tray_z))
                     .collect();
                 item.depth_samples.insert("landing_zone".into(), landing);
-                if state == "fallen" {
-                    let top =
-                        floor_grid(&zone, 0.0).map(|[x, y]| base_from_part.transform_point(&Point3::new(x, y, 0.0)));
-                    item.depth_samples.insert("top".into(), top.collect());
-                }
             }
             if state != "absent" {
                 item.points.insert("part_centre".into(), base_from_part.transform_point(&Point3::origin()));

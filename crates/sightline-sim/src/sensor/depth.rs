@@ -75,6 +75,16 @@ impl DepthModel {
         }
     }
 
+    /// Largest angle between a surface's normal and the ray that still returns depth, degrees
+    /// (90 for `ideal`).
+    pub fn grazing_max_deg(&self) -> f64 {
+        match self {
+            Self::Ideal => 90.0,
+            Self::KinectV1(p) => p.grazing_max_deg,
+            Self::KinectV2(p) => p.grazing_max_deg,
+        }
+    }
+
     /// Valid range of the model.
     pub fn range(&self) -> DepthRange {
         match self {

@@ -16,10 +16,12 @@
 //!   a sheet whose report wants a second look (an empty cut-out, or a tilt near the 5° line:
 //!   [`super::SheetConfig::wants_second_look`]) gets the following frames up to
 //!   `second_look_frames` and is analysed again, as a cell would (`second_looks` counts them).
-//!   An answer is correct when it is the true state, or when it is `fallen_or_absent` for a part
-//!   that fell or was picked and the ground truth says the depth camera could not have told
-//!   which: for a fallen part, less than [`HEDGE_MAX_TOP_SEEN`] of its top in view
-//!   (sightline-sim's `seen_top`, ray cast from the depth camera); for a picked one, less than
+//!   An answer is correct when it is the true state, or when it is `fallen_or_absent` and the
+//!   ground truth says the depth camera could not have told: for a part that fell, or one in its
+//!   cut-out, less than [`HEDGE_MAX_TOP_SEEN`] of its top measurable (sightline-sim's `seen_top`,
+//!   ray cast from the depth camera: in line of sight and within the depth model's grazing
+//!   limit; a part in its cut-out tilted away from the camera can show its top only edge-on, and
+//!   then to the sensor the cut-out looks empty); for a picked one, less than
 //!   [`HEDGE_MAX_LANDING_SEEN`] of its landing zone (`seen_landing_zone`). A hedge where the
 //!   camera could see is an error (`needless_hedges`), and so is a hedge on a frame without
 //!   those attributes.
@@ -33,9 +35,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sightline_scene::{Frame, GtObject};
 
-/// A fallen part of whose top less than this fraction is in the depth camera's view may be
-/// answered `fallen_or_absent` (the detected fallen parts of the default evaluation show 5 % and
-/// more of their top).
+/// A part (fallen, or in its cut-out) of whose top less than this fraction the depth camera can
+/// measure may be answered `fallen_or_absent` (the detected fallen parts of the default
+/// evaluation show 5 % and more of their top).
 pub const HEDGE_MAX_TOP_SEEN: f64 = 0.1;
 
 /// A picked part of whose landing zone less than this fraction is in the depth camera's view
@@ -359,9 +361,11 @@ fn median(values: &mut [f64]) -> f64 {
 pub fn hedge_allowed(gt: &GtObject, truth: PartState) -> bool {
     let seen = |name: &str| gt.attributes.get(name).and_then(serde_json::Value::as_f64);
     match truth {
-        PartState::Fallen => seen("seen_top").is_some_and(|f| f < HEDGE_MAX_TOP_SEEN),
+        PartState::Fallen | PartState::Aligned | PartState::Tilted => {
+            seen("seen_top").is_some_and(|f| f < HEDGE_MAX_TOP_SEEN)
+        }
         PartState::Absent => seen("seen_landing_zone").is_some_and(|f| f < HEDGE_MAX_LANDING_SEEN),
-        _ => false,
+        PartState::FallenOrAbsent | PartState::NotVisible => false,
     }
 }
 
@@ -581,4 +585,36 @@ pub fn format_evaluation(evaluation: &SheetEvaluation) -> String {
         evaluation.median_stage_ms
     ));
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sightline_geometry::RigidTransform;
+
+    fn part(state: &str, seen: &[(&str, f64)]) -> GtObject {
+        let mut gt = GtObject::new(1, "part", RigidTransform::identity());
+        gt.state = Some(state.into());
+        for (name, f) in seen {
+            gt.attributes.insert(name.to_string(), serde_json::json!(f));
+        }
+        gt
+    }
+
+    /// `fallen_or_absent` is a right answer only where the ground truth says the depth camera
+    /// could not tell: a top under 10 % measurable (fallen, aligned or tilted), a landing zone
+    /// under 80 % in view (picked); never without those attributes.
+    #[test]
+    fn a_hedge_is_allowed_only_where_the_camera_could_not_tell() {
+        use PartState::*;
+        for truth in [Fallen, Aligned, Tilted] {
+            let name = truth.name();
+            assert!(hedge_allowed(&part(name, &[("seen_top", 0.05)]), truth), "{name}");
+            assert!(!hedge_allowed(&part(name, &[("seen_top", 0.1)]), truth), "{name}");
+            assert!(!hedge_allowed(&part(name, &[("seen_landing_zone", 0.0)]), truth), "{name}");
+        }
+        assert!(hedge_allowed(&part("absent", &[("seen_landing_zone", 0.79)]), Absent));
+        assert!(!hedge_allowed(&part("absent", &[("seen_landing_zone", 0.8), ("seen_top", 0.0)]), Absent));
+        assert!(!hedge_allowed(&part("absent", &[]), Absent));
+    }
 }
