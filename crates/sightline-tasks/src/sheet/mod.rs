@@ -11,7 +11,7 @@
 //!    cut-out the search of the floor below it for the part that fell ([`landing`]);
 //!    `aligned` / `tilted` / `fallen` / `absent` / `fallen_or_absent` / `not_visible` with the
 //!    numbers behind it (§3.3). A sheet with an empty cut-out or a tilt near the aligned line is
-//!    looked at a second time on the mean of `second_look_frames` (15) frames
+//!    looked at a second time on the mean of `second_look_frames` (30) frames
 //!    ([`SheetReport::wants_second_look`]).
 //! 4. **Tool frame** — Eq. 4–5 at the part centre, and an approach pose along the normal.
 //! 5. **Outputs** — [`SheetReport`] (text table, JSON, the common [`Report`]), the Fig. 6b
