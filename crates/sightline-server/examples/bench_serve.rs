@@ -7,10 +7,11 @@
 //! ```
 //! `sightline bench serve` calls the same `bench_clients` against the real applications.
 
+use sightline_contract::{CellState, FrameWindow, Locator, Report, TargetQuery, TargetReport, TaskError};
 use sightline_geometry::{DepthImage, PinholeCamera, RigidTransform, Vector3};
 use sightline_scene::{CameraRig, Frame};
-use sightline_server::{BenchResult, FnSource, FrameSource, Server, ServerConfig, StillFrame, bench_clients};
-use sightline_tasks::{Locator, Report, TargetQuery, TargetReport, TaskError};
+use sightline_scene::{FnSource, FrameSource, StillFrame};
+use sightline_server::{BenchResult, Server, ServerConfig, bench_clients};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -37,7 +38,8 @@ impl Locator for Synthetic {
         "synthetic"
     }
 
-    fn locate(&self, frame: &Frame, query: &TargetQuery) -> Result<Report, TaskError> {
+    fn locate(&self, window: &FrameWindow<'_>, _: &mut CellState, query: &TargetQuery) -> Result<Report, TaskError> {
+        let frame = window.newest();
         let start = Instant::now();
         let mut x = 0u64;
         while start.elapsed() < self.cost {

@@ -1,13 +1,16 @@
-//! The newest frame, the locator behind a bounded blocking pool, the per-(frame, query) report
-//! cache, and the background locate of every new frame: each frame is located once, for every
-//! target, as soon as it arrives, and requests are answered from the newest completed report,
-//! so clients on a live source do not wait for a locate (`NEXT` still waits for the next one).
+//! The newest frames (as many as the application's window wants), the locator behind a bounded
+//! blocking pool with the cell's state, the per-(frame, query) report cache, and the background
+//! locate of every new frame: each frame is located once, for every target, as soon as it
+//! arrives, and requests are answered from the newest completed report, so clients on a live
+//! source do not wait for a locate (`NEXT` still waits for the next one).
+//!
+//! A stateless application's locates run concurrently on the pool; a stateful one's take the
+//! cell's state one at a time.
 
 use crate::protocol::ErrorCode;
-use crate::source::{FrameSource, SourcePoll};
-use sightline_scene::Frame;
-use sightline_tasks::{Locator, Report, TargetQuery, TargetReport, TaskError};
-use std::collections::HashMap;
+use sightline_contract::{CellState, FrameWindow, Locator, Report, Roles, TargetQuery, TargetReport, TaskError};
+use sightline_scene::{Frame, FrameSource, SourcePoll};
+use std::collections::{HashMap, VecDeque};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
@@ -21,12 +24,15 @@ const MAX_CACHED_QUERIES: usize = 256;
 #[cfg(feature = "zenoh")]
 const REPORT_QUEUE: usize = 64;
 
-/// A frame as received from the source. `generation` counts frames received (from 1), so a
-/// looping replay's frames stay distinct in the cache although their indices repeat.
+/// A frame as received from the source, with the frames before it that the application's
+/// window holds. `generation` counts frames received (from 1), so a looping replay's frames
+/// stay distinct in the cache although their indices repeat.
 #[derive(Debug)]
 pub(crate) struct FrameEntry {
     pub generation: u64,
-    pub frame: Frame,
+    pub frame: Arc<Frame>,
+    /// The window ending with `frame`, oldest first.
+    pub window: Vec<Arc<Frame>>,
     pub received: Instant,
 }
 
@@ -82,6 +88,8 @@ pub(crate) struct SourceHealth {
 
 pub(crate) struct Engine {
     locator: Arc<dyn Locator>,
+    /// The cell's state, for a stateful application.
+    state: Option<Arc<Mutex<CellState>>>,
     frames: watch::Receiver<Option<Arc<FrameEntry>>>,
     cache: Mutex<Cache>,
     completed: Mutex<Option<Arc<Prefetched>>>,
@@ -126,8 +134,11 @@ impl Engine {
         workers: usize,
         wait_timeout: Duration,
     ) -> Self {
+        let state = locator.new_state();
+        let state = (!state.is_stateless()).then(|| Arc::new(Mutex::new(state)));
         Self {
             locator,
+            state,
             frames,
             cache: Mutex::new(Cache::default()),
             completed: Mutex::new(None),
@@ -144,6 +155,11 @@ impl Engine {
 
     pub fn task_name(&self) -> &str {
         self.locator.name()
+    }
+
+    /// The kinds `GRASP` and `PLACE` stand for.
+    pub fn roles(&self) -> Roles {
+        self.locator.roles()
     }
 
     pub fn latest_frame(&self) -> Option<Arc<FrameEntry>> {
@@ -277,13 +293,21 @@ impl Engine {
             .await
             .map_err(|_| (ErrorCode::Internal, "locator pool closed".to_string()))?;
         let locator = self.locator.clone();
+        let state = self.state.clone();
         let job_entry = entry.clone();
         // The permit moves into the job so that the pool bound holds even when the request
         // that started it is dropped (its client vanished).
         let job = tokio::task::spawn_blocking(move || {
             let _permit = permit;
             let started = Instant::now();
-            let result = locator.locate(&job_entry.frame, &query);
+            let result =
+                FrameWindow::new(job_entry.window.iter().map(|f| &**f).collect()).and_then(|window| match state {
+                    Some(state) => {
+                        let mut state = state.lock().unwrap_or_else(PoisonError::into_inner);
+                        locator.locate(&window, &mut state, &query)
+                    }
+                    None => locator.locate(&window, &mut CellState::stateless(), &query),
+                });
             (result, started.elapsed())
         });
         let (result, took) = job.await.map_err(|e| {
@@ -331,16 +355,19 @@ fn select_targets(report: &Report, query: &TargetQuery) -> Result<Vec<TargetRepo
     }
 }
 
-/// Polls `source` every period on a blocking thread and publishes each new frame, until
-/// `shutdown` turns true. A finished source keeps its last frame.
+/// Polls `source` every period on a blocking thread and publishes each new frame with the
+/// `window` frames that end with it, until `shutdown` turns true. A finished source keeps its
+/// last frame.
 pub(crate) async fn drive_source(
     mut source: Box<dyn FrameSource>,
+    window: usize,
     frames: watch::Sender<Option<Arc<FrameEntry>>>,
     health: Arc<SourceHealth>,
     mut shutdown: watch::Receiver<bool>,
 ) {
     let period = source.period();
     let mut generation = 0u64;
+    let mut latest: VecDeque<Arc<Frame>> = VecDeque::with_capacity(window.max(1));
     let set_error = |error: Option<String>| *health.last_error.lock().unwrap_or_else(PoisonError::into_inner) = error;
     loop {
         let started = Instant::now();
@@ -357,7 +384,13 @@ pub(crate) async fn drive_source(
         match result {
             Ok(SourcePoll::Frame(frame)) => {
                 generation += 1;
-                frames.send_replace(Some(Arc::new(FrameEntry { generation, frame: *frame, received: Instant::now() })));
+                let frame = Arc::new(*frame);
+                if latest.len() >= window.max(1) {
+                    latest.pop_front();
+                }
+                latest.push_back(frame.clone());
+                let window = latest.iter().cloned().collect();
+                frames.send_replace(Some(Arc::new(FrameEntry { generation, frame, window, received: Instant::now() })));
                 health.frames.fetch_add(1, Ordering::Relaxed);
                 set_error(None);
             }

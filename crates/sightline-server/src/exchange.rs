@@ -107,8 +107,23 @@ pub(crate) async fn answer(
         },
         Command::Status => (Reply::Status(status(shared, session.format)), false, None),
         Command::Locate { task, target, next } => {
-            let default_kind = if task == Task::Place { &config.place_kind } else { &config.grasp_kind };
-            match shared.engine.locate(target.resolve(default_kind), next).await {
+            let roles = shared.engine.roles();
+            let default_kind = match task {
+                Task::Place => config.place_kind.clone().or(roles.place),
+                Task::Grasp | Task::Locate => config.grasp_kind.clone().or(roles.grasp),
+            };
+            let located = match target.resolve(default_kind.as_deref()) {
+                Some(query) => shared.engine.locate(query, next).await,
+                None => Err((
+                    ErrorCode::UnknownTarget,
+                    format!(
+                        "{} <id>: the {} application has no target kind for it; name the kind (LOCATE KIND ID)",
+                        task.name(),
+                        shared.engine.task_name()
+                    ),
+                )),
+            };
+            match located {
                 Err((code, message)) => (error(code, message), false, None),
                 Ok(answer) => {
                     let blocked =

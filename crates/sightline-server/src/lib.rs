@@ -1,18 +1,23 @@
 //! Transports of sightline: the TCP line protocol robot controllers speak (and JSON lines on
 //! the same port for other clients), the audit log, and the live web dashboard.
 //!
-//! The server is given a [`FrameSource`] (a replayed or watched scene folder, the simulator
-//! behind an [`FnSource`]), an application as an `Arc<dyn Locator>` and, optionally, a function
-//! that draws a report on its frame. It keeps the newest frame, locates every target on each
-//! new frame in the background as soon as it arrives, answers each request from the newest
-//! completed report (or from the next frame's, with `NEXT`), runs the application on a
-//! bounded blocking pool and caches reports per (frame, query). With the cargo feature `zenoh`
-//! it also answers the same requests over Zenoh and publishes every report.
-//! `docs/PROTOCOL.md` is the protocol reference.
+//! The server is given a [`FrameSource`] (a replayed or watched scene folder, a simulated cell
+//! behind an [`sightline_scene::FnSource`]), an application as an `Arc<dyn Locator>` and,
+//! optionally, a function that draws a report on its frame. It keeps the newest frames (the
+//! application's [`sightline_contract::WindowSpec`]) and the cell's state, locates every target
+//! on each new frame in the background as soon as it arrives, answers each request from the
+//! newest completed report (or from the next frame's, with `NEXT`), runs the application on a
+//! bounded blocking pool and caches reports per (frame, query). `GRASP` and `PLACE` stand for
+//! the application's [`sightline_contract::Roles`]. With the cargo feature `zenoh` it also
+//! answers the same requests over Zenoh and publishes every report. `docs/PROTOCOL.md` is the
+//! protocol reference.
+//!
+//! It knows the applications only through the contract: it depends on no algorithm crate.
 //!
 //! ```no_run
-//! # async fn demo(locator: std::sync::Arc<dyn sightline_tasks::Locator>) -> Result<(), sightline_server::ServerError> {
-//! use sightline_server::{SceneReplay, Server, ServerConfig};
+//! # async fn demo(locator: std::sync::Arc<dyn sightline_contract::Locator>) -> Result<(), sightline_server::ServerError> {
+//! use sightline_scene::SceneReplay;
+//! use sightline_server::{Server, ServerConfig};
 //! let source = SceneReplay::open("scenes/labware", true, std::time::Duration::from_millis(100))
 //!     .map_err(|e| sightline_server::ServerError::Config(e.to_string()))?;
 //! let server = Server::start(ServerConfig::default(), Box::new(source), locator, None).await?;
@@ -29,7 +34,6 @@ mod engine;
 mod error;
 mod exchange;
 pub mod protocol;
-pub mod source;
 mod tcp;
 #[cfg(feature = "zenoh")]
 mod zenoh_transport;
@@ -37,15 +41,14 @@ mod zenoh_transport;
 pub use bench::{BenchResult, bench_clients};
 pub use error::ServerError;
 pub use protocol::{ErrorCode, Mode, ProtocolError, Reply, Request, format_reply, parse_request};
-pub use source::{DirectoryWatch, FnSource, FrameSource, SceneReplay, SourceError, SourcePoll, StillFrame};
 #[cfg(feature = "zenoh")]
 pub use zenoh_transport::{DEFAULT_ZENOH_PORT, ZenohConfig};
 
 use audit::{AuditLog, AuditRecord};
 use engine::{Engine, SourceHealth};
+use sightline_contract::{Locator, Report};
 use sightline_geometry::PoseFormat;
-use sightline_scene::Frame;
-use sightline_tasks::{Locator, Report};
+use sightline_scene::{Frame, FrameSource};
 use std::collections::{BTreeMap, VecDeque};
 use std::future::Future;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
@@ -95,10 +98,10 @@ pub struct ServerConfig {
     pub max_clients: usize,
     /// Pose encoding of a new connection (`FORMAT` changes it per connection).
     pub default_format: PoseFormat,
-    /// Kind for `GRASP <id>` (seed 000: labware).
-    pub grasp_kind: String,
-    /// Kind for `PLACE <id>` (seed 000: holder).
-    pub place_kind: String,
+    /// Kind for `GRASP <id>` instead of the application's ([`sightline_contract::Roles`]).
+    pub grasp_kind: Option<String>,
+    /// Kind for `PLACE <id>` instead of the application's.
+    pub place_kind: Option<String>,
     /// Locator runs at once (0 = one per core).
     pub workers: usize,
     /// Join a Zenoh network: the locate queryable and the detections publisher.
@@ -122,8 +125,8 @@ impl Default for ServerConfig {
             max_line: protocol::MAX_LINE,
             max_clients: 256,
             default_format: PoseFormat::Abb,
-            grasp_kind: "labware".to_string(),
-            place_kind: "holder".to_string(),
+            grasp_kind: None,
+            place_kind: None,
             workers: 0,
             #[cfg(feature = "zenoh")]
             zenoh: None,
@@ -255,6 +258,7 @@ impl Server {
         let (frames_tx, frames_rx) = watch::channel(None);
         let (shutdown_tx, shutdown_rx) = watch::channel(false);
         let health = Arc::new(SourceHealth::default());
+        let window = locator.window().most;
         let engine = Engine::new(locator, frames_rx, health.clone(), workers, config.wait_timeout);
         let source_name = source.describe();
         let mut start = AuditRecord::now("start");
@@ -284,7 +288,7 @@ impl Server {
         tasks.push((
             "source",
             tokio::spawn(async move {
-                engine::drive_source(source, frames_tx, health, shutdown_rx).await;
+                engine::drive_source(source, window, frames_tx, health, shutdown_rx).await;
                 Ok(())
             }),
         ));

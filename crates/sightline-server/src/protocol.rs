@@ -8,8 +8,8 @@
 //! `OK` or `ERR CODE`.
 
 use serde::{Deserialize, Serialize};
+use sightline_contract::{TargetQuery, TargetReport};
 use sightline_geometry::PoseFormat;
-use sightline_tasks::{TargetQuery, TargetReport};
 use std::fmt::{self, Write as _};
 
 /// The longest line accepted, in bytes before the `\n` (a trailing `\r` counts).
@@ -52,7 +52,7 @@ impl Task {
 }
 
 /// Which targets a locate request names; `kind` is `None` in `GRASP 8` / `PLACE 3`, where the
-/// server's configured default kind applies.
+/// application's kind for the command applies (its `Roles`, or the server's override).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Target {
     /// One target.
@@ -69,14 +69,16 @@ pub enum Target {
 }
 
 impl Target {
-    /// The query for the locator, with `default_kind` where the request named none.
-    pub fn resolve(&self, default_kind: &str) -> TargetQuery {
+    /// The query for the locator, with `default_kind` where the request named none; `None`
+    /// when it named none and there is no default.
+    pub fn resolve(&self, default_kind: Option<&str>) -> Option<TargetQuery> {
         match self {
             Self::One { kind, id } => {
-                TargetQuery::One { kind: kind.clone().unwrap_or_else(|| default_kind.to_string()), id: *id }
+                let kind = kind.clone().or_else(|| default_kind.map(str::to_string))?;
+                Some(TargetQuery::One { kind, id: *id })
             }
-            Self::Kind(kind) => TargetQuery::Kind(kind.clone()),
-            Self::All => TargetQuery::All,
+            Self::Kind(kind) => Some(TargetQuery::Kind(kind.clone())),
+            Self::All => Some(TargetQuery::All),
         }
     }
 }

@@ -241,10 +241,10 @@ pub enum TextureDesc {
         /// The file.
         path: PathBuf,
     },
-    /// A printed mark from [`crate::marks::mark_image`].
+    /// A printed mark from [`sightline_marks::mark_linear`].
     Mark {
         /// Which family.
-        mark: crate::marks::MarkKind,
+        mark: sightline_marks::MarkKind,
         /// Its id.
         id: u32,
     },

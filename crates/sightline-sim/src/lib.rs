@@ -12,7 +12,8 @@
 //!    (`ideal`, `kinect_v1`, `kinect_v2`; each module doc states its figures and their sources).
 //! 3. [`cells`] — four generators, one per seed paper (`labware`, `door`, `belt`, `sheet`), each
 //!    with typed knobs settable by name, deterministic for a seed; [`render_cell`] gives one frame
-//!    in memory, [`generate`] writes a BOP-style scene folder.
+//!    in memory, [`generate`] writes a BOP-style scene folder, [`SimulatedCell`] plays a cell
+//!    live as a frame source.
 //!
 //! Frames: the world frame of every cell is the robot base frame (metres, z up unless the cell
 //! says otherwise); cameras are x right, y down, z forward; pixel centres sit at integer
@@ -24,19 +25,18 @@ mod bvh;
 pub mod cells;
 pub mod desc;
 mod error;
-mod font;
 mod knobs;
-pub mod marks;
 mod noise;
 mod render;
 pub mod sensor;
+mod source;
 mod texture;
 mod trace;
 
 pub use cells::{BeltConfig, CellKind, DoorConfig, GenerateSummary, LabwareConfig, SheetConfig, generate, render_cell};
 pub use desc::{CameraDesc, Light, Material, MeshSource, ObjectDesc, SceneDesc, Shape, TextureDesc};
 pub use error::SimError;
-pub use marks::{LID_CATALOG_SIZE, MarkKind, MarkSize, mark_image};
 pub use render::CompiledScene;
 pub use sensor::color::{ColorSensor, render_color};
 pub use sensor::depth::{DepthModel, DepthOutput, KinectV1Params, KinectV2Params, render_depth};
+pub use source::SimulatedCell;

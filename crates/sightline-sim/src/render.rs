@@ -13,10 +13,12 @@
 use crate::SimError;
 use crate::desc::{Light, SceneDesc, TextureDesc};
 use crate::noise::normal_cdf;
-use crate::texture::{Texture, srgb_to_linear_lut};
+use crate::texture::Texture;
 use crate::trace::{Hit, Tracer};
 use sightline_geometry::{Point3, Vector3};
-use std::sync::Arc;
+use sightline_marks::{MarkKind, srgb_to_linear_lut};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// Offset of secondary-ray origins along the normal, metres.
 const SHADOW_EPS: f64 = 2e-5;
@@ -340,7 +342,23 @@ pub(crate) fn ray_table(intr: &sightline_geometry::PinholeCamera) -> Arc<Vec<[f6
 }
 
 /// Mark textures are rasterized once per process at this resolution and shared.
-pub(crate) const MARK_TEXTURE_PX_PER_MM: f64 = 5.0;
+const MARK_TEXTURE_PX_PER_MM: f64 = 5.0;
+
+/// The mark as a shared texture (rasterized once per process).
+fn mark_texture(kind: MarkKind, id: u32) -> Arc<Texture> {
+    type Cache = Mutex<HashMap<(MarkKind, u32), Arc<Texture>>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    if let Some(t) = cache.lock().ok().and_then(|map| map.get(&(kind, id)).cloned()) {
+        return t;
+    }
+    let (w, h, lin) = sightline_marks::mark_linear(kind, id, MARK_TEXTURE_PX_PER_MM);
+    let texture = Arc::new(Texture::from_linear(w, h, lin));
+    if let Ok(mut map) = cache.lock() {
+        map.insert((kind, id), texture.clone());
+    }
+    texture
+}
 
 fn build_texture(desc: &TextureDesc) -> Result<Arc<Texture>, SimError> {
     Ok(match desc {
@@ -348,7 +366,7 @@ fn build_texture(desc: &TextureDesc) -> Result<Arc<Texture>, SimError> {
             let image = image::open(path).map_err(|e| SimError::Parse { path: path.clone(), reason: e.to_string() })?;
             Arc::new(Texture::from_srgb(&image.to_rgb8()))
         }
-        TextureDesc::Mark { mark, id } => crate::marks::mark_texture(*mark, *id),
+        TextureDesc::Mark { mark, id } => mark_texture(*mark, *id),
         TextureDesc::Checker { squares_u, squares_v, a, b } => {
             let per = 8usize;
             let (w, h) = (*squares_u as usize * per, *squares_v as usize * per);

@@ -24,7 +24,7 @@ fn bench(c: &mut Criterion) {
     for (name, query) in [("one", &one), ("all", &TargetQuery::All)] {
         let mut stages: Vec<(String, Vec<f64>)> = Vec::new();
         for _ in 0..15 {
-            let report = pool.install(|| locator.locate(&frame, query)).expect("locate");
+            let report = pool.install(|| locator.locate_frame(&frame, query)).expect("locate");
             for (i, (stage, ms)) in report.timings_ms.iter().enumerate() {
                 if stages.len() <= i {
                     stages.push((stage.clone(), Vec::new()));
@@ -42,10 +42,12 @@ fn bench(c: &mut Criterion) {
         println!("labware {name}: per-stage medians ms: {}", medians.join(", "));
     }
     c.bench_function("labware_locate_one_1080p_1core", |b| {
-        b.iter(|| pool.install(|| black_box(locator.locate(black_box(&frame), &one).expect("locate"))))
+        b.iter(|| pool.install(|| black_box(locator.locate_frame(black_box(&frame), &one).expect("locate"))))
     });
     c.bench_function("labware_locate_all_1080p_1core", |b| {
-        b.iter(|| pool.install(|| black_box(locator.locate(black_box(&frame), &TargetQuery::All).expect("locate"))))
+        b.iter(|| {
+            pool.install(|| black_box(locator.locate_frame(black_box(&frame), &TargetQuery::All).expect("locate")))
+        })
     });
 }
 

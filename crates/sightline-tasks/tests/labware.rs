@@ -43,7 +43,7 @@ fn error_mm(report: &Report, kind: &str, g: &GtObject) -> Option<f64> {
 #[test]
 fn every_lid_mark_at_p1_to_p8_is_found_within_tolerance() {
     let (frame, gt) = render(&[]);
-    let report = locator().locate(&frame, &TargetQuery::All).expect("locate");
+    let report = locator().locate_frame(&frame, &TargetQuery::All).expect("locate");
     let lids: Vec<&GtObject> = gt.iter().filter(|g| g.class == "labware_mark").collect();
     assert_eq!(lids.len(), 8);
     for g in &lids {
@@ -87,13 +87,13 @@ fn every_lid_mark_at_p1_to_p8_is_found_within_tolerance() {
 #[test]
 fn no_marks_and_decoys_give_no_detection() {
     let (frame, _) = render(&[("lids", "false"), ("holder_marks", "false")]);
-    let report = locator().locate(&frame, &TargetQuery::All).expect("locate");
+    let report = locator().locate_frame(&frame, &TargetQuery::All).expect("locate");
     assert!(found(&report).is_empty(), "detections on a scene without marks: {:?}", found(&report));
     assert!(report.targets.iter().all(|t| t.state == "not_found" && !t.reason.is_empty()));
 
     let (frame, gt) = render(&[("decoys", "8"), ("holder_marks", "false")]);
     assert_eq!(gt.iter().filter(|g| g.class == "decoy_mark").count(), 8);
-    let report = locator().locate(&frame, &TargetQuery::All).expect("locate");
+    let report = locator().locate_frame(&frame, &TargetQuery::All).expect("locate");
     assert!(found(&report).is_empty(), "detections on look-alike decoys: {:?}", found(&report));
 }
 
@@ -103,7 +103,7 @@ fn red_white_marks_are_found_through_the_hsv_red_path() {
     let (frame, gt) = render(&[("mark_style", "red_white"), ("lighting", "N_L"), ("exposure", "0.72")]);
     let config = LabwareConfig { preprocess: paper_chain("red").expect("red chain"), ..LabwareConfig::default() };
     let locator = LabwareLocator::new(default_catalog(&config, true).expect("red catalog"), config).expect("locator");
-    let report = locator.locate(&frame, &TargetQuery::Kind("labware".into())).expect("locate");
+    let report = locator.locate_frame(&frame, &TargetQuery::Kind("labware".into())).expect("locate");
     let lids: Vec<&GtObject> = gt.iter().filter(|g| g.class == "labware_mark").collect();
     assert_eq!(lids.len(), 8);
     for g in &lids {
@@ -120,7 +120,8 @@ fn a_half_hidden_mark_is_found() {
     let g = gt.iter().find(|g| g.class == "labware_mark" && g.attributes["position"] == "P4").expect("mark at P4");
     let hidden = g.attributes["occluded_fraction"].as_f64().expect("fraction");
     assert!(hidden > 0.3, "occluded fraction {hidden}");
-    let report = locator().locate(&frame, &TargetQuery::One { kind: "labware".into(), id: g.obj_id }).expect("locate");
+    let report =
+        locator().locate_frame(&frame, &TargetQuery::One { kind: "labware".into(), id: g.obj_id }).expect("locate");
     assert_eq!(report.targets.len(), 1);
     let err = error_mm(&report, "labware", g).unwrap_or_else(|| panic!("not found: {:?}", report.targets[0]));
     assert!(err <= 2.0 * TOLERANCE_MM, "occluded mark error {err:.2} mm");
@@ -131,14 +132,17 @@ fn bad_input_gives_clear_errors() {
     let (mut frame, gt) = render(&[("holder_marks", "false")]);
     let loc = locator();
     // Unknown id and kind.
-    match loc.locate(&frame, &TargetQuery::One { kind: "labware".into(), id: 99 }) {
+    match loc.locate_frame(&frame, &TargetQuery::One { kind: "labware".into(), id: 99 }) {
         Err(TaskError::UnknownId { kind, id: 99, known }) => {
             assert_eq!(kind, "labware");
             assert!(known.contains("24"));
         }
         other => panic!("expected UnknownId, got {other:?}"),
     }
-    assert!(matches!(loc.locate(&frame, &TargetQuery::Kind("sprocket".into())), Err(TaskError::UnknownKind { .. })));
+    assert!(matches!(
+        loc.locate_frame(&frame, &TargetQuery::Kind("sprocket".into())),
+        Err(TaskError::UnknownKind { .. })
+    ));
     // Empty catalog.
     match LabwareLocator::new(Catalog::new(), LabwareConfig::default()) {
         Err(TaskError::BadInput { message, .. }) => assert!(message.contains("no marks"), "{message}"),
@@ -147,7 +151,7 @@ fn bad_input_gives_clear_errors() {
     // A frame without depth: a 2D answer that says why there is no pose.
     frame.depth = None;
     let g = gt.iter().find(|g| g.class == "labware_mark" && g.attributes["position"] == "P5").expect("P5");
-    let report = loc.locate(&frame, &TargetQuery::One { kind: "labware".into(), id: g.obj_id }).expect("locate");
+    let report = loc.locate_frame(&frame, &TargetQuery::One { kind: "labware".into(), id: g.obj_id }).expect("locate");
     let t = &report.targets[0];
     assert_eq!(t.state, "no_depth", "{t:?}");
     assert!(!t.actionable && t.pose.is_none());
@@ -161,9 +165,9 @@ fn bad_input_gives_clear_errors() {
 fn catalog_round_trip_and_corrupt_files() {
     let config = LabwareConfig::default();
     let mut catalog = Catalog::new();
-    let image = sightline_sim::mark_image(sightline_sim::MarkKind::Lid, 8, 2.5);
+    let image = sightline_marks::mark_image(sightline_marks::MarkKind::Lid, 8, 2.5);
     catalog.teach(MarkClass::Labware, 8, &image, [90.0, 60.0], &config.preprocess, &config.teach).expect("teach");
-    let holder = sightline_sim::mark_image(sightline_sim::MarkKind::Holder, 3, 2.5);
+    let holder = sightline_marks::mark_image(sightline_marks::MarkKind::Holder, 3, 2.5);
     catalog.teach(MarkClass::Holder, 3, &holder, [80.0, 50.0], &config.preprocess, &config.teach).expect("teach");
     let dir = tempfile::tempdir().expect("tempdir");
     catalog.save(dir.path()).expect("save");
@@ -223,7 +227,7 @@ fn locate_lid_under_the_lamp(
     let config = LabwareConfig { preprocess: paper_chain("GS_HE").expect("chain"), ..LabwareConfig::default() };
     let catalog = default_catalog(&config, false).expect("catalog");
     let locator = LabwareLocator::new(catalog.clone(), config.clone()).expect("locator");
-    let report = locator.locate(&frame, &lid_query(&g)).expect("locate");
+    let report = locator.locate_frame(&frame, &lid_query(&g)).expect("locate");
     let err = error_mm(&report, "labware", &g).unwrap_or_else(|| panic!("not found: {:?}", report.targets[0]));
     assert!(err <= TOLERANCE_MM, "seed {seed} frame {index} {position}: error {err:.2} mm");
     (frame, g, config, catalog, report)
@@ -249,7 +253,7 @@ fn a_washed_out_lid_is_found_as_a_weak_similarity_hit() {
     let mut strict = config;
     strict.gates.min_similarity_inliers = strict.gates.min_inliers;
     let locator = LabwareLocator::new(catalog, strict).expect("locator");
-    let report = locator.locate(&frame, &lid_query(&g)).expect("locate");
+    let report = locator.locate_frame(&frame, &lid_query(&g)).expect("locate");
     let details = &report.targets[0].details;
     assert_eq!(report.targets[0].state, "found", "{:?}", report.targets[0]);
     assert!(details["own_inliers"] < details["inliers"], "{details:?}");
@@ -278,7 +282,7 @@ fn a_lid_asked_alone_is_not_found_on_a_look_alike() {
         let (frame, gt) = render_cell(CellKind::Labware, 2017, index, &[]).expect("render");
         for id in (1..=24).filter(|&id| !gt.iter().any(|g| g.class == "labware_mark" && g.obj_id == id)) {
             let query = TargetQuery::One { kind: "labware".into(), id };
-            let report = locator().locate(&frame, &query).expect("locate");
+            let report = locator().locate_frame(&frame, &query).expect("locate");
             assert!(found(&report).is_empty(), "frame {index}: labware:{id} found: {}", report.targets[0].reason);
         }
     }
@@ -291,10 +295,10 @@ fn a_lid_asked_alone_is_not_found_on_a_look_alike() {
 #[test]
 fn a_mark_asked_alone_gets_its_answer_among_all_marks() {
     let (frame, _) = render_cell(CellKind::Labware, 2017, 4, &[]).expect("render");
-    let all = locator().locate(&frame, &TargetQuery::All).expect("locate all");
+    let all = locator().locate_frame(&frame, &TargetQuery::All).expect("locate all");
     for mark in locator().catalog().marks() {
         let query = TargetQuery::One { kind: mark.kind.as_str().into(), id: mark.id };
-        let one = locator().locate(&frame, &query).expect("locate one");
+        let one = locator().locate_frame(&frame, &query).expect("locate one");
         let alone = &one.targets[0];
         let among = all.target(mark.kind.as_str(), mark.id).expect("in the all-marks report");
         assert_eq!(alone.state, among.state, "{}: alone {} / among all {}", mark.label(), alone.reason, among.reason);
@@ -311,7 +315,7 @@ fn look_alike_lids_do_not_pass_as_similarities() {
     for (seed, index) in [(5, 32), (11, 2), (11, 17)] {
         let overrides = vec![("decoys".to_string(), "3".to_string())];
         let (frame, gt) = render_cell(CellKind::Labware, seed, index, &overrides).expect("render");
-        let report = locator().locate(&frame, &TargetQuery::All).expect("locate");
+        let report = locator().locate_frame(&frame, &TargetQuery::All).expect("locate");
         for t in found(&report) {
             let class = if t.kind == "labware" { "labware_mark" } else { "holder_mark" };
             let c = t.centre_px.expect("centre");

@@ -1,10 +1,10 @@
 //! Test doubles: a fake application, tiny frames made in memory, sources, a line client.
 #![allow(dead_code)]
 
+use sightline_contract::{CellState, FrameWindow, Locator, Report, Roles, TargetQuery, TargetReport, TaskError};
 use sightline_geometry::{DepthImage, PinholeCamera, RigidTransform, Vector3};
-use sightline_scene::{CameraRig, Frame};
-use sightline_server::{FrameSource, Server, ServerConfig, SourceError, SourcePoll};
-use sightline_tasks::{Locator, Report, TargetQuery, TargetReport, TaskError};
+use sightline_scene::{CameraRig, Frame, FrameSource, SourceError, SourcePoll};
+use sightline_server::{Server, ServerConfig};
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -94,7 +94,12 @@ impl Locator for FakeLocator {
         "fake"
     }
 
-    fn locate(&self, frame: &Frame, query: &TargetQuery) -> Result<Report, TaskError> {
+    fn roles(&self) -> Roles {
+        Roles::new(Some("labware"), Some("holder"))
+    }
+
+    fn locate(&self, window: &FrameWindow<'_>, _: &mut CellState, query: &TargetQuery) -> Result<Report, TaskError> {
+        let frame = window.newest();
         self.calls.fetch_add(1, Ordering::SeqCst);
         std::thread::sleep(self.cost);
         let check_kind = |kind: &str| {
@@ -150,7 +155,7 @@ impl FrameSource for NoFrames {
 
 /// A fresh frame with depth every `period`.
 pub fn stream_source(period: Duration) -> Box<dyn FrameSource> {
-    Box::new(sightline_server::FnSource::new("tiny stream", period, |i| Ok(tiny_frame(i, true))))
+    Box::new(sightline_scene::FnSource::new("tiny stream", period, |i| Ok(tiny_frame(i, true))))
 }
 
 pub fn config() -> ServerConfig {

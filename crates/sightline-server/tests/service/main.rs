@@ -4,6 +4,5 @@
 mod browser;
 mod common;
 mod server;
-mod sources;
 #[cfg(feature = "zenoh")]
 mod zenoh_transport;

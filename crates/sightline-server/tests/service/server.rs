@@ -3,7 +3,8 @@
 //! dashboard's HTTP endpoints.
 
 use crate::common::*;
-use sightline_server::{ServerConfig, ServerError, StillFrame, bench_clients};
+use sightline_scene::StillFrame;
+use sightline_server::{ServerConfig, ServerError, bench_clients};
 use std::time::Duration;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 

@@ -645,7 +645,7 @@ fn keyhole_outline(x: f64, y: f64) -> Vec<[f64; 2]> {
 
 /// A printed sign: dark text on a brushed-metal or white plate.
 fn sign_texture(text: &str, brass: bool) -> TextureDesc {
-    use crate::font::{GLYPH_H, GLYPH_W, ink};
+    use sightline_marks::font::{GLYPH_H, GLYPH_W, ink};
     let scale = 4usize;
     let chars: Vec<char> = text.chars().collect();
     let cols = chars.len() * (GLYPH_W + 1) + 5;

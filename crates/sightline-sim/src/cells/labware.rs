@@ -19,7 +19,6 @@
 
 use super::{CellScene, GtItem, check_range, frame_seed, kinect_v2_rig, look_at, pose_xyz_yaw};
 use crate::desc::{Light, Material, SceneDesc, Shape, TextureDesc};
-use crate::marks::{LID_CATALOG_SIZE, MarkKind};
 use crate::sensor::color::ColorSensor;
 use crate::sensor::depth::DepthModel;
 use crate::{CellKind, SimError};
@@ -28,6 +27,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sightline_geometry::{Point3, RigidTransform, Vector3};
+use sightline_marks::{LID_CATALOG_SIZE, MarkKind};
 use sightline_scene::GtObject;
 
 /// Knobs of the labware cell (all settable by name as `key=value`).

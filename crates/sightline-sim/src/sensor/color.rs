@@ -14,10 +14,10 @@
 use crate::CompiledScene;
 use crate::desc::CameraDesc;
 use crate::noise::{Normals, Stream, rng};
-use crate::texture::linear_to_srgb;
 use image::RgbImage;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use sightline_marks::linear_to_srgb;
 use std::sync::OnceLock;
 
 /// Color sensor parameters (see the module table for the defaults' origin).

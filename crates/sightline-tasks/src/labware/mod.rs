@@ -4,7 +4,7 @@
 //! 1. **Teach** ([`catalog`]) — the offline step: a reference picture of each mark is stored
 //!    with its physical size as ORB keypoints and descriptors (the paper: SURF). ORB is binary,
 //!    patent-free and ~50× cheaper; the project's own mark designs come from
-//!    [`sightline_sim::mark_image`], so [`default_catalog`] needs no files.
+//!    [`sightline_marks::mark_image`], so [`default_catalog`] needs no files.
 //! 2. **Region of interest** — the paper crops a 1920×400 Y band (Fig. 8). Default here: a
 //!    *top view* of the bench strip ([`RectifyConfig`]): the colour image resampled onto a
 //!    horizontal plane of the base frame, so every mark appears upright, undistorted and at a
@@ -36,13 +36,12 @@
 //! [`LabwareConfig::approach_offset_m`] back along −z (above the mark).
 //!
 //! Seed 000's "without lid" test is run the same way: the reference is a picture of the bare
-//! tube rack from one position ([`eval`]).
+//! tube rack from one position (sightline-eval's `labware`).
 
 pub mod catalog;
 mod config;
 mod detect;
 mod draw;
-pub mod eval;
 mod localize;
 mod rectify;
 mod verify;
@@ -51,20 +50,17 @@ pub use catalog::{Catalog, CatalogError, MarkClass, TaughtMark, teach_mark};
 pub use config::{DepthConfig, GateConfig, LabwareConfig, RectifyConfig, TeachConfig, TopViewStrip, paper_chain};
 pub use detect::Rejection;
 pub use draw::annotate;
-pub use eval::{
-    ConditionResult, EvalSummary, LabwareEvalConfig, LabwareEvaluation, PaperRow, condition_names, evaluate,
-    evaluate_with_progress, format_evaluation, render_bar_chart,
-};
 
-use crate::{Locator, Report, TargetQuery, TargetReport, TaskError};
+use crate::{CellState, FrameWindow, Locator, Report, Roles, TargetQuery, TargetReport, TaskError};
 use detect::{Hit, MarkSearch, ReferencePool, point_in_polygon};
+pub use rectify::top_view_image;
 use rectify::{DetectionSpace, TopView};
 use sightline_geometry::cloud::BackProjector;
 use sightline_geometry::{
     DepthRegistration, NoDepth, NoDepthReason, PinholeCamera, PixelWindow, Point3, RigidTransform, Vector3,
 };
+use sightline_marks::MarkKind;
 use sightline_scene::Frame;
-use sightline_sim::MarkKind;
 use sightline_vision::VisionError;
 use sightline_vision::features::{Features, detect_and_compute};
 use sightline_vision::homography::Homography;
@@ -87,7 +83,7 @@ impl From<CatalogError> for TaskError {
     }
 }
 
-/// The catalog of the project's own marks, taught from [`sightline_sim::mark_image`]: lid marks
+/// The catalog of the project's own marks, taught from [`sightline_marks::mark_image`]: lid marks
 /// 1–24 (`labware`, dark design of Fig. 12, or red-white of Fig. 16 when `red_white`) and
 /// holder marks 1–8 (`holder`, Fig. 18), each at its printed size, through `config`'s chain.
 /// The red-white catalog holds lid marks only: the black-on-white holder marks have no feature
@@ -95,7 +91,7 @@ impl From<CatalogError> for TaskError {
 pub fn default_catalog(config: &LabwareConfig, red_white: bool) -> Result<Catalog, CatalogError> {
     let mut catalog = Catalog::new();
     let lid = if red_white { MarkKind::LidRedWhite } else { MarkKind::Lid };
-    let jobs: Vec<(MarkClass, MarkKind, u32)> = (1..=sightline_sim::LID_CATALOG_SIZE)
+    let jobs: Vec<(MarkClass, MarkKind, u32)> = (1..=sightline_marks::LID_CATALOG_SIZE)
         .map(|id| (MarkClass::Labware, lid, id))
         .chain((1..=8).filter(|_| !red_white).map(|id| (MarkClass::Holder, MarkKind::Holder, id)))
         .collect();
@@ -103,7 +99,7 @@ pub fn default_catalog(config: &LabwareConfig, red_white: bool) -> Result<Catalo
         let size = kind.size();
         let size_mm = [size.width_m * 1000.0, size.height_m * 1000.0];
         // Rasterize at twice the teach resolution; teaching resamples it.
-        let image = sightline_sim::mark_image(kind, id, 2.0 * config.teach.px_per_mm);
+        let image = sightline_marks::mark_image(kind, id, 2.0 * config.teach.px_per_mm);
         catalog.teach(class, id, &image, size_mm, &config.preprocess, &config.teach)?;
     }
     Ok(catalog)
@@ -303,7 +299,12 @@ impl Locator for LabwareLocator {
         "labware"
     }
 
-    fn locate(&self, frame: &Frame, query: &TargetQuery) -> Result<Report, TaskError> {
+    fn roles(&self) -> Roles {
+        Roles::new(Some(MarkClass::Labware.as_str()), Some(MarkClass::Holder.as_str()))
+    }
+
+    fn locate(&self, window: &FrameWindow<'_>, _: &mut CellState, query: &TargetQuery) -> Result<Report, TaskError> {
+        let frame = window.newest();
         let start = Instant::now();
         // Every mark that could take an asked mark's place is searched (`detect::search`), so
         // that a look-alike of it (the same name and digits printed at the same places) takes

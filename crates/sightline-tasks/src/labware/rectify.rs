@@ -7,6 +7,17 @@ use sightline_geometry::{PinholeCamera, Pixel, Point3, RigidTransform};
 use sightline_vision::remap::BilinearMap;
 use std::sync::Arc;
 
+/// `color` resampled onto the base-frame planes of `config`: the top view the application
+/// detects on (and the evaluation teaches a bare rack from).
+pub fn top_view_image(
+    config: RectifyConfig,
+    camera: &PinholeCamera,
+    base_from_camera: &RigidTransform,
+    color: &RgbImage,
+) -> RgbImage {
+    TopView::new(config, camera, base_from_camera).warp(color)
+}
+
 /// Where each top-view pixel samples the colour image (a look-up table, cached per camera pose).
 #[derive(Debug)]
 pub(crate) struct TopView {

@@ -15,29 +15,22 @@
 //!    ([`SheetReport::wants_second_look`]).
 //! 4. **Tool frame** — Eq. 4–5 at the part centre, and an approach pose along the normal.
 //! 5. **Outputs** — [`SheetReport`] (text table, JSON, the common [`Report`]), the Fig. 6b
-//!    picture ([`annotate_depth`]), the [`SheetLocator`] for transports, and the Table 1
-//!    evaluation ([`eval`]) on frames from a caller-supplied generator ([`SheetScenes`], in
-//!    practice sightline-sim's `sheet` cell).
+//!    picture ([`annotate_depth`]) and the [`SheetLocator`] for transports (Table 1 and the
+//!    confusion matrix are sightline-eval's `sheet`).
 
 pub mod analysis;
-pub mod eval;
 pub mod landing;
 pub mod layout;
 pub mod preprocess;
-pub mod simulated;
 
 pub use analysis::{
     FrameMean, PartResult, PartState, SheetAnalyzer, SheetConfig, empty_cloud, kinect_v1_sigma_m, kinect_v1_threshold_m,
-};
-pub use eval::{
-    ConfusionMatrix, SheetEvalConfig, SheetEvaluation, SheetScenario, SheetScenes, SheetShot, TableRow,
-    confusion_scenarios, evaluate_sheet, format_evaluation, table1_scenario,
 };
 pub use layout::{Layout, Part, PartShape};
 pub use preprocess::{Roi, cloud_depth, crop_to_roi, crop_to_roi_into, temporal_mean, temporal_median};
 
 use crate::annotate;
-use crate::{Locator, Report, TargetQuery, TargetReport, TaskError};
+use crate::{CellState, FrameWindow, Locator, Report, Roles, TargetQuery, TargetReport, TaskError, WindowSpec};
 use image::RgbImage;
 use serde::Serialize;
 use sightline_geometry::{DepthImage, PinholeCamera, PoseFormat, RigidTransform};
@@ -191,19 +184,40 @@ fn check_frame<'a>(frame: &'a Frame, camera: &PinholeCamera) -> Result<&'a Depth
     Ok(depth)
 }
 
-/// Runs the whole pipeline on consecutive frames of one static sheet: median of the last
-/// `config.frames` frames (all given frames when fewer), temporal mean of the last
+/// Runs the whole pipeline on consecutive frames of one static sheet: median of the newest
+/// `config.frames` frames (all of them when fewer), temporal mean of the newest
 /// `config.second_look_frames` (at least the median's), ROI crop, per-part analysis. Every frame
-/// must come from the same depth camera and pose as the last one. Given just the median's
-/// frames, the report says when a verdict wants a second look
-/// ([`SheetReport::wants_second_look`]; [`analyze_with_second_look`] takes it).
-pub fn analyze_sheet(frames: &[Frame], layout: &Layout, config: &SheetConfig) -> Result<SheetReport, TaskError> {
-    let Some(last) = frames.last() else {
-        return Err(TaskError::BadInput { source_name: "sheet".into(), message: "no frames".into() });
-    };
-    let camera = depth_camera(last)?;
-    let analyzer = SheetAnalyzer::new(&camera, last.base_from_depth_camera(), layout, config)?;
-    analyze_with(&analyzer, frames)
+/// must come from the same depth camera and pose as the newest. The report says when a verdict
+/// wants a second look ([`SheetReport::wants_second_look`]; [`analyze_window`] and
+/// [`analyze_with_second_look`] take it).
+pub fn analyze_sheet(
+    window: &FrameWindow<'_>,
+    layout: &Layout,
+    config: &SheetConfig,
+) -> Result<SheetReport, TaskError> {
+    let newest = window.newest();
+    let analyzer = SheetAnalyzer::new(&depth_camera(newest)?, newest.base_from_depth_camera(), layout, config)?;
+    analyze_with(&analyzer, window)
+}
+
+/// How many frames a second look still needs after `first`, a report on `have` frames: none
+/// when `first` wants no second look.
+fn second_look_needs(analyzer: &SheetAnalyzer, first: &SheetReport, have: usize) -> usize {
+    if first.wants_second_look { analyzer.config().second_look_frames.saturating_sub(have) } else { 0 }
+}
+
+/// The looks a window of the latest frames allows: [`analyze_with`] on the newest
+/// `config.frames`, and when that report wants a second look and the window holds more frames,
+/// once more on the newest `second_look_frames` (the service keeps that many). The looks'
+/// reports in order (one or two): the last holds the verdicts.
+pub fn analyze_window(analyzer: &SheetAnalyzer, window: &FrameWindow<'_>) -> Result<Vec<SheetReport>, TaskError> {
+    let first_frames = analyzer.config().frames.min(window.count());
+    let first = analyze_with(analyzer, &window.latest(first_frames))?;
+    if second_look_needs(analyzer, &first, first_frames) == 0 || window.count() <= first_frames {
+        return Ok(vec![first]);
+    }
+    let second = analyze_with(analyzer, &window.latest(analyzer.config().second_look_frames))?;
+    Ok(vec![first, second])
 }
 
 /// [`analyze_with`] on `frames`, and when that report wants a second look, once more after
@@ -216,9 +230,9 @@ pub fn analyze_with_second_look(
     frames: &mut Vec<Frame>,
     mut more: impl FnMut(usize) -> Result<Vec<Frame>, TaskError>,
 ) -> Result<Vec<SheetReport>, TaskError> {
-    let first = analyze_with(analyzer, frames)?;
-    let wanted = analyzer.config().second_look_frames.saturating_sub(frames.len());
-    if !first.wants_second_look || wanted == 0 {
+    let first = analyze_with(analyzer, &FrameWindow::from_slice(frames)?)?;
+    let wanted = second_look_needs(analyzer, &first, frames.len());
+    if wanted == 0 {
         return Ok(vec![first]);
     }
     let extra = more(wanted)?;
@@ -226,16 +240,15 @@ pub fn analyze_with_second_look(
         return Ok(vec![first]);
     }
     frames.extend(extra);
-    let second = analyze_with(analyzer, frames)?;
+    let second = analyze_with(analyzer, &FrameWindow::from_slice(frames)?)?;
     Ok(vec![first, second])
 }
 
 /// As [`analyze_sheet`] with a prepared analyzer (repeated calls on one cell).
-pub fn analyze_with(analyzer: &SheetAnalyzer, frames: &[Frame]) -> Result<SheetReport, TaskError> {
+pub fn analyze_with(analyzer: &SheetAnalyzer, window: &FrameWindow<'_>) -> Result<SheetReport, TaskError> {
     let start = Instant::now();
-    let Some(last) = frames.last() else {
-        return Err(TaskError::BadInput { source_name: "sheet".into(), message: "no frames".into() });
-    };
+    let frames = window.frames();
+    let last = window.newest();
     let camera = *analyzer.camera();
     let config = analyzer.config();
     let n = config.frames.min(frames.len());
@@ -275,24 +288,14 @@ pub fn analyze_with(analyzer: &SheetAnalyzer, frames: &[Frame]) -> Result<SheetR
 /// each part's circle green (aligned), orange (tilted) or red (fallen / absent), grey-blue when
 /// not visible, and its id; tilted parts get a tick towards their downhill direction.
 pub fn annotate_depth(report: &SheetReport, base_from_camera: &RigidTransform) -> RgbImage {
-    let valid = report.depth.sorted_valid();
-    let (near, far) = match (valid.first(), valid.last()) {
-        (Some(&a), Some(&b)) => (a as f64, b as f64),
-        _ => (0.5, 4.0),
-    };
-    let mut image = annotate::depth_to_grey(&report.depth, near, far);
-    let scale = if image.width() >= 1000 { 2 } else { 1 };
+    let mut image = grey_depth(&report.depth);
+    let scale = label_scale(&image);
     let camera_from_base = base_from_camera.inverse();
     for p in &report.parts {
         let Some(c) = p.centre_px else { continue };
-        let color = match p.state {
-            PartState::Aligned => annotate::GREEN,
-            PartState::Tilted => annotate::ORANGE,
-            PartState::Fallen | PartState::Absent | PartState::FallenOrAbsent => annotate::RED,
-            PartState::NotVisible => annotate::BLUE,
-        };
-        let r = p.radius_px.unwrap_or(5.0).max(3.0);
-        annotate::draw_circle(&mut image, c, r, 2.0 * scale as f64, color);
+        let color = state_colour(p.state);
+        let r = p.radius_px.unwrap_or(5.0);
+        draw_part(&mut image, p.id, c, r, color, scale);
         if let (PartState::Tilted, Some(n)) = (p.state, p.normal)
             && let Some(pose) = &p.pose
         {
@@ -304,18 +307,73 @@ pub fn annotate_depth(report: &SheetReport, base_from_camera: &RigidTransform) -
                 }
             }
         }
-        let label = p.id.to_string();
-        annotate::draw_text(&mut image, (c[0] - r) as i64, (c[1] - r) as i64 - 9 * scale as i64, &label, scale, color);
     }
     image
 }
 
-/// The sheet application behind the [`Locator`] trait: kind `part`, ids from the layout. Each
-/// call analyses one frame (a median of one; use [`analyze_sheet`] for the temporal median).
+/// The service dashboard's picture of a sheet [`Report`] on its newest frame: that frame's
+/// depth in grey with each part's circle (its measuring circle's area) and id in the colours of
+/// [`annotate_depth`].
+pub fn annotate_report(frame: &Frame, report: &Report) -> RgbImage {
+    let mut image = match &frame.depth {
+        Some(depth) => grey_depth(depth),
+        None => frame.color.clone(),
+    };
+    let scale = label_scale(&image);
+    for target in &report.targets {
+        let Some(c) = target.centre_px else { continue };
+        let state = PartState::ALL.into_iter().find(|s| s.name() == target.state).unwrap_or(PartState::NotVisible);
+        let r = target.details.get("circle_pixels").map_or(5.0, |n| (n / std::f64::consts::PI).sqrt());
+        draw_part(&mut image, target.id, c, r, state_colour(state), scale);
+    }
+    image
+}
+
+/// Depth in grey between the nearest and farthest reading (darker = farther).
+fn grey_depth(depth: &DepthImage) -> RgbImage {
+    let valid = depth.sorted_valid();
+    let (near, far) = match (valid.first(), valid.last()) {
+        (Some(&a), Some(&b)) => (a as f64, b as f64),
+        _ => (0.5, 4.0),
+    };
+    annotate::depth_to_grey(depth, near, far)
+}
+
+fn label_scale(image: &RgbImage) -> u32 {
+    if image.width() >= 1000 { 2 } else { 1 }
+}
+
+fn state_colour(state: PartState) -> image::Rgb<u8> {
+    match state {
+        PartState::Aligned => annotate::GREEN,
+        PartState::Tilted => annotate::ORANGE,
+        PartState::Fallen | PartState::Absent | PartState::FallenOrAbsent => annotate::RED,
+        PartState::NotVisible => annotate::BLUE,
+    }
+}
+
+/// A part's circle and its id above it.
+fn draw_part(image: &mut RgbImage, id: u32, centre: [f64; 2], radius_px: f64, color: image::Rgb<u8>, scale: u32) {
+    let r = radius_px.max(3.0);
+    annotate::draw_circle(image, centre, r, 2.0 * scale as f64, color);
+    let label = id.to_string();
+    annotate::draw_text(image, (centre[0] - r) as i64, (centre[1] - r) as i64 - 9 * scale as i64, &label, scale, color);
+}
+
+/// The sheet application behind the [`Locator`] trait: kind `part` (`GRASP <id>` picks one),
+/// ids from the layout. It reads the newest `frames` frames and, when a verdict wants a second
+/// look, up to `second_look_frames` ([`analyze_window`]). Its cell state is the analyzer for the
+/// depth camera and pose of the latest frames, rebuilt when either changes.
 #[derive(Debug, Clone)]
 pub struct SheetLocator {
     layout: Layout,
     config: SheetConfig,
+}
+
+/// The sheet's per-cell state: the analyzer prepared for one depth camera and pose.
+#[derive(Debug, Default)]
+struct SheetCell {
+    prepared: Option<(PinholeCamera, RigidTransform, SheetAnalyzer)>,
 }
 
 impl SheetLocator {
@@ -330,6 +388,24 @@ impl SheetLocator {
     pub fn layout(&self) -> &Layout {
         &self.layout
     }
+
+    /// The part id `query` asks for (`None`: every part), or the error naming what it asks.
+    fn wanted(&self, query: &TargetQuery) -> Result<Option<u32>, TaskError> {
+        match query {
+            TargetQuery::All => Ok(None),
+            TargetQuery::Kind(kind) if kind == "part" => Ok(None),
+            TargetQuery::One { kind, id } if kind == "part" => match self.layout.part(*id) {
+                Some(_) => Ok(Some(*id)),
+                None => {
+                    let known = self.layout.parts.iter().map(|p| p.id.to_string()).collect::<Vec<_>>().join(",");
+                    Err(TaskError::UnknownId { kind: kind.clone(), id: *id, known })
+                }
+            },
+            TargetQuery::Kind(kind) | TargetQuery::One { kind, .. } => {
+                Err(TaskError::UnknownKind { kind: kind.clone(), known: "part".into() })
+            }
+        }
+    }
 }
 
 impl Locator for SheetLocator {
@@ -337,22 +413,40 @@ impl Locator for SheetLocator {
         "sheet"
     }
 
-    fn locate(&self, frame: &Frame, query: &TargetQuery) -> Result<Report, TaskError> {
-        let ids = self.layout.parts.iter().map(|p| p.id.to_string()).collect::<Vec<_>>().join(",");
-        let wanted: Option<u32> = match query {
-            TargetQuery::All => None,
-            TargetQuery::Kind(kind) if kind == "part" => None,
-            TargetQuery::One { kind, id } if kind == "part" => {
-                if self.layout.part(*id).is_none() {
-                    return Err(TaskError::UnknownId { kind: kind.clone(), id: *id, known: ids });
-                }
-                Some(*id)
-            }
-            TargetQuery::Kind(kind) | TargetQuery::One { kind, .. } => {
-                return Err(TaskError::UnknownKind { kind: kind.clone(), known: "part".into() });
+    fn roles(&self) -> Roles {
+        Roles::new(Some("part"), None)
+    }
+
+    fn window(&self) -> WindowSpec {
+        WindowSpec::new(self.config.frames, self.config.second_look_frames)
+    }
+
+    fn new_state(&self) -> CellState {
+        CellState::new(SheetCell::default())
+    }
+
+    fn locate(
+        &self,
+        window: &FrameWindow<'_>,
+        state: &mut CellState,
+        query: &TargetQuery,
+    ) -> Result<Report, TaskError> {
+        let wanted = self.wanted(query)?;
+        let newest = window.newest();
+        let camera = depth_camera(newest)?;
+        let pose = newest.base_from_depth_camera();
+        let cell = state.get_mut::<SheetCell>(self.name())?;
+        let analyzer = match &mut cell.prepared {
+            Some((c, p, analyzer)) if *c == camera && *p == pose => analyzer,
+            prepared => {
+                &prepared.insert((camera, pose, SheetAnalyzer::new(&camera, pose, &self.layout, &self.config)?)).2
             }
         };
-        let mut report = analyze_sheet(std::slice::from_ref(frame), &self.layout, &self.config)?.to_report();
+        let looks = analyze_window(analyzer, window)?;
+        let verdicts = looks
+            .last()
+            .ok_or_else(|| TaskError::BadInput { source_name: "sheet".into(), message: "no look was made".into() })?;
+        let mut report = verdicts.to_report();
         if let Some(id) = wanted {
             report.targets.retain(|t| t.id == id);
         }

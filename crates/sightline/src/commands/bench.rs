@@ -247,7 +247,7 @@ fn serve_scenario(
     let locator: std::sync::Arc<dyn sightline_tasks::Locator> =
         std::sync::Arc::new(LabwareLocator::new(default_catalog(&config, false)?, config)?);
     let source =
-        sightline_server::FnSource::new("benchmark frames", period, move |i| Ok(frames[i % frames.len()].clone()));
+        sightline_scene::FnSource::new("benchmark frames", period, move |i| Ok(frames[i % frames.len()].clone()));
     let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
     runtime.block_on(async {
         let server = sightline_server::Server::start(

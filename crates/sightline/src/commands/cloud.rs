@@ -1,14 +1,14 @@
 //! `sightline cloud SCENE --frame N --out x.ply`: the depth of one frame back-projected (seed 003
 //! Eq. 2) and moved into the robot base frame, coloured from the color camera.
 
-use crate::dataset::Dataset;
+use crate::dataset::{SceneInput, base_cloud};
 use anyhow::Result;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Scene folder or TUM RGB-D folder.
-    scene: PathBuf,
+    #[command(flatten)]
+    input: SceneInput,
     /// Frame index.
     #[arg(long, default_value_t = 0)]
     frame: usize,
@@ -18,8 +18,8 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let dataset = Dataset::open(&args.scene)?;
-    let (frame, cloud) = dataset.base_cloud(args.frame)?;
+    let dataset = args.input.open()?;
+    let (frame, cloud) = base_cloud(&dataset, args.frame)?;
     let camera_from_base = frame.base_from_camera.inverse();
     let colour = |p: &nalgebra::Point3<f32>| -> [u8; 3] {
         let in_camera = camera_from_base.transform_point(&p.cast::<f64>());

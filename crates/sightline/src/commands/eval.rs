@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use sightline_tasks::labware::{LabwareEvalConfig, format_evaluation, render_bar_chart};
+use sightline_eval::labware::{LabwareEvalConfig, format_evaluation, render_bar_chart};
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -82,7 +82,7 @@ fn labware(args: LabwareArgs) -> Result<()> {
         ..LabwareEvalConfig::default()
     };
     let bar = progress_bar("eval labware");
-    let evaluation = sightline_tasks::labware::eval::evaluate_with_progress(&config, &|done, total, condition| {
+    let evaluation = sightline_eval::labware::evaluate_with_progress(&config, &|done, total, condition| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
         bar.set_message(condition.to_string());
@@ -104,10 +104,10 @@ fn labware(args: LabwareArgs) -> Result<()> {
 }
 
 fn sheet(args: SheetArgs) -> Result<()> {
-    use sightline_tasks::sheet::{SheetEvalConfig, evaluate_sheet, format_evaluation, simulated::sim_shot};
+    use sightline_eval::sheet::{SheetEvalConfig, evaluate_sheet, format_evaluation};
     let config =
         SheetEvalConfig { seed: args.seed, runs: args.runs, sheets: args.sheets, ..SheetEvalConfig::default() };
-    let evaluation = evaluate_sheet(&config, &sim_shot)?;
+    let evaluation = evaluate_sheet(&config)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&evaluation)?);
     } else {

@@ -1,21 +1,20 @@
 //! `sightline info SCENE`.
 
-use crate::dataset::Dataset;
+use crate::dataset::SceneInput;
 use anyhow::Result;
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Scene folder or TUM RGB-D folder.
-    scene: PathBuf,
+    #[command(flatten)]
+    input: SceneInput,
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let dataset = Dataset::open(&args.scene)?;
-    println!("scene       {}", args.scene.display());
+    let dataset = args.input.open()?;
+    println!("scene       {}", args.input.scene.display());
     println!("frames      {}", dataset.len());
-    if dataset.len() == 0 {
+    if dataset.is_empty() {
         return Ok(());
     }
     let frame = dataset.frame(0)?;

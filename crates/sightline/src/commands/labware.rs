@@ -1,21 +1,16 @@
 //! The labware application of seed 000 on the command line: `teach`, `locate` and `demo`.
 
-use crate::dataset::Dataset;
+use crate::dataset::SceneInput;
 use anyhow::{Context, Result, bail};
-use sightline_sim::{CellKind, MarkKind};
+use sightline_marks::MarkKind;
+use sightline_sim::CellKind;
 use sightline_tasks::labware::{Catalog, LabwareConfig, LabwareLocator, MarkClass, annotate, default_catalog};
 use sightline_tasks::{Locator, Report, TargetQuery};
 use std::path::{Path, PathBuf};
 
 /// Reads a labware config (TOML), or the defaults.
 pub fn load_config(path: Option<&Path>) -> Result<LabwareConfig> {
-    match path {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
-            toml::from_str(&text).with_context(|| format!("{}", path.display()))
-        }
-        None => Ok(LabwareConfig::default()),
-    }
+    crate::commands::read_toml(path)
 }
 
 /// The catalog in `dir`, or the project's own marks taught with `config`.
@@ -136,7 +131,7 @@ pub fn teach(args: TeachArgs) -> Result<()> {
         }
         TeachWhat::Render { kind, id, px_per_mm, out } => {
             let kind = parse_mark_kind(&kind)?;
-            let image = sightline_sim::mark_image(kind, id, px_per_mm);
+            let image = sightline_marks::mark_image(kind, id, px_per_mm);
             image.save(&out).with_context(|| format!("writing {}", out.display()))?;
             let size = kind.size();
             println!(
@@ -154,8 +149,8 @@ pub fn teach(args: TeachArgs) -> Result<()> {
 
 #[derive(Debug, clap::Args)]
 pub struct LocateArgs {
-    /// Scene folder.
-    scene: PathBuf,
+    #[command(flatten)]
+    input: SceneInput,
     /// Catalog folder (from `sightline teach`); the project's own marks when omitted.
     #[arg(long)]
     catalog: Option<PathBuf>,
@@ -181,9 +176,9 @@ pub fn locate(args: LocateArgs) -> Result<()> {
     let query = TargetQuery::parse(&args.target).map_err(|e| anyhow::anyhow!("--target: {e}"))?;
     let catalog = load_catalog(args.catalog.as_deref(), &config)?;
     let locator = LabwareLocator::new(catalog, config)?;
-    let dataset = Dataset::open(&args.scene)?;
+    let dataset = args.input.open()?;
     let frame = dataset.frame(args.frame)?;
-    let report = locator.locate(&frame, &query)?;
+    let report = locator.locate_frame(&frame, &query)?;
     annotate(&frame, &report).save(&args.picture).with_context(|| format!("writing {}", args.picture.display()))?;
     if let Some(path) = &args.detection_image {
         locator.preprocessed_view(&frame)?.save(path).with_context(|| format!("writing {}", path.display()))?;
@@ -260,7 +255,7 @@ pub fn demo(args: DemoArgs) -> Result<()> {
     let started = std::time::Instant::now();
     let locator = LabwareLocator::new(default_catalog(&config, false)?, config)?;
     let teach_s = started.elapsed().as_secs_f64();
-    let report = locator.locate(&frame, &TargetQuery::All)?;
+    let report = locator.locate_frame(&frame, &TargetQuery::All)?;
     println!(
         "sightline demo: simulated labware workstation (seed {}, rendered in {render_s:.2} s), {} marks taught in {teach_s:.2} s",
         args.seed,

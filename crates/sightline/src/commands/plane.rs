@@ -1,14 +1,13 @@
 //! `sightline plane SCENE --frame N`: the dominant plane by seeded RANSAC, in the base frame.
 
-use crate::dataset::Dataset;
+use crate::dataset::{SceneInput, base_cloud};
 use anyhow::{Context, Result};
 use sightline_geometry::{PlaneEstimator, RansacConfig, fit_plane, ransac};
-use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Scene folder or TUM RGB-D folder.
-    scene: PathBuf,
+    #[command(flatten)]
+    input: SceneInput,
     /// Frame index.
     #[arg(long, default_value_t = 0)]
     frame: usize,
@@ -24,8 +23,8 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let dataset = Dataset::open(&args.scene)?;
-    let (frame, cloud) = dataset.base_cloud(args.frame)?;
+    let dataset = args.input.open()?;
+    let (frame, cloud) = base_cloud(&dataset, args.frame)?;
     let points: Vec<_> = cloud.valid_points().copied().collect();
     let config = RansacConfig {
         inlier_threshold: args.threshold,

@@ -1,21 +1,46 @@
-//! `sightline serve`: the robot-facing service — TCP line protocol (and JSON lines), audit log
-//! and live dashboard — answering from the labware application on a simulated, replayed or
-//! watched frame source. `docs/PROTOCOL.md` is the protocol reference.
+//! `sightline serve --app labware|sheet`: the robot-facing service — TCP line protocol (and
+//! JSON lines), audit log and live dashboard — answering from one application on a simulated,
+//! replayed or watched frame source. `docs/PROTOCOL.md` is the protocol reference.
 
 use crate::commands::labware::{load_catalog, load_config};
 use anyhow::{Context, Result, bail};
-use sightline_server::{AnnotateFn, DirectoryWatch, FnSource, FrameSource, SceneReplay, Server, ServerConfig};
-use sightline_sim::CellKind;
+use sightline_scene::{DirectoryWatch, FrameSource, SceneReplay};
+use sightline_server::{AnnotateFn, Server, ServerConfig};
+use sightline_sim::{CellKind, SimulatedCell};
 use sightline_tasks::Locator;
-use sightline_tasks::labware::{LabwareLocator, annotate};
+use sightline_tasks::labware::LabwareLocator;
+use sightline_tasks::sheet::{Layout, SheetLocator, annotate_report};
 use std::net::IpAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
+/// The applications the service can answer from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum App {
+    /// Labware and holder marks (seed 000): `GRASP` = labware, `PLACE` = holder.
+    Labware,
+    /// Laser-cut parts on a sheet (seed 003): `GRASP` = part.
+    Sheet,
+}
+
+impl App {
+    /// The simulated cell that plays this application's scene.
+    fn cell(self) -> CellKind {
+        match self {
+            Self::Labware => CellKind::Labware,
+            Self::Sheet => CellKind::Sheet,
+        }
+    }
+}
+
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Live simulator as the frame source (the default): `labware`.
+    /// The application that answers.
+    #[arg(long, value_enum, default_value_t = App::Labware)]
+    app: App,
+    /// Live simulator as the frame source (the default): the application's own cell unless
+    /// named.
     #[arg(long, conflicts_with_all = ["scene", "watch"])]
     sim: Option<String>,
     /// Replay a scene folder (looping).
@@ -43,12 +68,16 @@ pub struct Args {
     /// Seconds between frames of the source.
     #[arg(long, default_value_t = 1.0)]
     period_s: f64,
-    /// Catalog folder; the project's own marks when omitted.
+    /// Catalog folder (labware); the project's own marks when omitted.
     #[arg(long)]
     catalog: Option<PathBuf>,
-    /// Labware config (TOML).
+    /// The application's config (TOML): `LabwareConfig` or `SheetConfig`; defaults otherwise.
     #[arg(long)]
     config: Option<PathBuf>,
+    /// The sheet's part layout (CSV, JSON or DXF); defaults to `layout.csv` in the scene or
+    /// watched folder, or the simulated sheet's own.
+    #[arg(long)]
+    layout: Option<PathBuf>,
     /// Simulator seed (with --sim).
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -102,22 +131,54 @@ fn source(args: &Args) -> Result<Box<dyn FrameSource>> {
     if let Some(dir) = &args.watch {
         return Ok(Box::new(DirectoryWatch::new(dir, period)));
     }
-    let cell = crate::commands::sim::parse_cell(args.sim.as_deref().unwrap_or("labware"))?;
-    if cell != CellKind::Labware {
-        bail!("--sim {cell}: the service answers with the labware application; use --sim labware");
+    let (cell, overrides) = simulated(args)?;
+    Ok(Box::new(SimulatedCell::new(cell, args.seed, overrides, period)?))
+}
+
+/// The simulated cell and its knobs, when the source is the simulator.
+fn simulated(args: &Args) -> Result<(CellKind, Vec<(String, String)>)> {
+    let cell = match &args.sim {
+        Some(name) => crate::commands::sim::parse_cell(name)?,
+        None => args.app.cell(),
+    };
+    if cell != args.app.cell() {
+        bail!("--sim {cell}: the {:?} application answers on the {} cell", args.app, args.app.cell());
     }
-    let overrides = crate::commands::sim::parse_overrides(&args.overrides)?;
-    let seed = args.seed;
-    Ok(Box::new(FnSource::new(format!("simulated {cell} cell (seed {seed})"), period, move |index| {
-        sightline_sim::render_cell(cell, seed, index, &overrides).map(|(frame, _)| frame).map_err(|e| e.to_string())
-    })))
+    Ok((cell, crate::commands::sim::parse_overrides(&args.overrides)?))
+}
+
+/// The sheet's layout: `--layout`, the folder's `layout.csv`, or the simulated sheet's.
+fn sheet_layout(args: &Args) -> Result<Layout> {
+    if let Some(path) = &args.layout {
+        return Ok(Layout::load(path)?);
+    }
+    if let Some(dir) = args.scene.as_ref().or(args.watch.as_ref()) {
+        let path = dir.join("layout.csv");
+        return Layout::load(&path).with_context(|| format!("{}: give the layout with --layout", dir.display()));
+    }
+    let (_, overrides) = simulated(args)?;
+    let csv = sightline_sim::SheetConfig::from_overrides(&overrides).and_then(|c| c.layout_csv())?;
+    Ok(Layout::from_csv_str(&csv, "the simulated sheet's layout.csv")?)
+}
+
+/// The application the arguments name, and how the dashboard draws its reports.
+fn application(args: &Args) -> Result<(Arc<dyn Locator>, AnnotateFn)> {
+    Ok(match args.app {
+        App::Labware => {
+            let config = load_config(args.config.as_deref())?;
+            let catalog = load_catalog(args.catalog.as_deref(), &config)?;
+            (Arc::new(LabwareLocator::new(catalog, config)?), Arc::new(sightline_tasks::labware::annotate))
+        }
+        App::Sheet => {
+            let config = crate::commands::read_toml(args.config.as_deref())?;
+            (Arc::new(SheetLocator::new(sheet_layout(args)?, config)?), Arc::new(annotate_report))
+        }
+    })
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let config = load_config(args.config.as_deref())?;
-    let catalog = load_catalog(args.catalog.as_deref(), &config)?;
-    let locator: Arc<dyn Locator> = Arc::new(LabwareLocator::new(catalog, config)?);
-    let annotate_fn: AnnotateFn = Arc::new(annotate);
+    let (locator, annotate_fn) = application(&args)?;
+    let grasp = locator.roles().grasp.unwrap_or_else(|| "KIND".to_string());
     let source = source(&args)?;
     let server_config = ServerConfig {
         bind: args.bind,
@@ -133,22 +194,24 @@ pub fn run(args: Args) -> Result<()> {
     let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
     runtime.block_on(async move {
         let server = Server::start(server_config, source, locator, Some(annotate_fn)).await?;
-        println!("sightline serve: TCP line protocol on {}", server.tcp_addr());
+        println!("sightline serve: the {:?} application, TCP line protocol on {}", args.app, server.tcp_addr());
         if let Some(http) = server.http_addr() {
             println!("dashboard: http://{http}/");
         }
         #[cfg(feature = "zenoh")]
         if let Some(zenoh) = zenoh_config(&args) {
             println!(
-                "zenoh: listening on {}, queryable {} (e.g. {}?kind=labware;id=1), detections on {}",
+                "zenoh: listening on {}, queryable {} (e.g. {}?kind={};id=1), detections on {}",
                 zenoh.listen.join(", "),
                 zenoh.locate_key(),
                 zenoh.locate_key(),
+                grasp,
                 zenoh.detections_key()
             );
         }
         println!(
-            "try: printf '1 PING\\n2 LOCATE labware 1\\n' | nc {} {}",
+            "try: printf '1 PING\\n2 LOCATE {} 1\\n' | nc {} {}",
+            grasp,
             server.tcp_addr().ip(),
             server.tcp_addr().port()
         );

@@ -4,7 +4,7 @@
 //! with an empty cut-out, or a tilt near the aligned line, is looked at a second time on the
 //! scene's following frames, up to `second_look_frames` (those verdicts rest on their mean).
 
-use crate::dataset::Dataset;
+use crate::dataset::SceneInput;
 use anyhow::{Context, Result, bail};
 use sightline_serial::{LinkConfig, Pick, RobotLink};
 use sightline_tasks::TaskError;
@@ -13,8 +13,8 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Scene folder (Kinect v1 frames, raw or metres).
-    scene: PathBuf,
+    #[command(flatten)]
+    input: SceneInput,
     /// Part layout from the cutting job: CSV, JSON or DXF. Defaults to SCENE/layout.csv.
     #[arg(long)]
     layout: Option<PathBuf>,
@@ -42,16 +42,10 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let dataset = Dataset::open(&args.scene)?;
-    let layout_path = args.layout.clone().unwrap_or_else(|| args.scene.join("layout.csv"));
+    let dataset = args.input.open()?;
+    let layout_path = args.layout.clone().unwrap_or_else(|| args.input.scene.join("layout.csv"));
     let layout = Layout::load(&layout_path)?;
-    let mut config = match &args.config {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
-            toml::from_str::<SheetConfig>(&text).with_context(|| format!("{}", path.display()))?
-        }
-        None => SheetConfig::default(),
-    };
+    let mut config: SheetConfig = crate::commands::read_toml(args.config.as_deref())?;
     if args.frames == 0 {
         bail!("--frames must be at least 1");
     }
@@ -61,20 +55,21 @@ pub fn run(args: Args) -> Result<()> {
     if end > dataset.len() {
         bail!(
             "{}: the median needs frames {}..{} but the scene has {}",
-            args.scene.display(),
+            args.input.scene.display(),
             args.first,
             end,
             dataset.len()
         );
     }
-    let mut frames = (args.first..end).map(|i| dataset.frame(i)).collect::<Result<Vec<_>>>()?;
+    let mut frames = (args.first..end).map(|i| dataset.frame(i)).collect::<Result<Vec<_>, _>>()?;
     let camera = frames[frames.len() - 1].rig.depth.context("the scene's frames have no depth camera")?;
     let analyzer = SheetAnalyzer::new(&camera, frames[frames.len() - 1].base_from_depth_camera(), &layout, &config)?;
     // An empty cut-out or a near-line tilt is judged on the mean of `second_look_frames`.
     let mut looks = analyze_with_second_look(&analyzer, &mut frames, |count| {
-        (end..(end + count).min(dataset.len())).map(|i| dataset.frame(i)).collect::<Result<Vec<_>>>().map_err(|e| {
-            TaskError::BadInput { source_name: args.scene.display().to_string(), message: format!("{e:#}") }
-        })
+        (end..(end + count).min(dataset.len()))
+            .map(|i| dataset.frame(i))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(TaskError::from)
     })?;
     let report = looks.pop().context("no report")?;
     if looks.len() == 1 {

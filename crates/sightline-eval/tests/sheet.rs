@@ -1,14 +1,15 @@
 //! The sheet application on sightline-sim's `sheet` cell (Kinect v1 model, seeded).
 
-use sightline_geometry::DepthImage;
-use sightline_tasks::sheet::eval::{HEDGE_MAX_TOP_SEEN, hedge_allowed};
-use sightline_tasks::sheet::simulated::{sim_shot, sim_shot_with};
-use sightline_tasks::sheet::{
-    FrameMean, Layout, Part, PartResult, PartShape, PartState, SheetAnalyzer, SheetConfig, SheetEvalConfig,
-    SheetScenario, analyze_sheet, analyze_with, analyze_with_second_look, annotate_depth, confusion_scenarios,
-    evaluate_sheet, format_evaluation, table1_scenario, temporal_median,
+use sightline_contract::{FrameWindow, Locator, TargetQuery, TaskError};
+use sightline_eval::sheet::{
+    HEDGE_MAX_TOP_SEEN, SheetEvalConfig, SheetScenario, confusion_scenarios, evaluate_sheet, format_evaluation,
+    hedge_allowed, sim_shot, sim_shot_with, table1_scenario,
 };
-use sightline_tasks::{Locator, TargetQuery, TaskError};
+use sightline_geometry::DepthImage;
+use sightline_tasks::sheet::{
+    FrameMean, Layout, Part, PartResult, PartShape, PartState, SheetAnalyzer, SheetConfig, analyze_sheet, analyze_with,
+    analyze_with_second_look, annotate_depth, temporal_median,
+};
 
 /// Two rows of three parts (rect, disc, L, …) at ~1.2 m, one of each state and a second aligned.
 fn mixed_scenario() -> SheetScenario {
@@ -27,7 +28,7 @@ fn mixed_scenario() -> SheetScenario {
     }
 }
 
-fn truth_state(shot: &sightline_tasks::sheet::SheetShot, id: u32) -> PartState {
+fn truth_state(shot: &sightline_eval::sheet::SheetShot, id: u32) -> PartState {
     let gt = shot.truth.iter().find(|g| g.obj_id == id).unwrap();
     PartState::parse(gt.state.as_deref().unwrap()).unwrap()
 }
@@ -39,7 +40,7 @@ fn exact_depth_gives_exact_tilt_and_an_eq4_tool_frame() {
     // Exact depth: a tight inlier band (the default follows Kinect noise and would admit the
     // slat tips that show through the gap along the part's sunken edge).
     let config = SheetConfig { ransac_threshold_m: Some(0.001), ..SheetConfig::default() };
-    let report = analyze_sheet(&shot.frames, &shot.layout, &config).unwrap();
+    let report = analyze_sheet(&FrameWindow::from_slice(&shot.frames).unwrap(), &shot.layout, &config).unwrap();
     for result in &report.parts {
         let gt = shot.truth.iter().find(|g| g.obj_id == result.id).unwrap();
         let tilt = result.tilt_deg.unwrap();
@@ -75,7 +76,8 @@ fn exact_depth_gives_exact_tilt_and_an_eq4_tool_frame() {
 fn fallen_and_absent_parts_are_never_pickable() {
     let scenario = mixed_scenario();
     let shot = sim_shot(&scenario, 0, 3).unwrap();
-    let report = analyze_sheet(&shot.frames, &shot.layout, &SheetConfig::default()).unwrap();
+    let report =
+        analyze_sheet(&FrameWindow::from_slice(&shot.frames).unwrap(), &shot.layout, &SheetConfig::default()).unwrap();
     for result in &report.parts {
         let truth = truth_state(&shot, result.id);
         assert_eq!(result.pickable, truth.pickable(), "part {} ({truth:?}): {}", result.id, result.reason);
@@ -165,8 +167,9 @@ fn a_fallen_part_with_an_eighth_of_its_top_in_view_is_found_on_thirty_frames() {
     let last = &shot.frames[shot.frames.len() - 1];
     let analyzer =
         SheetAnalyzer::new(&last.rig.depth.unwrap(), last.base_from_depth_camera(), &shot.layout, &config).unwrap();
-    let verdict =
-        |frames: &[sightline_scene::Frame]| analyze_with(&analyzer, frames).unwrap().part(5).cloned().unwrap();
+    let verdict = |frames: &[sightline_scene::Frame]| {
+        analyze_with(&analyzer, &FrameWindow::from_slice(frames).unwrap()).unwrap().part(5).cloned().unwrap()
+    };
     let half = verdict(&shot.frames[..15]);
     assert_eq!(half.state, PartState::FallenOrAbsent, "{}", half.reason);
     let whole = verdict(&shot.frames);
@@ -180,7 +183,7 @@ fn a_near_line_tilt_or_an_empty_cut_out_wants_a_second_look() {
     let scenario = SheetScenario { states: vec![PartState::Aligned; 6], ..mixed_scenario() };
     let shot = sim_shot(&scenario, 0, 3).unwrap();
     let config = SheetConfig::default();
-    let report = analyze_sheet(&shot.frames, &shot.layout, &config).unwrap();
+    let report = analyze_sheet(&FrameWindow::from_slice(&shot.frames).unwrap(), &shot.layout, &config).unwrap();
     assert!(report.parts.iter().all(|p| p.state == PartState::Aligned && p.tilt_deg.unwrap() < 2.0));
     assert!(!report.wants_second_look, "aligned parts reading under 2°");
     let mut parts = report.parts.clone();
@@ -206,7 +209,7 @@ fn a_stray_reading_in_one_frame_does_not_tilt_a_part() {
     let scenario = mixed_scenario();
     let shot = sim_shot(&scenario, 0, 3).unwrap();
     let config = SheetConfig::default();
-    let clean = analyze_sheet(&shot.frames, &shot.layout, &config).unwrap();
+    let clean = analyze_sheet(&FrameWindow::from_slice(&shot.frames).unwrap(), &shot.layout, &config).unwrap();
     let part = clean.part(1).unwrap();
     assert_eq!(part.state, PartState::Aligned, "{}", part.reason);
     let ([cu, cv], radius) = (part.centre_px.unwrap(), part.radius_px.unwrap());
@@ -222,7 +225,7 @@ fn a_stray_reading_in_one_frame_does_not_tilt_a_part() {
         }
     }
     assert!(strays > 100, "{strays} stray pixels");
-    let stray = analyze_sheet(&frames, &shot.layout, &config).unwrap();
+    let stray = analyze_sheet(&FrameWindow::from_slice(&frames).unwrap(), &shot.layout, &config).unwrap();
     let part_after = stray.part(1).unwrap();
     assert_eq!(part_after.state, PartState::Aligned, "{}", part_after.reason);
     // The same frames on the median alone (no mean handed to the analyzer).
@@ -262,7 +265,7 @@ fn a_part_outside_the_view_is_not_visible_and_errors_are_clear() {
     layout.parts.push(extra_part(8, 0.3, -6.0));
     let roi = sightline_tasks::sheet::Roi { min_m: [-7.0, -7.0, -0.25], max_m: [7.0, 7.0, 0.25] };
     let config = SheetConfig { roi: Some(roi), frames: 1, ..SheetConfig::default() };
-    let report = analyze_sheet(&shot.frames[..1], &layout, &config).unwrap();
+    let report = analyze_sheet(&FrameWindow::from_slice(&shot.frames[..1]).unwrap(), &layout, &config).unwrap();
     for id in [7, 8] {
         let p = report.part(id).unwrap();
         assert_eq!(p.state, PartState::NotVisible, "{}", p.reason);
@@ -272,7 +275,9 @@ fn a_part_outside_the_view_is_not_visible_and_errors_are_clear() {
     let mut frames = shot.frames.clone();
     frames[1].index = 41;
     frames[1].depth = Some(DepthImage::new(320, 240, vec![1.0; 320 * 240]).unwrap());
-    let err = analyze_sheet(&frames, &shot.layout, &SheetConfig::default()).unwrap_err().to_string();
+    let err = analyze_sheet(&FrameWindow::from_slice(&frames).unwrap(), &shot.layout, &SheetConfig::default())
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("frame 41") && err.contains("320x240") && err.contains("640x480"), "{err}");
     let camera = shot.frames[0].rig.depth.unwrap();
     let analyzer =
@@ -289,15 +294,15 @@ fn a_part_outside_the_view_is_not_visible_and_errors_are_clear() {
     // The locator answers by kind and id.
     let locator = sightline_tasks::sheet::SheetLocator::new(shot.layout.clone(), SheetConfig::default()).unwrap();
     assert_eq!(locator.name(), "sheet");
-    let one = locator.locate(&shot.frames[0], &TargetQuery::One { kind: "part".into(), id: 2 }).unwrap();
+    let one = locator.locate_frame(&shot.frames[0], &TargetQuery::One { kind: "part".into(), id: 2 }).unwrap();
     assert_eq!(one.targets.len(), 1);
     assert_eq!(one.targets[0].state, "tilted");
     assert!(matches!(
-        locator.locate(&shot.frames[0], &TargetQuery::One { kind: "part".into(), id: 99 }),
+        locator.locate_frame(&shot.frames[0], &TargetQuery::One { kind: "part".into(), id: 99 }),
         Err(TaskError::UnknownId { id: 99, .. })
     ));
     assert!(matches!(
-        locator.locate(&shot.frames[0], &TargetQuery::Kind("labware".into())),
+        locator.locate_frame(&shot.frames[0], &TargetQuery::Kind("labware".into())),
         Err(TaskError::UnknownKind { .. })
     ));
     // The sim's layout.csv round-trips, L parts included.
@@ -309,7 +314,7 @@ fn a_part_outside_the_view_is_not_visible_and_errors_are_clear() {
 #[test]
 fn evaluation_meets_the_targets_on_a_small_run() {
     let config = SheetEvalConfig { sheets: 1, ..SheetEvalConfig::default() };
-    let evaluation = evaluate_sheet(&config, &sim_shot).unwrap();
+    let evaluation = evaluate_sheet(&config).unwrap();
     let text = format_evaluation(&evaluation);
     assert_eq!(evaluation.table.len(), 4, "{text}");
     let d: Vec<f64> = evaluation.table.iter().map(|r| r.distance_m).collect();

@@ -1,13 +1,13 @@
 //! 100 parts on one 640×480 Kinect v1 frame of sightline-sim's `sheet` cell, classified on one
 //! core after the temporal median and mean, which the planes and the floor measure on as
-//! `sightline sheet` does (`cargo bench -p sightline-tasks --bench sheet`): the first look (mean
+//! `sightline sheet` does (`cargo bench -p sightline-eval --bench sheet`): the first look (mean
 //! of the median's 3 frames) and the second look at the empty cut-outs (mean of
 //! `second_look_frames`). Every stage runs inside a one-thread rayon pool, so the times are one
 //! core's.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use sightline_eval::sheet::hedge_allowed;
 use sightline_sim::{CellKind, render_cell};
-use sightline_tasks::sheet::eval::hedge_allowed;
 use sightline_tasks::sheet::{
     FrameMean, Layout, PartState, SheetAnalyzer, SheetConfig, empty_cloud, temporal_mean, temporal_median,
 };

@@ -1,12 +1,14 @@
-//! Frame sources: where the server's frames come from. The server polls a source every
-//! [`FrameSource::period`] on a blocking thread and keeps only the newest frame; a request is
-//! answered from it (or from the next one, with `NEXT`).
+//! Frame sources: where a live application's frames come from, polled in order. The service
+//! polls its source every [`FrameSource::period`] on a blocking thread and keeps the newest
+//! frames (as many as its application's window wants); a camera driver implements the trait too.
 //!
-//! - [`SceneReplay`]: a scene folder played back, looping or once.
+//! - [`SceneReplay`]: a recording (scene folder or TUM sequence) played back, looping or once.
 //! - [`DirectoryWatch`]: a scene folder another program is writing; polled for new frames.
-//! - [`FnSource`]: any closure `frame number → Frame` at a fixed period (the simulator live).
+//! - [`StillFrame`]: one frame, once.
+//! - [`FnSource`]: any closure `frame number → Frame` at a fixed period; sightline-sim's
+//!   simulated cells live are one.
 
-use sightline_scene::{Frame, Scene};
+use crate::{Frame, Recording, Scene};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -42,23 +44,29 @@ pub trait FrameSource: Send {
     fn poll_frame(&mut self) -> Result<SourcePoll, SourceError>;
 }
 
-/// A scene folder played back at a fixed period.
+/// A recording played back at a fixed period.
 #[derive(Debug)]
 pub struct SceneReplay {
-    scene: Scene,
+    scene: Recording,
     next: usize,
     looping: bool,
     period: Duration,
 }
 
 impl SceneReplay {
-    /// Opens `dir`; frames follow each other every `period`, from the first again after the
-    /// last when `looping`.
+    /// Opens `dir` ([`Recording::open`], a TUM sequence with its intrinsics found as there);
+    /// frames follow each other every `period`, from the first again after the last when
+    /// `looping`.
     pub fn open(dir: impl AsRef<Path>, looping: bool, period: Duration) -> Result<Self, SourceError> {
         let dir = dir.as_ref();
-        let scene = Scene::open(dir)
+        let scene = Recording::open(dir, None)
             .map_err(|e| SourceError { source_name: dir.display().to_string(), message: e.to_string() })?;
-        Ok(Self { scene, next: 0, looping, period })
+        Ok(Self::new(scene, looping, period))
+    }
+
+    /// Plays back an opened recording.
+    pub fn new(scene: Recording, looping: bool, period: Duration) -> Self {
+        Self { scene, next: 0, looping, period }
     }
 }
 
@@ -124,10 +132,8 @@ impl FrameSource for DirectoryWatch {
         if !self.dir.join("scene_camera.json").is_file() {
             return Ok(SourcePoll::Pending);
         }
-        let error = |e: sightline_scene::SceneError| SourceError {
-            source_name: self.dir.display().to_string(),
-            message: e.to_string(),
-        };
+        let error =
+            |e: crate::SceneError| SourceError { source_name: self.dir.display().to_string(), message: e.to_string() };
         let scene = Scene::open(&self.dir).map_err(error)?;
         let Some((index, &id)) = scene.frame_ids().iter().enumerate().next_back() else {
             return Ok(SourcePoll::Pending);
@@ -170,8 +176,8 @@ impl FrameSource for StillFrame {
 /// The closure behind an [`FnSource`].
 pub type FrameFn = Box<dyn FnMut(usize) -> Result<Frame, String> + Send>;
 
-/// Frames made by a closure, one every `period`: frame number 0, 1, 2… (the simulator live:
-/// `FnSource::new("sim labware", period, move |i| render_cell(…, i, …))`).
+/// Frames made by a closure, one every `period`: frame number 0, 1, 2… (sightline-sim's cells
+/// live: `FnSource::new("sim labware", period, move |i| render_cell(…, i, …))`).
 pub struct FnSource {
     name: String,
     period: Duration,

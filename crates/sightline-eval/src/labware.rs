@@ -20,16 +20,17 @@
 //! trial of the eight holder marks. Time is the wall time of `locate` (query `all`) on one
 //! thread.
 
-use super::catalog::{Catalog, MarkClass};
-use super::config::{LabwareConfig, RectifyConfig, TopViewStrip, paper_chain};
-use super::{LabwareLocator, default_catalog};
-use crate::annotate::{self as draw, BLACK, BLUE, WHITE};
-use crate::{Locator, Report, TargetQuery, TaskError};
 use image::{Rgb, RgbImage};
 use serde::{Deserialize, Serialize};
+use sightline_contract::{Locator, Report, TargetQuery, TaskError};
 use sightline_geometry::Point3;
 use sightline_scene::GtObject;
 use sightline_sim::{CellKind, render_cell};
+use sightline_tasks::annotate::{self as draw, BLACK, BLUE, WHITE};
+use sightline_tasks::labware::{
+    Catalog, LabwareConfig, LabwareLocator, MarkClass, RectifyConfig, TopViewStrip, default_catalog, paper_chain,
+    top_view_image,
+};
 use std::fmt::Write as _;
 use std::time::Instant;
 
@@ -400,7 +401,7 @@ fn rack_catalog(config: &LabwareConfig, seed: u64) -> Result<Catalog, TaskError>
         y_range_m: [top.y - half_y, top.y + half_y],
         px_per_mm: config.teach.px_per_mm,
     };
-    let crop = super::rectify::TopView::new(view_config, &frame.rig.color, &frame.base_from_camera).warp(&frame.color);
+    let crop = top_view_image(view_config, &frame.rig.color, &frame.base_from_camera, &frame.color);
     let mut catalog = Catalog::new();
     catalog.teach(MarkClass::Labware, 1, &crop, [127.8, 85.5], &config.preprocess, &config.teach)?;
     Ok(catalog)
@@ -455,7 +456,7 @@ pub fn evaluate_with_progress(
             let (frame, gt) = render_cell(CellKind::Labware, eval.seed, trial, &overrides).map_err(sim_err)?;
             let (report, ms) = pool.install(|| {
                 let t = Instant::now();
-                let r = locator.locate(&frame, &TargetQuery::All);
+                let r = locator.locate_frame(&frame, &TargetQuery::All);
                 (r, t.elapsed().as_secs_f64() * 1000.0)
             });
             let report = report?;

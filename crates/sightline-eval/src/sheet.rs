@@ -1,8 +1,7 @@
 //! `sightline eval sheet`: seed 003 Table 1 and the classification confusion matrix, measured on
-//! frames the caller renders — in practice sightline-sim's `sheet` cell with its Kinect v1 model;
-//! this crate only describes what to render ([`SheetScenario`], with the sim's knob names in
-//! [`SheetScenario::overrides`]) and takes the frames through [`SheetScenes`], so it carries no
-//! second scene model.
+//! frames of sightline-sim's `sheet` cell with its Kinect v1 model: a [`SheetScenario`] names
+//! what to render (the sim's knob names in [`SheetScenario::overrides`]), [`sim_shot`] renders
+//! it.
 //!
 //! * **Table 1** ([`table1_scenario`]): four tilted parts (true tilts 20°, 25°, 22°, 21°, the
 //!   paper's measurements) in a row seen obliquely, so that they lie ≈ 1.0, 1.2, 1.45 and 1.7 m
@@ -14,7 +13,7 @@
 //!   30 % tilted 8–30°, 15 % fallen, 15 % absent) under varied camera poses; truth from the
 //!   generator's ground truth (`state` of class `part`), one median of `frames` frames each;
 //!   a sheet whose report wants a second look (an empty cut-out, or a tilt near the 5° line:
-//!   [`super::SheetConfig::wants_second_look`]) gets the following frames up to
+//!   [`SheetConfig::wants_second_look`]) gets the following frames up to
 //!   `second_look_frames` and is analysed again, as a cell would (`second_looks` counts them).
 //!   An answer is correct when it is the true state, or when it is `fallen_or_absent` and the
 //!   ground truth says the depth camera could not have told: for a part that fell, or one in its
@@ -26,14 +25,13 @@
 //!   camera could see is an error (`needless_hedges`), and so is a hedge on a frame without
 //!   those attributes.
 
-use super::analysis::{PartState, SheetAnalyzer, SheetConfig};
-use super::layout::Layout;
-use super::{analyze_with, analyze_with_second_look};
-use crate::TaskError;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use sightline_contract::{FrameWindow, TaskError};
 use sightline_scene::{Frame, GtObject};
+use sightline_sim::{CellKind, SimError, render_cell};
+use sightline_tasks::sheet::{Layout, PartState, SheetAnalyzer, SheetConfig, analyze_with, analyze_with_second_look};
 
 /// A part (fallen, or in its cut-out) of whose top less than this fraction the depth camera can
 /// measure may be answered `fallen_or_absent` (the detected fallen parts of the default
@@ -113,22 +111,40 @@ pub struct SheetShot {
     pub truth: Vec<GtObject>,
 }
 
-/// Where the evaluation's frames come from. sightline-tasks does not depend on a simulator for
-/// this: the caller implements it over `sightline_sim::render_cell(CellKind::Sheet, …)` with
-/// [`SheetScenario::overrides`] (see `tests/sheet_support/mod.rs`). Closures
-/// `Fn(&SheetScenario, usize, usize) -> Result<SheetShot, TaskError>` implement it too.
-pub trait SheetScenes {
-    /// Renders frames `first..first + count` of `scenario`.
-    fn frames(&self, scenario: &SheetScenario, first: usize, count: usize) -> Result<SheetShot, TaskError>;
+/// A simulator error as the tasks crate's error, naming the scenario.
+pub fn sim_error(scenario: &SheetScenario, e: SimError) -> TaskError {
+    TaskError::BadInput { source_name: format!("sightline-sim sheet cell ({})", scenario.name), message: e.to_string() }
 }
 
-impl<F> SheetScenes for F
-where
-    F: Fn(&SheetScenario, usize, usize) -> Result<SheetShot, TaskError>,
-{
-    fn frames(&self, scenario: &SheetScenario, first: usize, count: usize) -> Result<SheetShot, TaskError> {
-        self(scenario, first, count)
+/// Frames `first..first + count` of `scenario` from sightline-sim's `sheet` cell, with the
+/// layout the cell writes as `layout.csv` and the last frame's ground truth. `extra` overrides
+/// are appended to the scenario's (e.g. `depth_model=ideal`).
+pub fn sim_shot_with(
+    scenario: &SheetScenario,
+    first: usize,
+    count: usize,
+    extra: &[(&str, &str)],
+) -> Result<SheetShot, TaskError> {
+    let mut overrides = scenario.overrides();
+    overrides.extend(extra.iter().map(|(k, v)| (k.to_string(), v.to_string())));
+    let mut frames = Vec::with_capacity(count);
+    let mut truth = Vec::new();
+    for index in first..first + count {
+        let (frame, gt) =
+            render_cell(CellKind::Sheet, scenario.seed, index, &overrides).map_err(|e| sim_error(scenario, e))?;
+        frames.push(frame);
+        truth = gt;
     }
+    let csv = sightline_sim::SheetConfig::from_overrides(&overrides)
+        .and_then(|c| c.layout_csv())
+        .map_err(|e| sim_error(scenario, e))?;
+    let layout = Layout::from_csv_str(&csv, &format!("{} layout.csv", scenario.name))?;
+    Ok(SheetShot { frames, layout, truth })
+}
+
+/// [`sim_shot_with`] without extra overrides.
+pub fn sim_shot(scenario: &SheetScenario, first: usize, count: usize) -> Result<SheetShot, TaskError> {
+    sim_shot_with(scenario, first, count, &[])
 }
 
 /// The Table 1 scene: a 1.2 × 0.3 m sheet with a row of four parts (rect, disc, L, rect; about
@@ -383,18 +399,8 @@ fn truth_for(truth: &[GtObject], id: u32) -> Result<&GtObject, TaskError> {
     })
 }
 
-fn check_shot(shot: &SheetShot, scenario: &SheetScenario, count: usize) -> Result<(), TaskError> {
-    if shot.frames.len() != count {
-        return Err(TaskError::BadInput {
-            source_name: scenario.name.clone(),
-            message: format!("the generator gave {} frames, {count} asked", shot.frames.len()),
-        });
-    }
-    Ok(())
-}
-
-/// Runs the evaluation on frames from `scenes` (deterministic when the generator is).
-pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Result<SheetEvaluation, TaskError> {
+/// Runs the evaluation on simulated frames (deterministic for the config).
+pub fn evaluate_sheet(config: &SheetEvalConfig) -> Result<SheetEvaluation, TaskError> {
     let cfg = &config.sheet;
     let frames_per_run = cfg.frames.max(1);
     // Table 1: runs of consecutive frames of one static scene.
@@ -405,8 +411,7 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
     type Row = (u32, f64, f64, Vec<f64>, Vec<f64>);
     let mut rows: Vec<Row> = Vec::new();
     for run in 0..runs {
-        let shot = scenes.frames(&scenario, run * frames_per_run, frames_per_run)?;
-        check_shot(&shot, &scenario, frames_per_run)?;
+        let shot = sim_shot(&scenario, run * frames_per_run, frames_per_run)?;
         let Some(last) = shot.frames.last() else { continue };
         if analyzer.is_none() {
             let camera = last
@@ -423,7 +428,7 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
             analyzer = Some(SheetAnalyzer::new(&camera, last.base_from_depth_camera(), &shot.layout, cfg)?);
         }
         let Some(analyzer) = analyzer.as_ref() else { continue };
-        let report = analyze_with(analyzer, &shot.frames)?;
+        let report = analyze_with(analyzer, &FrameWindow::from_slice(&shot.frames)?)?;
         for row in rows.iter_mut() {
             let result = report.part(row.0);
             row.3.push(result.and_then(|p| p.tilt_deg).unwrap_or(f64::NAN));
@@ -457,8 +462,7 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
     let (mut parts_ms, mut median_ms) = (Vec::new(), Vec::new());
     let mut second_looks = 0;
     for scenario in confusion_scenarios(config.seed, config.sheets) {
-        let mut shot = scenes.frames(&scenario, 0, frames_per_run)?;
-        check_shot(&shot, &scenario, frames_per_run)?;
+        let mut shot = sim_shot(&scenario, 0, frames_per_run)?;
         let Some(last) = shot.frames.last() else { continue };
         let camera = last
             .rig
@@ -468,8 +472,7 @@ pub fn evaluate_sheet(config: &SheetEvalConfig, scenes: &dyn SheetScenes) -> Res
         let first_extra = shot.frames.len();
         let mut extra_truth = None;
         let looks = analyze_with_second_look(&analyzer, &mut shot.frames, |count| {
-            let extra = scenes.frames(&scenario, first_extra, count)?;
-            check_shot(&extra, &scenario, count)?;
+            let extra = sim_shot(&scenario, first_extra, count)?;
             extra_truth = Some(extra.truth);
             Ok(extra.frames)
         })?;

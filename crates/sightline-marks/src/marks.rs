@@ -8,13 +8,11 @@
 //! is seeded by its kind and id, so two ids differ both in their text and in their texture.
 
 use crate::font::{GLYPH_H, GLYPH_W, ink};
-use crate::texture::{Texture, linear_to_srgb, srgb_to_linear_lut};
+use crate::srgb::{linear_to_srgb, srgb_to_linear_lut};
 use image::RgbImage;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
-use std::sync::{Arc, Mutex, OnceLock};
 
 /// Families of marks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -325,7 +323,7 @@ fn design(kind: MarkKind, id: u32) -> (Rgb, Vec<Prim>) {
 
 /// Rasterizes a mark at `pixels_per_mm` (its size is [`MarkKind::size`]); deterministic.
 pub fn mark_image(kind: MarkKind, id: u32, pixels_per_mm: f64) -> RgbImage {
-    let (w, h, lin) = rasterize(kind, id, pixels_per_mm);
+    let (w, h, lin) = mark_linear(kind, id, pixels_per_mm);
     let mut out = RgbImage::new(w as u32, h as u32);
     for (p, t) in out.pixels_mut().zip(&lin) {
         p.0 = t.map(|c| (linear_to_srgb(c) * 255.0).round() as u8);
@@ -335,7 +333,9 @@ pub fn mark_image(kind: MarkKind, id: u32, pixels_per_mm: f64) -> RgbImage {
 
 const SS: usize = 3;
 
-fn rasterize(kind: MarkKind, id: u32, pixels_per_mm: f64) -> (usize, usize, Vec<Rgb>) {
+/// Rasterizes a mark at `pixels_per_mm` as linear RGB (0–1) texels, row-major: width, height,
+/// texels (the simulator prints this on its lids; [`mark_image`] is it in sRGB).
+pub fn mark_linear(kind: MarkKind, id: u32, pixels_per_mm: f64) -> (usize, usize, Vec<[f32; 3]>) {
     let size = kind.size();
     let ppmm = if pixels_per_mm.is_finite() && pixels_per_mm > 0.0 { pixels_per_mm } else { 1.0 };
     let w = ((size.width_m * 1000.0 * ppmm).round() as usize).max(1);
@@ -376,22 +376,6 @@ fn rasterize(kind: MarkKind, id: u32, pixels_per_mm: f64) -> (usize, usize, Vec<
         }
     }
     (w, h, out)
-}
-
-/// The mark as a shared texture for the renderer (rasterized once per process).
-pub(crate) fn mark_texture(kind: MarkKind, id: u32) -> Arc<Texture> {
-    type Cache = Mutex<HashMap<(MarkKind, u32), Arc<Texture>>>;
-    static CACHE: OnceLock<Cache> = OnceLock::new();
-    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
-    if let Some(t) = cache.lock().ok().and_then(|map| map.get(&(kind, id)).cloned()) {
-        return t;
-    }
-    let (w, h, lin) = rasterize(kind, id, crate::render::MARK_TEXTURE_PX_PER_MM);
-    let tex = Arc::new(Texture::from_linear(w, h, lin));
-    if let Ok(mut map) = cache.lock() {
-        map.insert((kind, id), tex.clone());
-    }
-    tex
 }
 
 #[cfg(test)]
