@@ -5,6 +5,7 @@
 //! `a_from_b` (`base_from_camera * point_in_camera`); pixel centres sit at integer coordinates
 //! (OpenCV's convention). This crate knows nothing of images or sockets.
 #![deny(missing_docs)]
+#![forbid(unsafe_code)]
 
 pub mod camera;
 pub mod cloud;

@@ -33,6 +33,7 @@
 //! enforced. [`RobotLink::open`] opens a serial port 8N1, no flow control, at a given baud rate,
 //! with a short read timeout.
 #![deny(missing_docs)]
+#![forbid(unsafe_code)]
 
 use sightline_geometry::{PoseFormat, RigidTransform};
 use std::io::{ErrorKind, Read, Write};

@@ -20,6 +20,7 @@
 //! coordinates. All randomness comes from explicit seeds (ChaCha8 streams per purpose and row), so
 //! the same seed gives byte-identical files on any number of threads.
 #![deny(missing_docs)]
+#![forbid(unsafe_code)]
 
 mod bvh;
 pub mod cells;

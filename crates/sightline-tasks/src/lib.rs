@@ -3,6 +3,7 @@
 //! parts on a sheet (seed 003); door parts (seed 001) and belt objects (seed 002) follow the
 //! same shape. No stage here knows about sockets or the simulator.
 #![deny(missing_docs)]
+#![forbid(unsafe_code)]
 
 pub mod annotate;
 pub mod labware;

@@ -1,6 +1,7 @@
 //! The service's integration tests, one test binary (each binary links the whole of tokio,
 //! axum and Zenoh again: BENCHMARKS.md, "CI").
 
+mod applications;
 mod browser;
 mod common;
 mod server;

@@ -1,8 +1,12 @@
 //! The Zenoh transport between two peers on loopback, multicast scouting off: the server
 //! listens on `tcp/127.0.0.1:<free port>`, the test's peer connects to it and listens nowhere.
 
+use crate::applications::{sheet_locator, sheet_shot, sheet_source};
 use crate::common::*;
+use sightline_contract::Locator;
+use sightline_scene::FrameSource;
 use sightline_server::{Server, ZenohConfig};
+use std::sync::Arc;
 use std::time::Duration;
 use tokio::time::{Instant, timeout};
 
@@ -15,11 +19,19 @@ fn free_port() -> u16 {
 }
 
 async fn start_with_zenoh(cell: &str, cost: Duration) -> (Server, zenoh::Session) {
+    start_app_with_zenoh(cell, stream_source(Duration::from_millis(20)), FakeLocator::new(cost)).await
+}
+
+async fn start_app_with_zenoh(
+    cell: &str,
+    source: Box<dyn FrameSource>,
+    locator: Arc<dyn Locator>,
+) -> (Server, zenoh::Session) {
     let port = free_port();
     let zenoh =
         ZenohConfig { cell: cell.to_string(), listen: vec![format!("tcp/127.0.0.1:{port}")], ..ZenohConfig::default() };
     let config = sightline_server::ServerConfig { http_port: None, zenoh: Some(zenoh), ..config() };
-    let server = start(config, stream_source(Duration::from_millis(20)), FakeLocator::new(cost)).await;
+    let server = Server::start(config, source, locator, None).await.expect("server starts on loopback");
     // Queries before the first frame would be answered NO_FRAME.
     wait_for_frame(&mut Client::connect(server.tcp_addr()).await).await;
     let mut peer = zenoh::Config::default();
@@ -136,6 +148,20 @@ async fn every_report_is_published_as_a_detection() {
         frames.push(detection["frame_index"].as_u64().expect("frame index"));
     }
     assert!(frames.windows(2).all(|w| w[0] < w[1]), "each detection is of a newer frame: {frames:?}");
+    session.close().await.expect("peer closes");
+    server.shutdown().await.expect("clean shutdown");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_sheet_answers_zenoh_queries_for_its_parts() {
+    let shot = sheet_shot();
+    let (server, session) = start_app_with_zenoh("test-sheet", sheet_source(&shot), sheet_locator(&shot)).await;
+    let reply = json(&ask(&session, "sightline/test-sheet/locate?seq=3;kind=part;id=1", None).await.expect("OK"));
+    let target = &reply["targets"][0];
+    assert_eq!((target["kind"].as_str(), target["id"].as_u64()), (Some("part"), Some(1)), "{reply}");
+    assert_eq!(target["state"], "aligned", "{reply}");
+    let error = json(&ask(&session, "sightline/test-sheet/locate", Some("4 GRASP 3")).await.expect_err("ERR"));
+    assert_eq!(error["code"], "NOT_ACTIONABLE", "part 3 is absent: {error}");
     session.close().await.expect("peer closes");
     server.shutdown().await.expect("clean shutdown");
 }

@@ -322,7 +322,7 @@ pub fn annotate_report(frame: &Frame, report: &Report) -> RgbImage {
     let scale = label_scale(&image);
     for target in &report.targets {
         let Some(c) = target.centre_px else { continue };
-        let state = PartState::ALL.into_iter().find(|s| s.name() == target.state).unwrap_or(PartState::NotVisible);
+        let state = PartState::parse(&target.state).unwrap_or(PartState::NotVisible);
         let r = target.details.get("circle_pixels").map_or(5.0, |n| (n / std::f64::consts::PI).sqrt());
         draw_part(&mut image, target.id, c, r, state_colour(state), scale);
     }
