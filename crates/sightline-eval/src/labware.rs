@@ -23,7 +23,7 @@
 use image::{Rgb, RgbImage};
 use serde::{Deserialize, Serialize};
 use sightline_contract::{Locator, Report, TargetQuery, TaskError};
-use sightline_geometry::Point3;
+use sightline_geometry::{Point3, median_in_place};
 use sightline_scene::GtObject;
 use sightline_sim::{CellKind, render_cell};
 use sightline_tasks::annotate::{self as draw, BLACK, BLUE, WHITE};
@@ -341,15 +341,6 @@ fn score(
     }
 }
 
-fn median(values: &mut [f64]) -> f64 {
-    if values.is_empty() {
-        return f64::NAN;
-    }
-    values.sort_by(f64::total_cmp);
-    let n = values.len();
-    if n % 2 == 1 { values[n / 2] } else { 0.5 * (values[n / 2 - 1] + values[n / 2]) }
-}
-
 fn finish(condition: &str, target: &str, tally: &Tally, times: &mut [f64], with_paper: bool) -> ConditionResult {
     let trials: usize = tally.trials.iter().sum();
     let found: usize = tally.found.iter().sum();
@@ -365,7 +356,7 @@ fn finish(condition: &str, target: &str, tally: &Tally, times: &mut [f64], with_
         success_rate: rate(found, trials),
         false_positives: tally.false_positives,
         false_positive_rate: rate(tally.false_positives, trials),
-        median_ms: median(times),
+        median_ms: median_in_place(times).unwrap_or(f64::NAN),
         position_rmse_mm: rms(tally.sq, tally.localized),
         centroid_rmse_mm: rms(tally.sq_centroid, tally.localized),
         median_lookup_rmse_mm: rms(tally.sq_median, tally.median_count),
@@ -494,7 +485,7 @@ pub fn evaluate_with_progress(
         trials,
         success_rate: if trials == 0 { 0.0 } else { found as f64 / trials as f64 },
         false_positives: marks.iter().map(|r| r.false_positives).sum(),
-        median_ms: median(&mut medians),
+        median_ms: median_in_place(&mut medians).unwrap_or(f64::NAN),
         position_rmse_mm: if localized == 0 { f64::NAN } else { (sq / localized as f64).sqrt() * 1000.0 },
     };
     Ok(LabwareEvaluation { summary, results, trials_per_position: eval.trials_per_position, seed: eval.seed })

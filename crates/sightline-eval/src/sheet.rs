@@ -29,6 +29,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sightline_contract::{FrameWindow, TaskError};
+use sightline_geometry::median_in_place;
 use sightline_scene::{Frame, GtObject};
 use sightline_sim::{CellKind, SimError, render_cell};
 use sightline_tasks::sheet::{Layout, PartState, SheetAnalyzer, SheetConfig, analyze_with, analyze_with_second_look};
@@ -363,14 +364,6 @@ fn mean_sigma(values: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
-fn median(values: &mut [f64]) -> f64 {
-    if values.is_empty() {
-        return f64::NAN;
-    }
-    values.sort_by(f64::total_cmp);
-    values[values.len() / 2]
-}
-
 /// True when `fallen_or_absent` is a right answer for a part whose true state is `truth`: the
 /// ground truth's `seen_top` / `seen_landing_zone` say the depth camera could not tell (module
 /// doc). `false` without those attributes.
@@ -519,8 +512,8 @@ pub fn evaluate_sheet(config: &SheetEvalConfig) -> Result<SheetEvaluation, TaskE
         second_looks,
         table,
         confusion,
-        parts_stage_ms: median(&mut parts_ms),
-        median_stage_ms: median(&mut median_ms),
+        parts_stage_ms: median_in_place(&mut parts_ms).unwrap_or(f64::NAN),
+        median_stage_ms: median_in_place(&mut median_ms).unwrap_or(f64::NAN),
     })
 }
 

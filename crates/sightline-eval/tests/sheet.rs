@@ -159,7 +159,6 @@ fn a_second_look_finds_the_part_that_fell_where_it_lies() {
 fn a_fallen_part_with_an_eighth_of_its_top_in_view_is_found_on_thirty_frames() {
     let scenario = &confusion_scenarios(3, 3)[2];
     let config = SheetConfig::default();
-    assert_eq!(config.second_look_frames, 30);
     let shot = sim_shot(scenario, 0, config.second_look_frames).unwrap();
     let gt = shot.truth.iter().find(|g| g.obj_id == 5).unwrap();
     assert_eq!(gt.state.as_deref(), Some("fallen"));

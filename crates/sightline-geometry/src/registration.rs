@@ -221,7 +221,7 @@ impl DepthRegistration {
         Ok(self.color_camera.unproject(pixel, z as f64))
     }
 
-    /// Median z (color camera frame) of valid samples around `pixel`.
+    /// Median z (color camera frame) of the valid samples around `pixel` ([`crate::median_in_place`]).
     pub fn median_z(&self, pixel: &Pixel, radius: u32) -> Result<f32, NoDepth> {
         if !self.color_camera.contains(pixel) {
             return Err(NoDepth { pixel: *pixel, reason: NoDepthReason::OutsideColorImage });
@@ -244,13 +244,8 @@ impl DepthRegistration {
                 }
             }
         }
-        if count == 0 {
-            return Err(NoDepth { pixel: *pixel, reason: self.why_empty(pixel) });
-        }
-        let valid = &mut samples[..count];
-        let mid = count / 2;
-        let (_, median, _) = valid.select_nth_unstable_by(mid, f32::total_cmp);
-        Ok(*median)
+        crate::median_in_place(&mut samples[..count])
+            .ok_or_else(|| NoDepth { pixel: *pixel, reason: self.why_empty(pixel) })
     }
 
     fn why_empty(&self, pixel: &Pixel) -> NoDepthReason {

@@ -92,7 +92,7 @@ async fn a_stateful_application_gets_its_window_and_keeps_its_state() {
         assert!(seen > last_seen, "the state grows with new frames: {reply}");
         last_seen = seen;
     }
-    assert_eq!(last_seen >= 6, true, "six new frames were seen");
+    assert!(last_seen >= 6, "six new frames were seen: {last_seen}");
     let reply = client.ask("9 PLACE 1").await;
     assert!(reply.starts_with("9 ERR UNKNOWN_TARGET") && reply.contains("windowed"), "{reply}");
     server.shutdown().await.expect("clean shutdown");

@@ -8,7 +8,7 @@ use crate::TaskError;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sightline_geometry::cloud::{BackProjector, OrganizedCloud};
-use sightline_geometry::{DepthImage, PinholeCamera, RigidTransform};
+use sightline_geometry::{DepthImage, PinholeCamera, RigidTransform, median_in_place};
 
 /// Largest number of frames [`temporal_median`] and [`temporal_mean`] accept.
 pub const MAX_MEDIAN_FRAMES: usize = 32;
@@ -16,7 +16,7 @@ pub const MAX_MEDIAN_FRAMES: usize = 32;
 /// Per-pixel median of `depths` where every frame is valid, NaN elsewhere. For an even count
 /// the median is the mean of the two middle values. All images must have the same size.
 pub fn temporal_median(depths: &[&DepthImage]) -> Result<DepthImage, TaskError> {
-    temporal_reduce(depths, "temporal median", median_in_place)
+    temporal_reduce(depths, "temporal median", |values| median_in_place(values).unwrap_or(f32::NAN))
 }
 
 /// Per-pixel mean of `depths` where every frame is valid, NaN elsewhere (the pixels of
@@ -73,21 +73,6 @@ fn temporal_reduce(
         }
     });
     DepthImage::new(w, h, out).map_err(TaskError::from)
-}
-
-/// Median of a short slice (sorted in place); a 3-element network for the common case.
-#[inline]
-fn median_in_place(values: &mut [f32]) -> f32 {
-    match values.len() {
-        3 => {
-            let (a, b, c) = (values[0], values[1], values[2]);
-            a.max(b).min(a.min(b).max(c))
-        }
-        n => {
-            values.sort_unstable_by(f32::total_cmp);
-            if n % 2 == 1 { values[n / 2] } else { 0.5 * (values[n / 2 - 1] + values[n / 2]) }
-        }
-    }
 }
 
 /// Axis-aligned box in the sheet (base) frame, metres.
@@ -216,16 +201,6 @@ mod tests {
         let b = DepthImage::new(1, 3, vec![1.0; 3]).unwrap();
         let err = temporal_median(&[&a, &b]).unwrap_err().to_string();
         assert!(err.contains("frame 1") && err.contains("1x3"), "{err}");
-    }
-
-    #[test]
-    fn median_network_matches_sort() {
-        for v in [[1.0, 2.0, 3.0], [3.0, 1.0, 2.0], [2.0, 3.0, 1.0], [1.0, 1.0, 0.5], [5.0, -1.0, 5.0]] {
-            let mut a = v;
-            let mut s = v.to_vec();
-            s.sort_by(f32::total_cmp);
-            assert_eq!(median_in_place(&mut a), s[1], "{v:?}");
-        }
     }
 
     #[test]

@@ -81,8 +81,7 @@ pub fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
             start.elapsed().as_secs_f64() * 1e3
         })
         .collect();
-    times.sort_by(f64::total_cmp);
-    times[times.len() / 2]
+    sightline_geometry::median_in_place(&mut times).unwrap_or(f64::NAN)
 }
 
 struct PlaneInput {
