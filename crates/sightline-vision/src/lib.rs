@@ -12,18 +12,49 @@
 //! [`homography::estimate_homography`] → [`homography::refine_homography`] →
 //! [`homography::Homography::check_rectangle`], or in one call [`match_planar`].
 //!
+//! # SIMD kernels
+//!
+//! The Hamming scan, the pyramid resize, FAST, steered BRIEF and the grey remap have
+//! hand-written SIMD code, chosen at run time by a [`Kernel`] level (module [`kernel`]):
+//! `scalar`, `popcnt`, `avx2`, `avx512bw` (AVX-512F + BW) and `avx512vpopcntdq` (AVX-512F +
+//! VPOPCNTDQ). Each stage runs its best code at or below the level asked for that the CPU
+//! supports, detected where the code is called; every level gives the same results bit for
+//! bit. [`OrbDetector::with_kernel`], [`matching::match_descriptors_with`],
+//! [`matching::OrientationIndex::with_kernel`] and [`remap::BilinearMap::remap_luma_with`] take a
+//! level; everything else runs [`default_kernel`].
+//!
+//! The environment variable `SIGHTLINE_KERNEL` sets that default, read once (on first use):
+//! `auto` (or unset, or empty) for the best level the CPU supports, or one of the names above
+//! (any case) to cap the level, e.g. `SIGHTLINE_KERNEL=scalar` for the portable code only. A
+//! level the CPU lacks is never executed: the default becomes the highest supported level
+//! below it ([`Kernel::or_below`]; `avx512vpopcntdq` on an AVX2-only CPU runs `avx2`). Any other
+//! value is reported once on standard error and treated as `auto`.
+//!
+//! Unsafe code is confined to the kernel modules (`matching::blocks`, `features::{fast,
+//! describe, pyramid}`, [`remap`]); the rest of the crate denies it. A function whose
+//! soundness needs a CPU feature is an `unsafe fn` with the feature in its `# Safety`
+//! section, called after run-time detection; helpers compiled with `#[target_feature]` and
+//! only called from kernels with the same features are safe functions, which the compiler
+//! refuses to call without `unsafe` from anywhere else.
+//!
 //! [`RansacConfig::seed`]: sightline_geometry::ransac::RansacConfig
+//! [`OrbDetector::with_kernel`]: features::OrbDetector::with_kernel
 
 #![deny(missing_docs)]
+#![deny(unsafe_code)]
+#![deny(unsafe_op_in_unsafe_fn)]
 
 mod error;
 pub mod features;
 pub mod homography;
+pub mod kernel;
 pub mod matching;
 mod planar;
 pub mod preprocess;
+#[allow(unsafe_code)]
 pub mod remap;
 pub mod synthetic;
 
 pub use error::VisionError;
+pub use kernel::{Kernel, available_kernels, default_kernel};
 pub use planar::{PlanarConfig, PlanarMatch, match_planar};

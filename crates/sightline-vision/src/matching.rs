@@ -1,9 +1,11 @@
 //! Brute-force Hamming matching of binary descriptors (OpenCV `BFMatcher(NORM_HAMMING)` with
 //! `knnMatch(k = 2)`), with Lowe's ratio test (Lowe, IJCV 2004, §7.1) and an optional
 //! cross-check (mutual nearest neighbours, OpenCV's `crossCheck`). Queries run in parallel with
-//! rayon. The nearest-two scan is [`blocks`]: eight train descriptors per AVX-512 `vpopcntq`
-//! step where the CPU has it, scalar hardware `popcnt` otherwise (the default x86-64 target has
-//! no `popcnt`; its software fallback took 2.1x as long, BENCH_NOTES.md).
+//! rayon. The nearest-two scan is module `blocks`: eight train descriptors per AVX-512 `vpopcntq`
+//! step where the CPU has it, else AVX-512BW or AVX2 nibble counts, else scalar hardware
+//! `popcnt` (the default x86-64 target has no `popcnt`; its software fallback took 2.1x as
+//! long, BENCH_NOTES.md). Which runs is a [`Kernel`]: [`default_kernel`] unless given
+//! ([`match_descriptors_with`], [`OrientationIndex::with_kernel`]); all give the same matches.
 //!
 //! Against an [`OrientationIndex`] with groups (copies of one feature in several references,
 //! such as text printed at the same place on several marks), the ratio test also compares the
@@ -11,10 +13,12 @@
 //! that passes only so is flagged `shared`. Not in OpenCV: its ratio test has no notion of
 //! copies, and rejects every feature printed on two references.
 
+#[allow(unsafe_code)]
 mod blocks;
 
 use crate::VisionError;
 use crate::features::{Descriptor, KeyPoint};
+use crate::kernel::{Kernel, default_kernel};
 use blocks::DescriptorBlocks;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -70,6 +74,19 @@ pub fn match_descriptors(
     train: &[Descriptor],
     config: &MatchConfig,
 ) -> Result<Vec<Match>, VisionError> {
+    match_descriptors_with(query, train, config, default_kernel())
+}
+
+/// [`match_descriptors`] scanning with `kernel` (or the highest level below it that the CPU
+/// supports, [`Kernel::or_below`]): the same matches for every kernel.
+///
+/// Errors: as [`match_descriptors`].
+pub fn match_descriptors_with(
+    query: &[Descriptor],
+    train: &[Descriptor],
+    config: &MatchConfig,
+    kernel: Kernel,
+) -> Result<Vec<Match>, VisionError> {
     if query.is_empty() {
         return Err(VisionError::EmptyFeatureSet { which: "query" });
     }
@@ -79,14 +96,14 @@ pub fn match_descriptors(
     check_ratio(config)?;
     let reverse: Option<Vec<usize>> = config.cross_check.then(|| {
         let query = DescriptorBlocks::new(query);
-        train.par_iter().map(|t| query.best_two(t).0).collect()
+        train.par_iter().map(|t| query.best_two(t, kernel).0).collect()
     });
     let train = DescriptorBlocks::new(train);
     let matches = query
         .par_iter()
         .enumerate()
         .filter_map(|(qi, q)| {
-            let (ti, best, second) = train.best_two(q);
+            let (ti, best, second) = train.best_two(q, kernel);
             if let Some(rev) = &reverse
                 && rev[ti] != qi
             {
@@ -130,6 +147,8 @@ pub struct OrientationIndex {
     by_bin: Vec<Descriptor>,
     /// With [`OrientationIndex::with_groups`]: the copies of each.
     groups: Option<Groups>,
+    /// The scan kernel ([`OrientationIndex::with_kernel`]).
+    kernel: Kernel,
 }
 
 impl OrientationIndex {
@@ -168,6 +187,7 @@ impl OrientationIndex {
             bins: Vec::new(),
             by_bin: Vec::new(),
             groups: None,
+            kernel: default_kernel(),
         };
         let bins: Vec<usize> = keypoints.iter().map(|k| index.bin_of(k)).collect();
         index.order.sort_by_key(|&i| bins[i]);
@@ -215,6 +235,18 @@ impl OrientationIndex {
         }
         self.groups = Some(Groups { of, members, range });
         Ok(self)
+    }
+
+    /// Scans with `kernel` (or the highest level below it that the CPU supports) instead of
+    /// [`default_kernel`]: the same matches for every kernel.
+    pub fn with_kernel(mut self, kernel: Kernel) -> Self {
+        self.kernel = kernel;
+        self
+    }
+
+    /// The scan kernel asked for.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
     }
 
     fn angle_bin(&self, angle: f32) -> usize {
@@ -274,7 +306,7 @@ impl OrientationIndex {
             if self.bins[b].len() == 0 {
                 continue;
             }
-            let (i, d1, d2) = self.bins[b].best_two(q);
+            let (i, d1, d2) = self.bins[b].best_two(q, self.kernel);
             if d1 < best {
                 second = best.min(d2);
                 best = d1;
@@ -311,7 +343,7 @@ impl OrientationIndex {
     fn nearest_of_other_group(&self, q: &Descriptor, k: &KeyPoint, nearest: usize) -> u32 {
         let Some(groups) = &self.groups else { return u32::MAX };
         let group = groups.of[nearest];
-        self.bins_near(k).map(|b| self.bins[b].nearest_outside(q, group)).min().unwrap_or(u32::MAX)
+        self.bins_near(k).map(|b| self.bins[b].nearest_outside(q, group, self.kernel)).min().unwrap_or(u32::MAX)
     }
 
     /// The grouped ratio test for query `query` (descriptor `q` at keypoint `k`) whose plain
@@ -623,6 +655,48 @@ mod tests {
             }
         }
         assert!(shared > 20 && plain > 200, "{shared} shared, {plain} plain matches: the test must see both");
+    }
+
+    /// Brute-force (with cross-check) and orientation-index matching (with groups) give the
+    /// same matches with every kernel this CPU supports as with the scalar one.
+    #[test]
+    fn every_kernel_gives_the_scalar_matches() {
+        let mut train: Vec<Descriptor> = (0..300).map(desc).collect();
+        let copies: Vec<Descriptor> = (0..50).map(|k| train[3 * k]).collect();
+        train.extend(copies);
+        let groups: Vec<u32> = (0..350).map(|i| if i < 300 { i } else { 3 * (i - 300) } as u32).collect();
+        let keypoints: Vec<KeyPoint> = (0..350)
+            .map(|i| KeyPoint {
+                x: 0.0,
+                y: 0.0,
+                angle: (i % 300) as f32 * 0.37 % 6.2 - 3.1,
+                response: 1.0,
+                level: (i % 2) as u8,
+                size: 31.0,
+            })
+            .collect();
+        let query = perturbed_copies(&train, 3, 10, 7);
+        let query_keypoints: Vec<KeyPoint> = (0..100).map(|k| keypoints[3 * k]).collect();
+        let bound = KeypointBound { max_rotation_rad: 30f32.to_radians(), same_level: true };
+        let index = OrientationIndex::new(&train, &keypoints, bound).unwrap().with_groups(groups).unwrap();
+        let (brute_config, config) =
+            (MatchConfig { cross_check: true, ..MatchConfig::default() }, MatchConfig::default());
+        let brute = match_descriptors_with(&query, &train, &brute_config, Kernel::Scalar).unwrap();
+        let by_orientation =
+            match_by_orientation(&query, &query_keypoints, &index.clone().with_kernel(Kernel::Scalar), &config)
+                .unwrap();
+        assert!(brute.len() >= 40 && by_orientation.iter().any(|m| m.shared), "the test must see matches");
+        assert_eq!(match_descriptors(&query, &train, &brute_config).unwrap(), brute);
+        for kernel in crate::kernel::available_kernels() {
+            assert_eq!(match_descriptors_with(&query, &train, &brute_config, kernel).unwrap(), brute, "{kernel}");
+            let index = index.clone().with_kernel(kernel);
+            assert_eq!(index.kernel(), kernel);
+            assert_eq!(
+                match_by_orientation(&query, &query_keypoints, &index, &config).unwrap(),
+                by_orientation,
+                "{kernel}"
+            );
+        }
     }
 
     #[test]

@@ -8,12 +8,14 @@
 //! the `image` crate computes it (`(2126 R + 7152 G + 722 B) / 10000`), so that
 //! [`BilinearMap::remap_luma`] equals converting [`BilinearMap::remap_rgb`] byte for byte.
 //!
-//! With AVX2, the grey kernel takes eight output pixels at a time: four gathers fetch the
+//! With AVX2 ([`Kernel::Avx2`] and above, on a CPU that has it, checked at run time), the grey
+//! kernel takes eight output pixels at a time: four gathers fetch the
 //! 2×2 neighbourhoods, the horizontal blends are one `vpmaddwd` per channel, and the luma's
 //! division by 10 000 is an `f32` division, exact here (module tests). Hand-written because
 //! the scalar loop does not vectorize (each pixel reads from its own source place) and no
 //! crate offers a fixed-table remap.
 
+use crate::kernel::{Kernel, default_kernel};
 use image::{GrayImage, RgbImage};
 
 /// A source point per output pixel (the default: an empty map), for [`BilinearMap::remap_rgb`] and
@@ -80,18 +82,23 @@ impl BilinearMap {
     }
 
     /// The resampled image in grey, equal to converting [`BilinearMap::remap_rgb`]'s; all black
-    /// when `image` is not of the source size.
+    /// when `image` is not of the source size. With [`default_kernel`]'s code.
     pub fn remap_luma(&self, image: &RgbImage) -> GrayImage {
+        self.remap_luma_with(image, default_kernel())
+    }
+
+    /// [`BilinearMap::remap_luma`] with `kernel`'s code: AVX2 for [`Kernel::Avx2`] and above
+    /// on a CPU with AVX2, scalar otherwise. The same image for every kernel.
+    pub fn remap_luma_with(&self, image: &RgbImage, kernel: Kernel) -> GrayImage {
         let mut out = GrayImage::new(self.width, self.height);
         if self.fits(image) {
             #[cfg(target_arch = "x86_64")]
-            {
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: the CPU supports AVX2, checked on the line above.
-                    unsafe { self.remap_luma_avx2(image.as_raw(), &mut out) };
-                    return out;
-                }
+            if kernel >= Kernel::Avx2 && std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: AVX2 detected on the line above, all that `remap_luma_avx2` asks for.
+                unsafe { self.remap_luma_avx2(image.as_raw(), &mut out) };
+                return out;
             }
+            let _ = kernel;
             self.remap_luma_scalar(image.as_raw(), &mut out, 0);
         }
         out
@@ -111,9 +118,13 @@ impl BilinearMap {
     /// [`BilinearMap::remap_luma`] with AVX2, eight pixels at a time (module doc). Blocks whose
     /// last gather could read past the image's end, and the last `len % 8` pixels, go through
     /// the scalar loop.
+    ///
+    /// # Safety
+    ///
+    /// The CPU must support AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn remap_luma_avx2(&self, src: &[u8], out: &mut [u8]) {
+    unsafe fn remap_luma_avx2(&self, src: &[u8], out: &mut [u8]) {
         use std::arch::x86_64::{
             __m128i, __m256i, _mm_storel_epi64, _mm256_add_epi32, _mm256_and_si256, _mm256_andnot_si256,
             _mm256_castsi256_si128, _mm256_cmpeq_epi32, _mm256_cmpgt_epi32, _mm256_cvtepi32_ps, _mm256_cvtepu16_epi32,
@@ -262,6 +273,9 @@ mod tests {
             let mut scalar = GrayImage::new(w, h);
             map.remap_luma_scalar(image.as_raw(), &mut scalar, 0);
             assert_eq!(scalar, expected);
+            for kernel in crate::kernel::available_kernels() {
+                assert_eq!(map.remap_luma_with(&image, kernel), expected, "{kernel}: {w}x{h} from {sw}x{sh}");
+            }
         }
     }
 
@@ -275,7 +289,10 @@ mod tests {
         });
         let image = noise(sw, sh, 3);
         assert_eq!(map.index[5], (sh - 2) * sw + sw - 2);
-        assert_eq!(map.remap_luma(&image), image::imageops::grayscale(&map.remap_rgb(&image)));
+        let expected = image::imageops::grayscale(&map.remap_rgb(&image));
+        for kernel in crate::kernel::available_kernels() {
+            assert_eq!(map.remap_luma_with(&image, kernel), expected, "{kernel}");
+        }
     }
 
     #[test]

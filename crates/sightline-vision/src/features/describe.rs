@@ -13,10 +13,14 @@
 //!
 //! Speed (all bit-exact with the straightforward loops): the moments are summed per disc
 //! column in 16-bit lanes (exact, see [`ic_angle`]) and the Harris sums in `i32`, over
-//! fixed-width rows with precomputed disc masks, so they vectorise; with AVX2,
-//! [`steered_brief_avx2`] rotates 8 pattern pairs at a time in registers, fetches the 512
-//! pixels without bounds checks and compares 32 pairs per instruction.
+//! fixed-width rows with precomputed disc masks, so they vectorise; with AVX2 ([`Kernel::Avx2`]
+//! and above, on a CPU that has it), [`steered_brief_avx2`] rotates 8 pattern pairs at a time
+//! in registers, fetches the 512 pixels without bounds checks and compares 32 pairs per
+//! instruction. [`describe_level`] runs them over a level's chosen keypoints.
 
+use super::pyramid::{self, PATCH, PATCH_RADIUS, PATCH_STRIDE, blur_patch};
+use super::{Candidate, Descriptor, KeyPoint, Level};
+use crate::kernel::Kernel;
 use std::sync::OnceLock;
 
 /// Radius of the orientation disc (OpenCV `HALF_PATCH_SIZE`).
@@ -225,11 +229,20 @@ fn rotated_offsets(xs: &[f32; 256], ys: &[f32; 256], cos: f32, sin: f32, w: i32)
     out
 }
 
+/// `(sin, cos)` of the angle BRIEF is steered by: `angle`'s, or angle 0's for a NaN or infinite
+/// `angle`, which gives no rotation to steer by (as [`ic_angle`] gives 0 for a patch whose
+/// centroid is its centre). [`ic_angle`] itself always gives a finite angle.
+#[inline(always)]
+fn steering(angle: f32) -> (f32, f32) {
+    if angle.is_finite() { angle.sin_cos() } else { (0.0, 1.0) }
+}
+
 /// Steered BRIEF descriptor at `(x, y)` of the blurred level (needs 19 px of margin).
-/// Bit `i` (word `i / 64`, bit `i % 64`) is set when pair `i`'s first point is darker.
+/// Bit `i` (word `i / 64`, bit `i % 64`) is set when pair `i`'s first point is darker. A NaN
+/// or infinite `angle` is described unrotated ([`steering`]).
 #[inline(always)]
 pub(crate) fn steered_brief(blurred: &[u8], width: usize, x: usize, y: usize, angle: f32) -> [u64; 4] {
-    let (sin, cos) = angle.sin_cos();
+    let (sin, cos) = steering(angle);
     let soa = pattern_soa();
     let w = width as i32;
     let off_a = rotated_offsets(&soa.ax, &soa.ay, cos, sin, w);
@@ -258,26 +271,45 @@ const PATTERN_REACH: usize = 18;
 /// scalar loads into two 256-byte rows, and each 32 comparisons one `vpmaxub`/`vpcmpeqb` and a
 /// `vpmovmskb`. Scalar loads rather than gathers: on the AMD Zen 3 of the ninth session 2.62 ms
 /// against 3.21 ms for 8000 keypoints, the same descriptors (on the Xeon before it, scalar
-/// loads were within the noise of the gathers).
+/// loads were within the noise of the gathers). A NaN or infinite `angle` is described
+/// unrotated, as by [`steered_brief`].
+///
+/// # Safety
+///
+/// The CPU must support AVX2. (Nothing else: the pixel reads are bounds-checked up front,
+/// whatever the angle; see the comments in the body.)
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-pub(crate) fn steered_brief_avx2(blurred: &[u8], width: usize, x: usize, y: usize, angle: f32) -> [u64; 4] {
+pub(crate) unsafe fn steered_brief_avx2(blurred: &[u8], width: usize, x: usize, y: usize, angle: f32) -> [u64; 4] {
     use std::arch::x86_64::{
         __m256, __m256i, _MM_FROUND_NO_EXC, _MM_FROUND_TO_ZERO, _mm256_add_epi32, _mm256_add_ps, _mm256_and_ps,
-        _mm256_cmpeq_epi8, _mm256_cvttps_epi32, _mm256_loadu_ps, _mm256_loadu_si256, _mm256_max_epu8,
-        _mm256_movemask_epi8, _mm256_mul_ps, _mm256_mullo_epi32, _mm256_or_ps, _mm256_round_ps, _mm256_set1_epi32,
-        _mm256_set1_ps, _mm256_storeu_si256, _mm256_sub_ps,
+        _mm256_cmpeq_epi8, _mm256_cvttps_epi32, _mm256_loadu_ps, _mm256_loadu_si256, _mm256_max_epi32, _mm256_max_epu8,
+        _mm256_min_epi32, _mm256_movemask_epi8, _mm256_mul_ps, _mm256_mullo_epi32, _mm256_or_ps, _mm256_round_ps,
+        _mm256_set1_epi32, _mm256_set1_ps, _mm256_storeu_si256, _mm256_sub_ps,
     };
-    let (sin, cos) = angle.sin_cos();
+    // Non-finite angles are steered by 0, so `sin` and `cos` are finite and in [−1, 1].
+    let (sin, cos) = steering(angle);
     let soa = pattern_soa();
     let center = y * width + x;
     let reach = PATTERN_REACH * width + PATTERN_REACH;
-    // Every sample is within `reach` of the centre.
+    // Every sample is within `reach` of the centre (each rounded coordinate is clamped to
+    // ±PATTERN_REACH below).
     assert!(center >= reach && center + reach < blurred.len(), "BRIEF samples outside the image");
+    // The indices are computed in i32 lanes: an image of 2³¹ bytes or more goes scalar (the
+    // same descriptor). Below that, `center`, `reach` and every index fit in an i32.
+    if i32::try_from(blurred.len()).is_err() {
+        return steered_brief(blurred, width, x, y, angle);
+    }
     let (cos_v, sin_v) = (_mm256_set1_ps(cos), _mm256_set1_ps(sin));
     let (half, sign) = (_mm256_set1_ps(0.5), _mm256_set1_ps(-0.0));
     let (w, center_v) = (_mm256_set1_epi32(width as i32), _mm256_set1_epi32(center as i32));
-    // `center + round(R·(x, y))` as a linear index, rounded exactly as `rotated_offsets`.
+    let limit = PATTERN_REACH as i32;
+    let (low, high) = (_mm256_set1_epi32(-limit), _mm256_set1_epi32(limit));
+    // `center + round(R·(x, y))` as a linear index, rounded exactly as `rotated_offsets`. Each
+    // rounded coordinate is then clamped to ±PATTERN_REACH, which changes none: with
+    // |sin|, |cos| ≤ 1 and sin² + cos² = 1, |R·(x, y)| ≤ 13·√2 < 18.5 (so the descriptor is
+    // `steered_brief`'s), and the clamp keeps every index within `reach` of `center` whatever
+    // the floating-point values (a NaN converts to i32::MIN, clamped to −18).
     let offsets = |xs: &[f32], ys: &[f32]| -> __m256i {
         // SAFETY: `xs` and `ys` hold 8 floats each (chunks of 8 below); unaligned loads.
         let (px, py) = unsafe { (_mm256_loadu_ps(xs.as_ptr()), _mm256_loadu_ps(ys.as_ptr())) };
@@ -285,7 +317,8 @@ pub(crate) fn steered_brief_avx2(blurred: &[u8], width: usize, x: usize, y: usiz
         let fy = _mm256_add_ps(_mm256_mul_ps(px, sin_v), _mm256_mul_ps(py, cos_v));
         let round = |v: __m256| {
             let shifted = _mm256_add_ps(v, _mm256_or_ps(_mm256_and_ps(v, sign), half));
-            _mm256_cvttps_epi32(_mm256_round_ps::<{ _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC }>(shifted))
+            let rounded = _mm256_cvttps_epi32(_mm256_round_ps::<{ _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC }>(shifted));
+            _mm256_min_epi32(_mm256_max_epi32(rounded, low), high)
         };
         _mm256_add_epi32(_mm256_add_epi32(_mm256_mullo_epi32(round(fy), w), round(fx)), center_v)
     };
@@ -306,9 +339,10 @@ pub(crate) fn steered_brief_avx2(blurred: &[u8], width: usize, x: usize, y: usiz
     }
     let (mut first, mut second) = ([0u8; 256], [0u8; 256]);
     for ((a, b), (&ia, &ib)) in first.iter_mut().zip(second.iter_mut()).zip(index_a.iter().zip(&index_b)) {
-        // SAFETY: every index is within `reach` of `center` (|rotated point| ≤ 13·√2 < 18.5,
-        // so each rounded coordinate is within 18 px), and the assertion above keeps
-        // `center ± reach` inside `blurred`.
+        // SAFETY: every index is `center + dy·width + dx` with |dx|, |dy| ≤ PATTERN_REACH (the
+        // clamp in `offsets`), so within `reach` of `center`; no i32 lane overflows, as every
+        // partial sum is at most `center + reach < blurred.len() < 2³¹` in magnitude. The
+        // assertion above keeps `center ± reach` inside `blurred`.
         unsafe { (*a, *b) = (*blurred.get_unchecked(ia as usize), *blurred.get_unchecked(ib as usize)) };
     }
     // Bits `32h..32h + 32`: first < second, i.e. not max(first, second) == first.
@@ -323,6 +357,75 @@ pub(crate) fn steered_brief_avx2(blurred: &[u8], width: usize, x: usize, y: usiz
         u64::from(!(_mm256_movemask_epi8(_mm256_cmpeq_epi8(_mm256_max_epu8(a, b), a)) as u32))
     };
     std::array::from_fn(|word| bits(2 * word) | bits(2 * word + 1) << 32)
+}
+
+/// Orientation and steered BRIEF of the chosen keypoints, each from its own blurred patch:
+/// BRIEF by [`steered_brief_avx2`] for `kernel` ≥ [`Kernel::Avx2`] on a CPU with AVX2, by
+/// [`steered_brief`] otherwise (the same descriptors).
+pub(super) fn describe_level(
+    level: &Level<'_>,
+    chosen: &[Candidate],
+    out: &mut Vec<(KeyPoint, Descriptor)>,
+    kernel: Kernel,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if kernel >= Kernel::Avx2 && std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 detected on the line above, all that `describe_level_avx2` asks for.
+        unsafe { describe_level_avx2(level, chosen, out) };
+        return;
+    }
+    let _ = kernel;
+    describe_level_with(level, chosen, out, steered_brief);
+}
+
+/// [`describe_level_with`] compiled with AVX2, BRIEF by [`steered_brief_avx2`].
+///
+/// # Safety
+///
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn describe_level_avx2(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) {
+    // SAFETY: the caller guarantees AVX2 (this function's `# Safety`), all that
+    // `steered_brief_avx2` asks for; the closure inherits this function's AVX2, so that the
+    // kernel is inlined into the loop.
+    describe_level_with(level, chosen, out, |img, w, x, y, angle| unsafe { steered_brief_avx2(img, w, x, y, angle) });
+}
+
+#[inline(always)]
+fn describe_level_with(
+    level: &Level<'_>,
+    chosen: &[Candidate],
+    out: &mut Vec<(KeyPoint, Descriptor)>,
+    brief: impl Fn(&[u8], usize, usize, usize, f32) -> Descriptor,
+) {
+    let (w, h) = (level.width, level.height);
+    let size = 2.0 * HALF_PATCH as f32 + 1.0;
+    let mut patch = [0u8; PATCH * PATCH_STRIDE];
+    // Blurring each keypoint's patch costs about as much per pixel as blurring the level, so
+    // dense levels (small images, many keypoints) blur the level once instead: same values.
+    let whole = (chosen.len() * PATCH * PATCH > w * h).then(|| pyramid::gaussian_blur(level.data, w, h));
+    out.reserve(chosen.len());
+    for c in chosen {
+        let (x, y) = (c.x as usize, c.y as usize);
+        let angle = ic_angle(level.data, w, x, y);
+        let desc = match &whole {
+            Some(blurred) => brief(blurred, w, x, y, angle),
+            None => {
+                blur_patch(level.data, w, h, x, y, &mut patch);
+                brief(&patch, PATCH_STRIDE, PATCH_RADIUS, PATCH_RADIUS, angle)
+            }
+        };
+        let kp = KeyPoint {
+            x: (c.x as f32 + 0.5) * level.scale_x - 0.5,
+            y: (c.y as f32 + 0.5) * level.scale_y - 0.5,
+            angle,
+            response: c.score,
+            level: level.index,
+            size: size * level.scale_x,
+        };
+        out.push((kp, desc));
+    }
 }
 
 #[cfg(test)]
@@ -373,6 +476,33 @@ mod tests {
             let (x, y) = (w - 20, h - 20);
             // SAFETY: as above.
             assert_eq!(steered_brief(&wide, w, x, y, angle), unsafe { steered_brief_avx2(&wide, w, x, y, angle) });
+        }
+    }
+
+    /// A NaN or infinite angle is described unrotated by both kernels, on the smallest image
+    /// that holds the pattern (any read past the samples of angle 0 would be out of bounds or,
+    /// for the AVX2 kernel, undefined behaviour); huge finite angles agree too.
+    #[test]
+    fn a_non_finite_angle_is_described_unrotated() {
+        let side = 2 * PATTERN_REACH + 1;
+        let img: Vec<u8> = (0..side * side).map(|i| (i * 97 % 251) as u8).collect();
+        let r = PATTERN_REACH;
+        let unrotated = steered_brief(&img, side, r, r, 0.0);
+        assert_ne!(unrotated, [0; 4]);
+        for angle in [f32::NAN, -f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            assert_eq!(steered_brief(&img, side, r, r, angle), unrotated, "{angle}");
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            for angle in [f32::NAN, -f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 0.0] {
+                // SAFETY: AVX2 detected just above.
+                assert_eq!(unsafe { steered_brief_avx2(&img, side, r, r, angle) }, unrotated, "{angle}");
+            }
+            for angle in [1e30f32, -3.4e38, f32::MAX, 16_777_217.0] {
+                // SAFETY: as above.
+                let avx2 = unsafe { steered_brief_avx2(&img, side, r, r, angle) };
+                assert_eq!(avx2, steered_brief(&img, side, r, r, angle), "{angle}");
+            }
         }
     }
 

@@ -10,13 +10,16 @@
 //! at a time. A branch-free pretest is an exact necessary condition: any arc of 9 contains 4
 //! consecutive of the 8 even-numbered circle points, so those 4 must all pass. Chunks where a
 //! pixel passes get the exact test and score for all 32 pixels at once, as arc minima by
-//! doubling (arcs of 2, 4, 8, then 9), written into the score map. With AVX2 (chosen at run
-//! time) the chunk kernel is explicit intrinsics on the circle values in registers
-//! ([`chunk_avx2`]); [`chunk_generic`] is the portable version. Non-maximum suppression then
+//! doubling (arcs of 2, 4, 8, then 9), written into the score map. With AVX2 (for
+//! [`Kernel::Avx2`] and above, when the CPU has it, checked at run time) the chunk kernel is
+//! explicit intrinsics on the circle values in registers ([`chunk_avx2`]); [`chunk_generic`]
+//! is the portable version. Non-maximum suppression then
 //! runs on the score map, also 32 pixels at a time, one row behind the scoring, so that only
 //! the survivors are ever listed. The scalar
 //! [`full_test`] handles rectangles narrower than a chunk and is the reference the unit tests
 //! check against.
+
+use crate::kernel::Kernel;
 
 /// The circle, in OpenCV's order, as `(dx, dy)`.
 const CIRCLE: [(isize, isize); 16] = [
@@ -187,31 +190,46 @@ fn best_arc_min(d: &[[u8; LANES]; 16]) -> [u8; LANES] {
 /// has been found yet) and corners surviving 3x3 non-maximum suppression against that map are
 /// appended to `out`. Calling again on another rectangle suppresses against earlier corners
 /// too; corners an earlier call found inside `rect` must be corners at `t` as well (earlier
-/// calls at thresholds ≥ `t`), as they are reported again if they survive.
-pub(crate) fn detect(img: &[u8], width: usize, rect: PixelRect, t: u8, scores: &mut [u8], out: &mut Vec<Corner>) {
+/// calls at thresholds ≥ `t`), as they are reported again if they survive. AVX2 code for
+/// `kernel` ≥ [`Kernel::Avx2`] on a CPU with AVX2, the portable code otherwise: the same corners.
+pub(crate) fn detect(
+    img: &[u8],
+    width: usize,
+    rect: PixelRect,
+    t: u8,
+    scores: &mut [u8],
+    out: &mut Vec<Corner>,
+    kernel: Kernel,
+) {
     if rect.x1 <= rect.x0 || rect.y1 <= rect.y0 {
         return;
     }
     let first = out.len();
     #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2, checked on the line above, which is the only
-            // requirement `#[target_feature(enable = "avx2")]` puts on the caller.
-            unsafe { scan_avx2(img, width, rect, t, scores, out) };
-        } else {
-            scan(img, width, rect, t, scores, out, chunk_generic, maxima_generic);
-        }
-    }
+    let avx2 = kernel >= Kernel::Avx2 && std::arch::is_x86_feature_detected!("avx2");
     #[cfg(not(target_arch = "x86_64"))]
-    scan(img, width, rect, t, scores, out, chunk_generic, maxima_generic);
+    let avx2 = {
+        let _ = kernel;
+        false
+    };
+    match avx2 {
+        // SAFETY: `avx2` is true only when `is_x86_feature_detected!` found AVX2, all that
+        // `scan_avx2` asks for.
+        #[cfg(target_arch = "x86_64")]
+        true => unsafe { scan_avx2(img, width, rect, t, scores, out) },
+        _ => scan(img, width, rect, t, scores, out, chunk_generic, maxima_generic),
+    }
     debug_assert!(out[first..].windows(2).all(|p| (p[0].y, p[0].x) < (p[1].y, p[1].x)));
 }
 
 /// [`scan`] with the AVX2 kernels [`chunk_avx2`] and [`maxima_avx2`].
+///
+/// # Safety
+///
+/// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn scan_avx2(img: &[u8], width: usize, rect: PixelRect, t: u8, scores: &mut [u8], out: &mut Vec<Corner>) {
+unsafe fn scan_avx2(img: &[u8], width: usize, rect: PixelRect, t: u8, scores: &mut [u8], out: &mut Vec<Corner>) {
     // The closures inherit AVX2 from this function, so they may call AVX2 code safely.
     scan(img, width, rect, t, scores, out, |c, ring, t| chunk_avx2(c, ring, t), |u, m, d| maxima_avx2(u, m, d));
 }
@@ -477,6 +495,7 @@ fn suppress_row(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kernel::{available_kernels, default_kernel};
 
     fn brute_force_is_corner(img: &[u8], w: usize, x: usize, y: usize, t: u8) -> bool {
         let c = i16::from(img[y * w + x]);
@@ -526,7 +545,7 @@ mod tests {
             // The chunked detector finds exactly these corners (then suppresses).
             let mut scores = vec![0u8; w * h];
             let mut out = Vec::new();
-            detect(&img, w, rect, t, &mut scores, &mut out);
+            detect(&img, w, rect, t, &mut scores, &mut out, default_kernel());
             let raw = scores.iter().filter(|&&s| s > 0).count();
             assert_eq!(raw, n, "t={t}");
             assert!(!out.is_empty() && out.len() <= n);
@@ -534,7 +553,7 @@ mod tests {
             for (x0, x1) in [(10usize, 30usize), (5, 80)] {
                 let rect = PixelRect { x0, y0: 5, x1, y1: 40 };
                 let mut scores = vec![0u8; w * h];
-                detect(&img, w, rect, t, &mut scores, &mut Vec::new());
+                detect(&img, w, rect, t, &mut scores, &mut Vec::new(), default_kernel());
                 let expect = (5..40)
                     .flat_map(|y| (x0..x1).map(move |x| (x, y)))
                     .filter(|&(x, y)| brute_force_is_corner(&img, w, x, y, t))
@@ -544,8 +563,15 @@ mod tests {
         }
     }
 
+    /// Every kernel this CPU supports, against the portable scan.
     #[test]
     fn simd_and_generic_kernels_agree_and_suppression_matches_brute_force() {
+        for kernel in available_kernels() {
+            kernel_agrees_with_the_generic_scan(kernel);
+        }
+    }
+
+    fn kernel_agrees_with_the_generic_scan(kernel: Kernel) {
         let (w, h) = (131usize, 77usize);
         let img = blocky_image(w, h, 777, [4, 3, 53], 26);
         // A first pass over a wide rectangle (full chunks and a tail), then a lower threshold
@@ -559,11 +585,11 @@ mod tests {
         let mut generic_scores = vec![0u8; w * h];
         for (rect, t) in passes {
             let mut fast_out = Vec::new();
-            detect(&img, w, rect, t, &mut fast_scores, &mut fast_out);
+            detect(&img, w, rect, t, &mut fast_scores, &mut fast_out, kernel);
             let mut generic_out = Vec::new();
             scan(&img, w, rect, t, &mut generic_scores, &mut generic_out, chunk_generic, maxima_generic);
-            assert_eq!(fast_out, generic_out, "t={t}");
-            assert_eq!(fast_scores, generic_scores, "t={t}");
+            assert_eq!(fast_out, generic_out, "{kernel}, t={t}");
+            assert_eq!(fast_scores, generic_scores, "{kernel}, t={t}");
             assert!(!fast_out.is_empty());
             let at = |x: usize, y: usize| fast_scores[y * w + x];
             let expect: Vec<Corner> = (rect.y0..rect.y1)
@@ -576,7 +602,7 @@ mod tests {
                 })
                 .map(|(x, y)| Corner { x: x as u32, y: y as u32, score: at(x, y) })
                 .collect();
-            assert_eq!(fast_out, expect, "t={t}");
+            assert_eq!(fast_out, expect, "{kernel}, t={t}");
         }
     }
 

@@ -15,24 +15,30 @@
 //!    regions such as marks at the ends of a workbench;
 //! 4. intensity-centroid orientation and steered BRIEF (module `describe`).
 //!
+//! The resize, FAST and BRIEF have AVX2 code beside the portable one, run for
+//! [`Kernel::Avx2`] and above on a CPU with AVX2 ([`OrbDetector::with_kernel`], else
+//! [`default_kernel`]); both give the same features bit for bit.
+//!
 //! Departures from OpenCV, on purpose: keypoints keep 19 px from each level's border (OpenCV:
 //! 31), the least that keeps the rotated pattern and the orientation disc inside; the BRIEF
 //! pattern is a seeded Gaussian one, not the learned table (see module `describe`); coordinates map
 //! to full resolution with pixel centres at integers, `x₀ = (x_k + 0.5)·W/W_k − 0.5` (OpenCV
 //! multiplies by the nominal scale, a ≤ 0.5·(s^k − 1) px shift at coarse levels).
 
+#[allow(unsafe_code)]
 mod describe;
+#[allow(unsafe_code)]
 mod fast;
+#[allow(unsafe_code)]
 mod pyramid;
 
 use crate::VisionError;
+use crate::kernel::{Kernel, default_kernel};
 use crate::preprocess::ensure_not_empty;
-#[cfg(target_arch = "x86_64")]
-use describe::steered_brief_avx2;
-use describe::{HALF_PATCH, harris_response, ic_angle, steered_brief};
+use describe::{describe_level, harris_response};
 use fast::{Corner, PixelRect};
 use image::GrayImage;
-use pyramid::{PATCH, PATCH_RADIUS, PATCH_STRIDE, ResizeScratch, blur_patch};
+use pyramid::ResizeScratch;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -285,8 +291,8 @@ struct LevelScratch {
     out: Vec<(KeyPoint, Descriptor)>,
 }
 
-/// Detects and describes keypoints on one level into `scratch.out`.
-fn process_level(level: &Level<'_>, quota: usize, config: &OrbConfig, scratch: &mut LevelScratch) {
+/// Detects and describes keypoints on one level into `scratch.out`, with `kernel`'s code.
+fn process_level(level: &Level<'_>, quota: usize, config: &OrbConfig, kernel: Kernel, scratch: &mut LevelScratch) {
     let (w, h) = (level.width, level.height);
     scratch.out.clear();
     let interior = PixelRect { x0: EDGE, y0: EDGE, x1: w - EDGE, y1: h - EDGE };
@@ -295,7 +301,7 @@ fn process_level(level: &Level<'_>, quota: usize, config: &OrbConfig, scratch: &
     scores.resize(w * h, 0);
     let corners = &mut scratch.corners;
     corners.clear();
-    fast::detect(level.data, w, interior, config.fast_threshold, scores, corners);
+    fast::detect(level.data, w, interior, config.fast_threshold, scores, corners, kernel);
     let grid = Grid::new(interior, quota, config.features_per_cell);
     if config.min_fast_threshold > 0 && config.min_fast_threshold < config.fast_threshold {
         let mut filled = vec![false; grid.cells()];
@@ -303,7 +309,7 @@ fn process_level(level: &Level<'_>, quota: usize, config: &OrbConfig, scratch: &
             filled[grid.cell_of(c.x, c.y) as usize] = true;
         }
         for (cell, _) in filled.iter().enumerate().filter(|(_, f)| !**f) {
-            fast::detect(level.data, w, grid.cell_rect(cell), config.min_fast_threshold, scores, corners);
+            fast::detect(level.data, w, grid.cell_rect(cell), config.min_fast_threshold, scores, corners, kernel);
         }
     }
     let candidates: Vec<Candidate> = corners
@@ -317,65 +323,7 @@ fn process_level(level: &Level<'_>, quota: usize, config: &OrbConfig, scratch: &
     let mut chosen = distribute(candidates, grid.cells(), quota);
     // Raster order, so that neighbouring keypoints' patches share cache lines.
     chosen.sort_unstable_by_key(|c| (c.y, c.x));
-    describe_level(level, &chosen, &mut scratch.out);
-}
-
-/// Orientation and steered BRIEF of the chosen keypoints, each from its own blurred patch.
-fn describe_level(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2, checked on the line above, which is the only
-            // requirement `#[target_feature(enable = "avx2")]` puts on the caller.
-            unsafe { describe_level_avx2(level, chosen, out) };
-            return;
-        }
-    }
-    describe_level_with(level, chosen, out, steered_brief);
-}
-
-/// [`describe_level_with`] compiled with AVX2, BRIEF by [`steered_brief_avx2`].
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn describe_level_avx2(level: &Level<'_>, chosen: &[Candidate], out: &mut Vec<(KeyPoint, Descriptor)>) {
-    // The closure inherits AVX2 from this function, so it may call `steered_brief_avx2` safely.
-    describe_level_with(level, chosen, out, |img, w, x, y, angle| steered_brief_avx2(img, w, x, y, angle));
-}
-
-#[inline(always)]
-fn describe_level_with(
-    level: &Level<'_>,
-    chosen: &[Candidate],
-    out: &mut Vec<(KeyPoint, Descriptor)>,
-    brief: impl Fn(&[u8], usize, usize, usize, f32) -> Descriptor,
-) {
-    let (w, h) = (level.width, level.height);
-    let size = 2.0 * HALF_PATCH as f32 + 1.0;
-    let mut patch = [0u8; PATCH * PATCH_STRIDE];
-    // Blurring each keypoint's patch costs about as much per pixel as blurring the level, so
-    // dense levels (small images, many keypoints) blur the level once instead: same values.
-    let whole = (chosen.len() * PATCH * PATCH > w * h).then(|| pyramid::gaussian_blur(level.data, w, h));
-    out.reserve(chosen.len());
-    for c in chosen {
-        let (x, y) = (c.x as usize, c.y as usize);
-        let angle = ic_angle(level.data, w, x, y);
-        let desc = match &whole {
-            Some(blurred) => brief(blurred, w, x, y, angle),
-            None => {
-                blur_patch(level.data, w, h, x, y, &mut patch);
-                brief(&patch, PATCH_STRIDE, PATCH_RADIUS, PATCH_RADIUS, angle)
-            }
-        };
-        let kp = KeyPoint {
-            x: (c.x as f32 + 0.5) * level.scale_x - 0.5,
-            y: (c.y as f32 + 0.5) * level.scale_y - 0.5,
-            angle,
-            response: c.score,
-            level: level.index,
-            size: size * level.scale_x,
-        };
-        out.push((kp, desc));
-    }
+    describe_level(level, &chosen, &mut scratch.out, kernel);
 }
 
 /// A reusable ORB detector: the same results as [`detect_and_compute`], but the pyramid,
@@ -384,6 +332,8 @@ fn describe_level_with(
 #[derive(Debug)]
 pub struct OrbDetector {
     config: OrbConfig,
+    /// The SIMD level of the pyramid, FAST and BRIEF code ([`OrbDetector::with_kernel`]).
+    kernel: Kernel,
     planes: Vec<Vec<u8>>,
     resize: ResizeScratch,
     levels: Vec<LevelScratch>,
@@ -399,12 +349,31 @@ impl OrbDetector {
     }
 
     fn unchecked(config: OrbConfig) -> Self {
-        Self { config, planes: Vec::new(), resize: ResizeScratch::default(), levels: Vec::new() }
+        Self {
+            config,
+            kernel: default_kernel(),
+            planes: Vec::new(),
+            resize: ResizeScratch::default(),
+            levels: Vec::new(),
+        }
+    }
+
+    /// Runs the pyramid, FAST and BRIEF with `kernel`'s code (or the highest level below it
+    /// that the CPU supports, [`Kernel::or_below`]) instead of [`default_kernel`]'s: the same
+    /// features for every kernel.
+    pub fn with_kernel(mut self, kernel: Kernel) -> Self {
+        self.kernel = kernel;
+        self
     }
 
     /// The configuration.
     pub fn config(&self) -> &OrbConfig {
         &self.config
+    }
+
+    /// The kernel asked for.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
     }
 
     /// [`detect_and_compute`] with this detector's config and buffers.
@@ -417,7 +386,7 @@ impl OrbDetector {
     }
 
     fn run(&mut self, image: &GrayImage) -> Result<Features, VisionError> {
-        let config = &self.config;
+        let (config, kernel) = (&self.config, self.kernel);
         let (width, height) = image.dimensions();
         if width < MIN_IMAGE_SIDE || height < MIN_IMAGE_SIDE {
             return Err(VisionError::ImageTooSmall {
@@ -452,7 +421,7 @@ impl OrbDetector {
             let (lw, lh) = sizes[k];
             let (done, rest) = self.planes.split_at_mut(k - 1);
             let prev: &[u8] = if k == 1 { image.as_raw() } else { &done[k - 2] };
-            pyramid::downscale_into(prev, pw, ph, lw, lh, &mut rest[0], &mut self.resize);
+            pyramid::downscale_into(prev, pw, ph, lw, lh, &mut rest[0], &mut self.resize, kernel);
         }
         let views: Vec<Level<'_>> = sizes
             .iter()
@@ -471,7 +440,7 @@ impl OrbDetector {
             .par_iter()
             .zip(quotas.par_iter())
             .zip(self.levels[..levels].par_iter_mut())
-            .for_each(|((level, &quota), scratch)| process_level(level, quota, config, scratch));
+            .for_each(|((level, &quota), scratch)| process_level(level, quota, config, kernel, scratch));
         let per_level = &self.levels[..levels];
         let total: usize = per_level.iter().map(|l| l.out.len()).sum();
         if total == 0 {

@@ -1,10 +1,12 @@
 //! Image pyramid (bilinear downscaling, OpenCV `resize(INTER_LINEAR)` geometry) and the 7x7,
 //! σ = 2 Gaussian that ORB applies before sampling BRIEF pairs (OpenCV `ORB::detectAndCompute`).
-//! Both in 8-bit fixed point. The resize runs on AVX2 intrinsics when the CPU has them
-//! (horizontal: byte shuffles, 16 pixels per register; vertical: `pmaddwd`, 32 pixels per
-//! step), with scalar loops as the fallback and for row ends; the blur is slice loops the
+//! Both in 8-bit fixed point. The resize runs on AVX2 intrinsics for [`Kernel::Avx2`] and
+//! above when the CPU has them (horizontal: byte shuffles, 16 pixels per register; vertical:
+//! `pmaddwd`, 32 pixels per step), with scalar loops as the fallback and for row ends; the blur is slice loops the
 //! compiler vectorises. The per-keypoint patch blur works on rows padded to 48 columns and
 //! sums 16 outputs at a time, so each pass is whole AVX2 registers with the sums kept in them.
+
+use crate::kernel::Kernel;
 
 /// Source index and weight (of the right/lower neighbour, 0..=256) for each destination pixel
 /// along one axis, with pixel centres at integers: `src = (dst + 0.5) · ratio − 0.5`.
@@ -26,7 +28,7 @@ fn axis_map(src_len: usize, dst_len: usize) -> Vec<(usize, u32)> {
 fn downscale(src: &[u8], src_w: usize, src_h: usize, dst_w: usize, dst_h: usize) -> Vec<u8> {
     let mut data = Vec::new();
     let mut scratch = ResizeScratch::default();
-    downscale_into(src, src_w, src_h, dst_w, dst_h, &mut data, &mut scratch);
+    downscale_into(src, src_w, src_h, dst_w, dst_h, &mut data, &mut scratch, crate::kernel::default_kernel());
     data
 }
 
@@ -89,9 +91,13 @@ fn horizontal_scalar(row: &[u8], xs: &[(usize, u32)], out: &mut [u16]) {
 /// [`horizontal_scalar`] with the plan's groups done by byte shuffles, two groups (16
 /// destination pixels) per AVX2 register: each 128-bit lane shuffles its own group's 16
 /// source bytes.
+///
+/// # Safety
+///
+/// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn horizontal_simd(row: &[u8], xs: &[(usize, u32)], plan: &HorizontalPlan, out: &mut [u16]) {
+unsafe fn horizontal_simd(row: &[u8], xs: &[(usize, u32)], plan: &HorizontalPlan, out: &mut [u16]) {
     use std::arch::x86_64::{
         __m128i, __m256i, _mm_loadu_si128, _mm256_add_epi16, _mm256_loadu_si256, _mm256_mullo_epi16, _mm256_set_m128i,
         _mm256_shuffle_epi8, _mm256_storeu_si256,
@@ -143,9 +149,13 @@ fn vertical_blend(a: &[u16], b: &[u16], wy: u32, out: &mut [u8]) {
 /// [`vertical_blend`] 32 pixels at a time with `pmaddwd`, which multiplies signed 16-bit
 /// lanes: with `a' = a − 32768` (flipping the top bit), `a'·(256 − w) + b'·w` is the wanted
 /// sum minus 32768 · 256 = 2²³, exact in `i32`, so adding 2²³ back gives the same integers.
+///
+/// # Safety
+///
+/// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn vertical_blend_avx2(a: &[u16], b: &[u16], wy: u32, out: &mut [u8]) {
+unsafe fn vertical_blend_avx2(a: &[u16], b: &[u16], wy: u32, out: &mut [u8]) {
     use std::arch::x86_64::{
         __m256i, _mm256_add_epi32, _mm256_loadu_si256, _mm256_madd_epi16, _mm256_packs_epi32, _mm256_packus_epi16,
         _mm256_permute4x64_epi64, _mm256_set1_epi16, _mm256_set1_epi32, _mm256_srli_epi32, _mm256_storeu_si256,
@@ -187,7 +197,9 @@ fn vertical_blend_avx2(a: &[u16], b: &[u16], wy: u32, out: &mut [u8]) {
 /// Bilinear resize of `src` (`src_w × src_h`) into `dst` (resized to `dst_w × dst_h`; all
 /// sides ≥ 2, no upscaling), in 8-bit fixed point with weights in 1/256: horizontal pass per
 /// source row (exact in u16, each source row once), then the vertical blend rounded once —
-/// the same integers as blending vertically first.
+/// the same integers as blending vertically first. AVX2 code for `kernel` ≥ [`Kernel::Avx2`] on a
+/// CPU with AVX2, scalar loops otherwise: the same pixels.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn downscale_into(
     src: &[u8],
     src_w: usize,
@@ -196,13 +208,16 @@ pub(crate) fn downscale_into(
     dst_h: usize,
     dst: &mut Vec<u8>,
     scratch: &mut ResizeScratch,
+    kernel: Kernel,
 ) {
     let xs = axis_map(src_w, dst_w);
     let ys = axis_map(src_h, dst_h);
     dst.clear();
     dst.resize(dst_w * dst_h, 0);
     #[cfg(target_arch = "x86_64")]
-    let simd = std::arch::is_x86_feature_detected!("avx2");
+    let simd = kernel >= Kernel::Avx2 && std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = kernel;
     #[cfg(target_arch = "x86_64")]
     let plan = if simd { HorizontalPlan::new(&xs, src_w) } else { HorizontalPlan::new(&[], src_w) };
     let horizontal = |i: usize, out: &mut Vec<u16>| {
@@ -210,8 +225,8 @@ pub(crate) fn downscale_into(
         let row = &src[i * src_w..(i + 1) * src_w];
         #[cfg(target_arch = "x86_64")]
         if simd {
-            // SAFETY: the CPU supports AVX2, checked when `simd` was set, which is the only
-            // requirement `#[target_feature(enable = "avx2")]` puts on the caller.
+            // SAFETY: `simd` is true only when `is_x86_feature_detected!` found AVX2, all that
+            // `horizontal_simd` asks for.
             unsafe { horizontal_simd(row, &xs, &plan, out) };
             return;
         }
@@ -232,7 +247,7 @@ pub(crate) fn downscale_into(
         let [a, b] = &scratch.rows;
         #[cfg(target_arch = "x86_64")]
         if simd {
-            // SAFETY: as above, AVX2 is available.
+            // SAFETY: as above, AVX2 was detected, all that `vertical_blend_avx2` asks for.
             unsafe { vertical_blend_avx2(a, b, wy, row_out) };
             continue;
         }
@@ -429,6 +444,7 @@ mod tests {
         }
     }
 
+    /// With the default kernel and every kernel this CPU supports.
     #[test]
     fn downscale_is_bit_exact_with_the_reference() {
         for &(sw, sh, dw, dh) in &[
@@ -438,8 +454,14 @@ mod tests {
             (64, 40, 33, 20),
         ] {
             let img = noise(sw, sh, (sw * 31 + dw) as u32);
-            let fast = downscale(&img, sw, sh, dw, dh);
-            assert_eq!(fast, downscale_reference(&img, sw, sh, dw, dh), "{sw}x{sh} -> {dw}x{dh}");
+            let reference = downscale_reference(&img, sw, sh, dw, dh);
+            assert_eq!(downscale(&img, sw, sh, dw, dh), reference, "{sw}x{sh} -> {dw}x{dh}");
+            let mut scratch = ResizeScratch::default();
+            for kernel in crate::kernel::available_kernels() {
+                let mut fast = Vec::new();
+                downscale_into(&img, sw, sh, dw, dh, &mut fast, &mut scratch, kernel);
+                assert_eq!(fast, reference, "{kernel}: {sw}x{sh} -> {dw}x{dh}");
+            }
         }
     }
 }

@@ -182,15 +182,42 @@ fn output_is_pinned_bit_for_bit() {
         ("labware 1488x324", noisy(1488, 324, 23), labware, 0x099f_98c2_5111_a392, 8942),
         ("teach 300x200", textured(300, 200, 24), teach, 0x1acd_d311_0b81_d4d5, 400),
     ];
+    // With the default kernel, and with the scalar and AVX2 code (the pyramid, FAST and BRIEF
+    // have no other; `every_kernel_gives_the_scalar_features` runs each level).
+    let kernels: Vec<Kernel> = [Kernel::Scalar, Kernel::Avx2].into_iter().filter(|k| k.is_supported()).collect();
     let mut bad = Vec::new();
     for (name, img, cfg, sum, len) in cases {
         let f = detect_and_compute(&img, &cfg).expect("features");
         println!("{name}: {} keypoints, checksum {:#018x}", f.len(), checksum(&f));
         if (checksum(&f), f.len()) != (sum, len) {
-            bad.push(name);
+            bad.push(format!("{name} (default {})", default_kernel()));
+        }
+        for &kernel in &kernels {
+            let f =
+                OrbDetector::new(cfg).expect("config").with_kernel(kernel).detect_and_compute(&img).expect("features");
+            println!("{name}, {kernel}: {} keypoints, checksum {:#018x}", f.len(), checksum(&f));
+            if (checksum(&f), f.len()) != (sum, len) {
+                bad.push(format!("{name} ({kernel})"));
+            }
         }
     }
     assert!(bad.is_empty(), "output changed: {bad:?}");
+}
+
+/// Every kernel level this CPU supports gives the scalar code's features, on a noisy scene
+/// (many corners, the whole level blurred on the coarse levels) and a smooth one.
+#[test]
+fn every_kernel_gives_the_scalar_features() {
+    let cfg = OrbConfig { n_features: 1500, ..OrbConfig::default() };
+    for img in [noisy(480, 360, 41), textured(300, 200, 42)] {
+        let scalar = OrbDetector::new(cfg).unwrap().with_kernel(Kernel::Scalar).detect_and_compute(&img).unwrap();
+        assert!(scalar.len() > 300, "{} keypoints", scalar.len());
+        for kernel in crate::kernel::available_kernels() {
+            let mut detector = OrbDetector::new(cfg).unwrap().with_kernel(kernel);
+            assert_eq!(detector.kernel(), kernel);
+            assert_eq!(detector.detect_and_compute(&img).unwrap(), scalar, "{kernel}");
+        }
+    }
 }
 
 #[test]

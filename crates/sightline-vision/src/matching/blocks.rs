@@ -5,13 +5,15 @@
 //!
 //! Written with intrinsics because the compiler does not vectorize the scalar scan: its
 //! running minimum is a loop-carried dependency, and enabling `avx512vpopcntdq` on it gained
-//! nothing (BENCH_NOTES.md, "Hardware popcount"). The kernel is chosen at run time; CPUs
-//! with AVX-512BW but not VPOPCNTDQ count bits by nibble lookup in the same scan, CPUs with
-//! AVX2 alone (AMD Zen 2 and 3, for one) do the same on 256-bit registers, a block as two
-//! halves of four lanes, and the rest scan the same layout with scalar `popcnt`. All give the
-//! answer of a linear scan exactly, ties going to the lowest index.
+//! nothing (BENCH_NOTES.md, "Hardware popcount"). The kernel is chosen at run time, the
+//! highest at most the [`Kernel`] asked for that the CPU supports ([`scan_for`]); CPUs with
+//! AVX-512BW but not VPOPCNTDQ count bits by nibble lookup in the same scan, CPUs with AVX2
+//! alone (AMD Zen 2 and 3, for one) do the same on 256-bit registers, a block as two halves of
+//! four lanes, and the rest scan the same layout with scalar `popcnt` (or software counts). All
+//! give the answer of a linear scan exactly, ties going to the lowest index.
 
 use crate::features::Descriptor;
+use crate::kernel::Kernel;
 #[cfg(target_arch = "x86_64")]
 use std::arch::x86_64::{__m256i, __m512i};
 
@@ -28,14 +30,14 @@ pub(super) struct DescriptorBlocks {
     len: usize,
 }
 
-/// The scan kernel this CPU runs.
-#[derive(Clone, Copy)]
-enum Kernel {
+/// The scan code that runs for a [`Kernel`] on this CPU.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Scan {
     /// AVX-512F and VPOPCNTDQ.
     Vpopcnt,
-    /// AVX-512F and BW, no VPOPCNTDQ.
+    /// AVX-512F and BW.
     Nibble,
-    /// AVX2, no AVX-512.
+    /// AVX2.
     Avx2,
     /// Scalar hardware `popcnt`.
     Popcnt,
@@ -43,24 +45,30 @@ enum Kernel {
     Scalar,
 }
 
-fn kernel() -> Kernel {
+/// The highest scan at most `kernel` whose CPU features `is_x86_feature_detected!` finds here:
+/// [`Scan::Vpopcnt`] only with AVX-512F and VPOPCNTDQ, [`Scan::Nibble`] only with AVX-512F and
+/// BW, [`Scan::Avx2`] only with AVX2, [`Scan::Popcnt`] only with `popcnt`. The dispatch in
+/// [`DescriptorBlocks`] relies on this for the kernels' `# Safety` conditions.
+fn scan_for(kernel: Kernel) -> Scan {
     #[cfg(target_arch = "x86_64")]
     {
-        let avx512 = std::arch::is_x86_feature_detected!("avx512f");
-        if avx512 && std::arch::is_x86_feature_detected!("avx512vpopcntdq") {
-            return Kernel::Vpopcnt;
+        use std::arch::is_x86_feature_detected as has;
+        let avx512 = kernel >= Kernel::Avx512Bw && has!("avx512f");
+        if kernel >= Kernel::Avx512Vpopcntdq && avx512 && has!("avx512vpopcntdq") {
+            return Scan::Vpopcnt;
         }
-        if avx512 && std::arch::is_x86_feature_detected!("avx512bw") {
-            return Kernel::Nibble;
+        if avx512 && has!("avx512bw") {
+            return Scan::Nibble;
         }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            return Kernel::Avx2;
+        if kernel >= Kernel::Avx2 && has!("avx2") {
+            return Scan::Avx2;
         }
-        if std::arch::is_x86_feature_detected!("popcnt") {
-            return Kernel::Popcnt;
+        if kernel >= Kernel::Popcnt && has!("popcnt") {
+            return Scan::Popcnt;
         }
     }
-    Kernel::Scalar
+    let _ = kernel;
+    Scan::Scalar
 }
 
 impl DescriptorBlocks {
@@ -89,40 +97,44 @@ impl DescriptorBlocks {
 
     /// Nearest and second-nearest descriptor to `q`: `(index, best, second)`, as a linear scan
     /// keeping the first of equals finds them; `best` and `second` are `u32::MAX` where there
-    /// are fewer than one or two descriptors.
-    pub fn best_two(&self, q: &Descriptor) -> (usize, u32, u32) {
+    /// are fewer than one or two descriptors. Scanned with the highest scan at most `kernel`
+    /// this CPU supports; every scan gives the same answer.
+    pub fn best_two(&self, q: &Descriptor, kernel: Kernel) -> (usize, u32, u32) {
         let (blocks, len) = (&self.blocks, self.len);
-        match kernel() {
-            // SAFETY (each arm): `kernel` found the CPU features the kernel is compiled with.
+        match scan_for(kernel) {
+            // SAFETY (each arm): `scan_for` returns this scan only when `is_x86_feature_detected!`
+            // found the CPU features its kernel's `# Safety` section asks for.
             #[cfg(target_arch = "x86_64")]
-            Kernel::Vpopcnt => unsafe { best_two_avx512(blocks, len, q) },
+            Scan::Vpopcnt => unsafe { best_two_avx512(blocks, len, q) },
             #[cfg(target_arch = "x86_64")]
-            Kernel::Nibble => unsafe { best_two_avx512bw(blocks, len, q) },
+            Scan::Nibble => unsafe { best_two_avx512bw(blocks, len, q) },
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => unsafe { best_two_avx2(blocks, len, q) },
+            Scan::Avx2 => unsafe { best_two_avx2(blocks, len, q) },
             #[cfg(target_arch = "x86_64")]
-            Kernel::Popcnt => unsafe { best_two_popcnt(blocks, len, q) },
+            Scan::Popcnt => unsafe { best_two_popcnt(blocks, len, q) },
             _ => best_two_scalar(blocks, len, q),
         }
     }
 
     /// Distance from `q` to the nearest descriptor whose group is not `group`; `u32::MAX` when
-    /// none. Without [`DescriptorBlocks::set_groups`] no descriptor has a group.
-    pub fn nearest_outside(&self, q: &Descriptor, group: u32) -> u32 {
+    /// none. Without [`DescriptorBlocks::set_groups`] no descriptor has a group. Scanned as
+    /// [`DescriptorBlocks::best_two`].
+    pub fn nearest_outside(&self, q: &Descriptor, group: u32, kernel: Kernel) -> u32 {
         if self.groups.len() != self.blocks.len() {
-            return self.best_two(q).1;
+            return self.best_two(q, kernel).1;
         }
         let (blocks, groups, len) = (&self.blocks, &self.groups, self.len);
-        match kernel() {
-            // SAFETY (each arm): `kernel` found the CPU features the kernel is compiled with.
+        match scan_for(kernel) {
+            // SAFETY (each arm): `scan_for` returns this scan only when `is_x86_feature_detected!`
+            // found the CPU features its kernel's `# Safety` section asks for.
             #[cfg(target_arch = "x86_64")]
-            Kernel::Vpopcnt => unsafe { nearest_outside_avx512(blocks, groups, len, q, group) },
+            Scan::Vpopcnt => unsafe { nearest_outside_avx512(blocks, groups, len, q, group) },
             #[cfg(target_arch = "x86_64")]
-            Kernel::Nibble => unsafe { nearest_outside_avx512bw(blocks, groups, len, q, group) },
+            Scan::Nibble => unsafe { nearest_outside_avx512bw(blocks, groups, len, q, group) },
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => unsafe { nearest_outside_avx2(blocks, groups, len, q, group) },
+            Scan::Avx2 => unsafe { nearest_outside_avx2(blocks, groups, len, q, group) },
             #[cfg(target_arch = "x86_64")]
-            Kernel::Popcnt => unsafe { nearest_outside_popcnt(blocks, groups, len, q, group) },
+            Scan::Popcnt => unsafe { nearest_outside_popcnt(blocks, groups, len, q, group) },
             _ => nearest_outside_scalar(blocks, groups, len, q, group),
         }
     }
@@ -139,9 +151,19 @@ fn nearest_outside_scalar(blocks: &[Block], groups: &[[u64; LANES]], len: usize,
 }
 
 /// [`nearest_outside_scalar`] compiled with the `popcnt` instruction.
+///
+/// # Safety
+///
+/// The CPU must support `popcnt`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "popcnt")]
-fn nearest_outside_popcnt(blocks: &[Block], groups: &[[u64; LANES]], len: usize, q: &Descriptor, group: u32) -> u32 {
+unsafe fn nearest_outside_popcnt(
+    blocks: &[Block],
+    groups: &[[u64; LANES]],
+    len: usize,
+    q: &Descriptor,
+    group: u32,
+) -> u32 {
     nearest_outside_scalar(blocks, groups, len, q, group)
 }
 
@@ -164,9 +186,13 @@ fn best_two_scalar(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32,
 }
 
 /// [`best_two_scalar`] compiled with the `popcnt` instruction.
+///
+/// # Safety
+///
+/// The CPU must support `popcnt`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "popcnt")]
-fn best_two_popcnt(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
+unsafe fn best_two_popcnt(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
     best_two_scalar(blocks, len, q)
 }
 
@@ -234,38 +260,81 @@ fn nibble_distances(train: [__m512i; 4], query: &[__m512i; 4]) -> __m512i {
 }
 
 /// Nearest two by [`vpopcnt_distances`].
+///
+/// # Safety
+///
+/// The CPU must support AVX-512F and AVX-512 VPOPCNTDQ.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vpopcntdq")]
-fn best_two_avx512(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
-    scan_blocks(blocks, len, q, |t, q| vpopcnt_distances(t, q))
+unsafe fn best_two_avx512(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
+    // SAFETY: the caller guarantees AVX-512F (this function's `# Safety`), all that
+    // `scan_blocks` asks for.
+    unsafe { scan_blocks(blocks, len, q, |t, q| vpopcnt_distances(t, q)) }
 }
 
 /// Nearest two by [`nibble_distances`].
+///
+/// # Safety
+///
+/// The CPU must support AVX-512F and AVX-512BW.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bw")]
-fn best_two_avx512bw(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
-    scan_blocks(blocks, len, q, |t, q| nibble_distances(t, q))
+unsafe fn best_two_avx512bw(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
+    // SAFETY: the caller guarantees AVX-512F (this function's `# Safety`), all that
+    // `scan_blocks` asks for.
+    unsafe { scan_blocks(blocks, len, q, |t, q| nibble_distances(t, q)) }
 }
 
 /// Nearest outside a group by [`vpopcnt_distances`].
+///
+/// # Safety
+///
+/// The CPU must support AVX-512F and AVX-512 VPOPCNTDQ.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vpopcntdq")]
-fn nearest_outside_avx512(blocks: &[Block], groups: &[[u64; LANES]], len: usize, q: &Descriptor, group: u32) -> u32 {
-    scan_outside(blocks, groups, len, q, group, |t, q| vpopcnt_distances(t, q))
+unsafe fn nearest_outside_avx512(
+    blocks: &[Block],
+    groups: &[[u64; LANES]],
+    len: usize,
+    q: &Descriptor,
+    group: u32,
+) -> u32 {
+    // SAFETY: the caller guarantees AVX-512F (this function's `# Safety`), all that
+    // `scan_outside` asks for.
+    unsafe { scan_outside(blocks, groups, len, q, group, |t, q| vpopcnt_distances(t, q)) }
 }
 
 /// Nearest outside a group by [`nibble_distances`].
+///
+/// # Safety
+///
+/// The CPU must support AVX-512F and AVX-512BW.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bw")]
-fn nearest_outside_avx512bw(blocks: &[Block], groups: &[[u64; LANES]], len: usize, q: &Descriptor, group: u32) -> u32 {
-    scan_outside(blocks, groups, len, q, group, |t, q| nibble_distances(t, q))
+unsafe fn nearest_outside_avx512bw(
+    blocks: &[Block],
+    groups: &[[u64; LANES]],
+    len: usize,
+    q: &Descriptor,
+    group: u32,
+) -> u32 {
+    // SAFETY: the caller guarantees AVX-512F (this function's `# Safety`), all that
+    // `scan_outside` asks for.
+    unsafe { scan_outside(blocks, groups, len, q, group, |t, q| nibble_distances(t, q)) }
 }
 
 /// The nearest-outside scan shared by the AVX-512 kernels: lanes of `group`, and the last
 /// block's empty lanes (group `u64::MAX`), count as far.
+///
+/// Always inlined, so that its intrinsics are compiled with the features of the kernel that
+/// calls it (which the kernel's `distances` closure inherits).
+///
+/// # Safety
+///
+/// The CPU must support AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-fn scan_outside(
+unsafe fn scan_outside(
     blocks: &[Block],
     groups: &[[u64; LANES]],
     len: usize,
@@ -277,9 +346,8 @@ fn scan_outside(
         _mm512_cmpeq_epu64_mask, _mm512_loadu_si512, _mm512_mask_blend_epi64, _mm512_min_epu64,
         _mm512_reduce_min_epu64, _mm512_set1_epi64,
     };
-    // SAFETY (every intrinsic below): the callers are compiled with AVX-512F, checked at run
-    // time in `nearest_outside`; this function is always inlined into them. Each load reads
-    // 64 bytes, one `[u64; 8]`.
+    // SAFETY (every intrinsic below): the CPU supports AVX-512F (this function's `# Safety`).
+    // Each load reads 64 bytes, one `[u64; 8]`.
     unsafe {
         let broadcast = |w: usize| _mm512_set1_epi64(q[w] as i64);
         let query = [broadcast(0), broadcast(1), broadcast(2), broadcast(3)];
@@ -299,9 +367,16 @@ fn scan_outside(
 
 /// The nearest-two scan shared by the AVX-512 kernels, given how they measure a block's eight
 /// distances (one per 64-bit lane): per lane a running best, second and the block of the best.
+/// `blocks` holds `len` descriptors (`len.div_ceil(8)` blocks).
+///
+/// Always inlined, like [`scan_outside`].
+///
+/// # Safety
+///
+/// The CPU must support AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-fn scan_blocks(
+unsafe fn scan_blocks(
     blocks: &[Block],
     len: usize,
     q: &Descriptor,
@@ -313,8 +388,7 @@ fn scan_blocks(
         _mm512_min_epu64, _mm512_reduce_min_epu64, _mm512_set_epi64, _mm512_set1_epi64, _mm512_setzero_si512,
         _mm512_slli_epi64,
     };
-    // SAFETY (every intrinsic below): the callers are compiled with AVX-512F, checked at run
-    // time in `best_two`; this function is always inlined into them.
+    // SAFETY (every intrinsic below): the CPU supports AVX-512F (this function's `# Safety`).
     unsafe {
         let broadcast = |w: usize| _mm512_set1_epi64(q[w] as i64);
         let query = [broadcast(0), broadcast(1), broadcast(2), broadcast(3)];
@@ -416,9 +490,13 @@ fn to_lanes(halves: [__m256i; 2]) -> [u64; LANES] {
 
 /// Nearest two with AVX2: per lane of each half block a running best, second and the block of
 /// the best, as in [`scan_blocks`], merged in a scalar pass over the eight lanes.
+///
+/// # Safety
+///
+/// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn best_two_avx2(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
+unsafe fn best_two_avx2(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u32) {
     use std::arch::x86_64::{
         _mm256_blendv_epi8, _mm256_cmpgt_epi64, _mm256_set1_epi64x, _mm256_setr_epi64x, _mm256_setzero_si256,
     };
@@ -453,9 +531,19 @@ fn best_two_avx2(blocks: &[Block], len: usize, q: &Descriptor) -> (usize, u32, u
 }
 
 /// Nearest outside a group with AVX2, as [`scan_outside`] on half blocks.
+///
+/// # Safety
+///
+/// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn nearest_outside_avx2(blocks: &[Block], groups: &[[u64; LANES]], len: usize, q: &Descriptor, group: u32) -> u32 {
+unsafe fn nearest_outside_avx2(
+    blocks: &[Block],
+    groups: &[[u64; LANES]],
+    len: usize,
+    q: &Descriptor,
+    group: u32,
+) -> u32 {
     use std::arch::x86_64::{
         _mm256_blendv_epi8, _mm256_cmpeq_epi64, _mm256_loadu_si256, _mm256_or_si256, _mm256_set1_epi64x,
     };
@@ -478,6 +566,7 @@ fn nearest_outside_avx2(blocks: &[Block], groups: &[[u64; LANES]], len: usize, q
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kernel::{available_kernels, default_kernel};
     use crate::matching::hamming;
     use proptest::prelude::*;
 
@@ -500,33 +589,40 @@ mod tests {
         prop_oneof![3 => 0u64..6, 1 => any::<u64>()]
     }
 
+    /// The scans `scan_for` picks for every level this CPU supports: the kernels the tests
+    /// below run (each compared with the plain linear scan).
+    #[test]
+    fn each_supported_level_runs_its_own_scan() {
+        let scans: Vec<(Kernel, Scan)> = available_kernels().into_iter().map(|k| (k, scan_for(k))).collect();
+        println!("matching scans run: {scans:?}");
+        let expected = |k: Kernel| match k {
+            Kernel::Scalar => Scan::Scalar,
+            Kernel::Popcnt => Scan::Popcnt,
+            Kernel::Avx2 => Scan::Avx2,
+            Kernel::Avx512Bw => Scan::Nibble,
+            Kernel::Avx512Vpopcntdq => Scan::Vpopcnt,
+        };
+        assert!(scans.iter().all(|&(k, scan)| scan == expected(k)), "{scans:?}");
+        // An unsupported level falls back to a supported one below it.
+        for k in Kernel::ALL {
+            assert_eq!(scan_for(k), expected(k.or_below()), "{k}");
+        }
+    }
+
     proptest! {
-        /// Every length from empty to past two
-        /// blocks, so the partial last block is covered.
+        /// Every length from empty to past two blocks, so the partial last block is covered;
+        /// every scan this CPU can run, not only the default one.
         #[test]
         fn blocked_scan_is_the_linear_scan(
             train in proptest::collection::vec(proptest::array::uniform4(word()), 0..20),
             q in proptest::array::uniform4(word()),
         ) {
             let blocks = DescriptorBlocks::new(&train);
-            prop_assert_eq!(blocks.best_two(&q), linear(&q, &train));
-            prop_assert_eq!(best_two_scalar(&blocks.blocks, blocks.len, &q), linear(&q, &train));
-            // Each kernel this CPU can run, not only the one `best_two` picks.
-            #[cfg(target_arch = "x86_64")]
-            {
-                let avx512 = std::arch::is_x86_feature_detected!("avx512f");
-                if avx512 && std::arch::is_x86_feature_detected!("avx512bw") {
-                    // SAFETY: AVX-512F and BW checked just above.
-                    prop_assert_eq!(unsafe { best_two_avx512bw(&blocks.blocks, blocks.len, &q) }, linear(&q, &train));
-                }
-                if avx512 && std::arch::is_x86_feature_detected!("avx512vpopcntdq") {
-                    // SAFETY: AVX-512F and VPOPCNTDQ checked just above.
-                    prop_assert_eq!(unsafe { best_two_avx512(&blocks.blocks, blocks.len, &q) }, linear(&q, &train));
-                }
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: AVX2 checked just above.
-                    prop_assert_eq!(unsafe { best_two_avx2(&blocks.blocks, blocks.len, &q) }, linear(&q, &train));
-                }
+            let expected = linear(&q, &train);
+            prop_assert_eq!(best_two_scalar(&blocks.blocks, blocks.len, &q), expected);
+            prop_assert_eq!(blocks.best_two(&q, default_kernel()), expected);
+            for kernel in available_kernels() {
+                prop_assert_eq!(blocks.best_two(&q, kernel), expected, "{}", kernel);
             }
         }
 
@@ -542,24 +638,10 @@ mod tests {
             let expected = train.iter().filter(|t| t.1 != group).map(|t| hamming(&q, &t.0)).min().unwrap_or(u32::MAX);
             let mut blocks = DescriptorBlocks::new(&descriptors);
             blocks.set_groups(&groups);
-            prop_assert_eq!(blocks.nearest_outside(&q, group), expected);
-            let (b, g, len) = (&blocks.blocks, &blocks.groups, blocks.len);
-            prop_assert_eq!(nearest_outside_scalar(b, g, len, &q, group), expected);
-            #[cfg(target_arch = "x86_64")]
-            {
-                let avx512 = std::arch::is_x86_feature_detected!("avx512f");
-                if avx512 && std::arch::is_x86_feature_detected!("avx512bw") {
-                    // SAFETY: AVX-512F and BW checked just above.
-                    prop_assert_eq!(unsafe { nearest_outside_avx512bw(b, g, len, &q, group) }, expected);
-                }
-                if avx512 && std::arch::is_x86_feature_detected!("avx512vpopcntdq") {
-                    // SAFETY: AVX-512F and VPOPCNTDQ checked just above.
-                    prop_assert_eq!(unsafe { nearest_outside_avx512(b, g, len, &q, group) }, expected);
-                }
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: AVX2 checked just above.
-                    prop_assert_eq!(unsafe { nearest_outside_avx2(b, g, len, &q, group) }, expected);
-                }
+            prop_assert_eq!(nearest_outside_scalar(&blocks.blocks, &blocks.groups, blocks.len, &q, group), expected);
+            prop_assert_eq!(blocks.nearest_outside(&q, group, default_kernel()), expected);
+            for kernel in available_kernels() {
+                prop_assert_eq!(blocks.nearest_outside(&q, group, kernel), expected, "{}", kernel);
             }
         }
     }
