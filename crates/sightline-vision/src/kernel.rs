@@ -168,7 +168,7 @@ mod tests {
     #[test]
     fn a_level_runs_as_the_highest_supported_one_below_it() {
         let available = available_kernels();
-        println!("kernels available on this CPU: {available:?}");
+        println!("kernels available on this CPU: {available:?}; default: {}", default_kernel());
         assert_eq!(available[0], Kernel::Scalar);
         for k in Kernel::ALL {
             let runs = k.or_below();

@@ -311,8 +311,9 @@ pub(crate) unsafe fn steered_brief_avx2(blurred: &[u8], width: usize, x: usize, 
     // `steered_brief`'s), and the clamp keeps every index within `reach` of `center` whatever
     // the floating-point values (a NaN converts to i32::MIN, clamped to −18).
     let offsets = |xs: &[f32], ys: &[f32]| -> __m256i {
-        // SAFETY: `xs` and `ys` hold 8 floats each (chunks of 8 below); unaligned loads.
-        let (px, py) = unsafe { (_mm256_loadu_ps(xs.as_ptr()), _mm256_loadu_ps(ys.as_ptr())) };
+        // SAFETY: `xs[..8]` and `ys[..8]` are 8 floats each (the slicing panics on fewer);
+        // unaligned loads.
+        let (px, py) = unsafe { (_mm256_loadu_ps(xs[..8].as_ptr()), _mm256_loadu_ps(ys[..8].as_ptr())) };
         let fx = _mm256_sub_ps(_mm256_mul_ps(px, cos_v), _mm256_mul_ps(py, sin_v));
         let fy = _mm256_add_ps(_mm256_mul_ps(px, sin_v), _mm256_mul_ps(py, cos_v));
         let round = |v: __m256| {
@@ -331,10 +332,11 @@ pub(crate) unsafe fn steered_brief_avx2(blurred: &[u8], width: usize, x: usize, 
         .zip(soa.by.chunks_exact(8))
         .enumerate()
     {
-        // SAFETY: `index_a[8g..]` and `index_b[8g..]` hold 8 u32 (g < 32); unaligned stores.
+        // SAFETY: `index_a[8g..][..8]` and `index_b[8g..][..8]` are 8 u32 each (g < 32, and
+        // the slicing panics otherwise); unaligned stores.
         unsafe {
-            _mm256_storeu_si256(index_a[8 * g..].as_mut_ptr().cast::<__m256i>(), offsets(ax, ay));
-            _mm256_storeu_si256(index_b[8 * g..].as_mut_ptr().cast::<__m256i>(), offsets(bx, by));
+            _mm256_storeu_si256(index_a[8 * g..][..8].as_mut_ptr().cast::<__m256i>(), offsets(ax, ay));
+            _mm256_storeu_si256(index_b[8 * g..][..8].as_mut_ptr().cast::<__m256i>(), offsets(bx, by));
         }
     }
     let (mut first, mut second) = ([0u8; 256], [0u8; 256]);
@@ -347,11 +349,12 @@ pub(crate) unsafe fn steered_brief_avx2(blurred: &[u8], width: usize, x: usize, 
     }
     // Bits `32h..32h + 32`: first < second, i.e. not max(first, second) == first.
     let bits = |h: usize| {
-        // SAFETY: `first[32h..]` and `second[32h..]` hold 32 bytes (h < 8); unaligned loads.
+        // SAFETY: `first[32h..][..32]` and `second[32h..][..32]` are 32 bytes each (h < 8, and
+        // the slicing panics otherwise); unaligned loads.
         let (a, b) = unsafe {
             (
-                _mm256_loadu_si256(first[32 * h..].as_ptr().cast::<__m256i>()),
-                _mm256_loadu_si256(second[32 * h..].as_ptr().cast::<__m256i>()),
+                _mm256_loadu_si256(first[32 * h..][..32].as_ptr().cast::<__m256i>()),
+                _mm256_loadu_si256(second[32 * h..][..32].as_ptr().cast::<__m256i>()),
             )
         };
         u64::from(!(_mm256_movemask_epi8(_mm256_cmpeq_epi8(_mm256_max_epu8(a, b), a)) as u32))

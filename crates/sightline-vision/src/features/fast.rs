@@ -252,8 +252,9 @@ fn maxima_avx2(up: &ScoreWindow, mid: &ScoreWindow, down: &ScoreWindow) -> u32 {
         __m256i, _mm256_and_si256, _mm256_andnot_si256, _mm256_cmpeq_epi8, _mm256_loadu_si256, _mm256_max_epu8,
         _mm256_movemask_epi8, _mm256_or_si256, _mm256_setzero_si256,
     };
-    // SAFETY: `dx ≤ 2`, so the 32 bytes from `dx` lie inside the 34-byte window (unaligned).
-    let at = |r: &ScoreWindow, dx: usize| unsafe { _mm256_loadu_si256(r[dx..].as_ptr().cast::<__m256i>()) };
+    // SAFETY: `r[dx..][..LANES]` is 32 bytes of the 34-byte window (the slicing panics for a
+    // `dx` past 2), an unaligned 256-bit load.
+    let at = |r: &ScoreWindow, dx: usize| unsafe { _mm256_loadu_si256(r[dx..][..LANES].as_ptr().cast::<__m256i>()) };
     let s = at(mid, 1);
     // Lanes where `a ≤ b`.
     let le = |a: __m256i, b: __m256i| _mm256_cmpeq_epi8(_mm256_max_epu8(a, b), b);

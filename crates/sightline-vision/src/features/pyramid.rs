@@ -168,9 +168,15 @@ unsafe fn vertical_blend_avx2(a: &[u16], b: &[u16], wy: u32, out: &mut [u8]) {
     let weights = _mm256_set1_epi32(((wy << 16) | (256 - wy)) as i32);
     let (flip, bias) = (_mm256_set1_epi16(i16::MIN), _mm256_set1_epi32((1 << 23) + (1 << 15)));
     // 16 pixels: the rounded blends as i32 lanes, packed back to 16-bit lanes in order.
-    let blend16 = |pa: *const u16, pb: *const u16| {
-        // SAFETY: the caller passes pointers to 16 readable u16 (unaligned loads).
-        let (va, vb) = unsafe { (_mm256_loadu_si256(pa.cast::<__m256i>()), _mm256_loadu_si256(pb.cast::<__m256i>())) };
+    let blend16 = |pa: &[u16], pb: &[u16]| {
+        // SAFETY: `pa[..16]` and `pb[..16]` are 16 u16 each (the slicing panics on fewer), the
+        // 32 bytes of an unaligned 256-bit load.
+        let (va, vb) = unsafe {
+            (
+                _mm256_loadu_si256(pa[..16].as_ptr().cast::<__m256i>()),
+                _mm256_loadu_si256(pb[..16].as_ptr().cast::<__m256i>()),
+            )
+        };
         let (va, vb) = (_mm256_xor_si256(va, flip), _mm256_xor_si256(vb, flip));
         let lo = _mm256_madd_epi16(_mm256_unpacklo_epi16(va, vb), weights);
         let hi = _mm256_madd_epi16(_mm256_unpackhi_epi16(va, vb), weights);
@@ -183,8 +189,8 @@ unsafe fn vertical_blend_avx2(a: &[u16], b: &[u16], wy: u32, out: &mut [u8]) {
         else {
             break;
         };
-        let first = blend16(sa.as_ptr(), sb.as_ptr());
-        let second = blend16(sa[16..].as_ptr(), sb[16..].as_ptr());
+        let first = blend16(sa, sb);
+        let second = blend16(&sa[16..], &sb[16..]);
         // `packus` interleaves the two registers' 128-bit halves; the permute restores order.
         let bytes = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packus_epi16(first, second));
         // SAFETY: `dst` is 32 writable bytes, checked by the slicing above (unaligned store).

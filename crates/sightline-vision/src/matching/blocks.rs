@@ -437,9 +437,9 @@ fn half_block_distances(block: &Block, half: usize, query: &[__m256i; 4]) -> __m
     let table = _mm256_setr_epi8(
         0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4,
     );
-    // SAFETY: `block[w][4 * half..]` holds four u64 (half is 0 or 1), the 32 bytes of an
-    // unaligned 256-bit load.
-    let train = |w: usize| unsafe { _mm256_loadu_si256(block[w][4 * half..].as_ptr().cast::<__m256i>()) };
+    // SAFETY: `block[w][4 * half..][..4]` is four u64 (the slicing panics for a `half` past 1),
+    // the 32 bytes of an unaligned 256-bit load.
+    let train = |w: usize| unsafe { _mm256_loadu_si256(block[w][4 * half..][..4].as_ptr().cast::<__m256i>()) };
     nibble_count!(
         train,
         query,
@@ -482,8 +482,9 @@ fn to_lanes(halves: [__m256i; 2]) -> [u64; LANES] {
     use std::arch::x86_64::_mm256_storeu_si256;
     let mut out = [0u64; LANES];
     for (half, v) in halves.into_iter().enumerate() {
-        // SAFETY: `out[4 * half..]` holds four u64, the 32 bytes of an unaligned store.
-        unsafe { _mm256_storeu_si256(out[4 * half..].as_mut_ptr().cast::<__m256i>(), v) };
+        // SAFETY: `out[4 * half..][..4]` is four u64 (half is 0 or 1), the 32 bytes of an
+        // unaligned store.
+        unsafe { _mm256_storeu_si256(out[4 * half..][..4].as_mut_ptr().cast::<__m256i>(), v) };
     }
     out
 }
@@ -554,8 +555,9 @@ unsafe fn nearest_outside_avx2(
     for (block, ids) in blocks.iter().zip(groups).take(len.div_ceil(LANES)) {
         for (half, best) in best.iter_mut().enumerate() {
             let d = half_block_distances(block, half, &query);
-            // SAFETY: `ids[4 * half..]` holds four u64, the 32 bytes of an unaligned load.
-            let ids = unsafe { _mm256_loadu_si256(ids[4 * half..].as_ptr().cast::<__m256i>()) };
+            // SAFETY: `ids[4 * half..][..4]` is four u64 (half is 0 or 1), the 32 bytes of an
+            // unaligned load.
+            let ids = unsafe { _mm256_loadu_si256(ids[4 * half..][..4].as_ptr().cast::<__m256i>()) };
             let skip = _mm256_or_si256(_mm256_cmpeq_epi64(ids, own), _mm256_cmpeq_epi64(ids, empty));
             *best = min_epi64(*best, _mm256_blendv_epi8(d, far, skip));
         }
