@@ -20,6 +20,7 @@ use std::sync::OnceLock;
 /// order: a stage runs the highest level it has code for that is at most the one asked for
 /// and that the CPU supports).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[non_exhaustive]
 pub enum Kernel {
     /// Portable Rust, no run-time CPU features (bit counts in software).
     Scalar,
@@ -37,8 +38,8 @@ pub enum Kernel {
 
 impl Kernel {
     /// Every level, lowest first.
-    pub const ALL: [Kernel; 5] =
-        [Kernel::Scalar, Kernel::Popcnt, Kernel::Avx2, Kernel::Avx512Bw, Kernel::Avx512Vpopcntdq];
+    pub const ALL: &'static [Kernel] =
+        &[Kernel::Scalar, Kernel::Popcnt, Kernel::Avx2, Kernel::Avx512Bw, Kernel::Avx512Vpopcntdq];
 
     /// The name `SIGHTLINE_KERNEL` takes for this level: `scalar`, `popcnt`, `avx2`,
     /// `avx512bw` or `avx512vpopcntdq`.
@@ -75,7 +76,7 @@ impl Kernel {
     /// The highest supported level at most `self` ([`Kernel::Scalar`] at the least): the
     /// level that runs when `self` is asked for.
     pub fn or_below(self) -> Kernel {
-        Kernel::ALL.into_iter().rev().find(|k| *k <= self && k.is_supported()).unwrap_or(Kernel::Scalar)
+        Kernel::ALL.iter().copied().rev().find(|k| *k <= self && k.is_supported()).unwrap_or(Kernel::Scalar)
     }
 
     /// The highest level this CPU supports.
@@ -109,14 +110,18 @@ impl FromStr for Kernel {
     /// A level by its [`Kernel::name`], ignoring ASCII case and surrounding blanks.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let name = s.trim();
-        Kernel::ALL.into_iter().find(|k| k.name().eq_ignore_ascii_case(name)).ok_or_else(|| UnknownKernel(s.to_owned()))
+        Kernel::ALL
+            .iter()
+            .copied()
+            .find(|k| k.name().eq_ignore_ascii_case(name))
+            .ok_or_else(|| UnknownKernel(s.to_owned()))
     }
 }
 
 /// The levels this CPU supports, lowest first ([`Kernel::Scalar`] always among them): what the
 /// tests run each stage with.
 pub fn available_kernels() -> Vec<Kernel> {
-    Kernel::ALL.into_iter().filter(|k| k.is_supported()).collect()
+    Kernel::ALL.iter().copied().filter(|k| k.is_supported()).collect()
 }
 
 /// The level the stages run when not given one: `SIGHTLINE_KERNEL` read once, on the first
@@ -153,7 +158,7 @@ mod tests {
 
     #[test]
     fn names_parse_back() {
-        for k in Kernel::ALL {
+        for &k in Kernel::ALL {
             assert_eq!(k.name().parse::<Kernel>(), Ok(k));
             assert_eq!(k.name().to_uppercase().parse::<Kernel>(), Ok(k));
             assert_eq!(requested_kernel(Some(&format!(" {k} "))), Ok(k));
@@ -170,7 +175,7 @@ mod tests {
         let available = available_kernels();
         println!("kernels available on this CPU: {available:?}; default: {}", default_kernel());
         assert_eq!(available[0], Kernel::Scalar);
-        for k in Kernel::ALL {
+        for &k in Kernel::ALL {
             let runs = k.or_below();
             assert!(runs <= k && runs.is_supported(), "{k} runs as {runs}");
             assert!(available.iter().all(|&a| a <= runs || a > k), "{k} runs as {runs}, below an available level");

@@ -606,7 +606,7 @@ mod tests {
         };
         assert!(scans.iter().all(|&(k, scan)| scan == expected(k)), "{scans:?}");
         // An unsupported level falls back to a supported one below it.
-        for k in Kernel::ALL {
+        for &k in Kernel::ALL {
             assert_eq!(scan_for(k), expected(k.or_below()), "{k}");
         }
     }
