@@ -7,7 +7,9 @@
 //! and for exchanges `seq`, `request`, `reply`, `code`, `frame_index`, `format`, `pose`
 //! (the encoded values the robot was given) and `latency_ms`.
 
+use crate::protocol::Mode;
 use serde::Serialize;
+use sightline_geometry::PoseFormat;
 use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::Path;
@@ -139,4 +141,19 @@ fn writer(mut file: File, queue: mpsc::Receiver<Job>, errors: Arc<AtomicU64>) {
             let _ = done.send(());
         }
     }
+}
+
+/// One exchange as it went over the wire, for the record.
+pub(crate) struct Sent<'a> {
+    /// The TCP connection number; `None` for a Zenoh query.
+    pub client: Option<u64>,
+    pub peer: &'a str,
+    /// The request as logged (the exchange's `shown_request`).
+    pub request: &'a str,
+    pub reply: &'a str,
+    /// How the reply was written, and its pose format.
+    pub mode: Mode,
+    pub format: PoseFormat,
+    /// From the end of the request to the reply.
+    pub latency_ms: f64,
 }

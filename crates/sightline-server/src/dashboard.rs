@@ -8,8 +8,8 @@
 //! frame, on which the page draws the polygons and centres itself).
 
 use crate::Shared;
+use crate::audit::Sent;
 use crate::engine::{FrameEntry, LatestReport};
-use crate::exchange::Sent;
 use axum::Router;
 use axum::extract::{Request, State};
 use axum::http::{StatusCode, header};

@@ -2,7 +2,7 @@
 //! the commands, the engine, and the audit and dashboard record of the exchange. The
 //! transports only frame bytes and send the reply.
 
-use crate::audit::{AuditRecord, show_bytes};
+use crate::audit::{AuditRecord, Sent, show_bytes};
 use crate::protocol::{Command, ErrorCode, Located, Mode, ProtocolError, Reply, StatusInfo, Task, format_reply};
 use crate::{ServerConfig, Shared};
 use sightline_geometry::PoseFormat;
@@ -148,21 +148,6 @@ pub(crate) async fn answer(
         }
     };
     Outcome { close, frame_index, secret, ..Outcome::new(seq, mode, reply) }
-}
-
-/// One exchange as it went over the wire, for the record.
-pub(crate) struct Sent<'a> {
-    /// The TCP connection number; `None` for a Zenoh query.
-    pub client: Option<u64>,
-    pub peer: &'a str,
-    /// The request as logged ([`Outcome::shown_request`]).
-    pub request: &'a str,
-    pub reply: &'a str,
-    /// How the reply was written, and its pose format.
-    pub mode: Mode,
-    pub format: PoseFormat,
-    /// From the end of the request to the reply.
-    pub latency_ms: f64,
 }
 
 /// Writes the audit record of one exchange (before the reply goes out: a pose a robot received

@@ -22,7 +22,7 @@
 //!     .map_err(|e| sightline_server::ServerError::Config(e.to_string()))?;
 //! let server = Server::start(ServerConfig::default(), Box::new(source), locator, None).await?;
 //! println!("TCP {} dashboard {:?}", server.tcp_addr(), server.http_addr());
-//! server.run_until(async { let _ = tokio::signal::ctrl_c().await; }).await
+//! server.run_until(tokio::time::sleep(std::time::Duration::from_secs(60))).await
 //! # }
 //! ```
 #![deny(missing_docs)]

@@ -2,7 +2,8 @@
 //! connection answering its requests in order (through [`crate::exchange`]).
 
 use crate::audit::AuditRecord;
-use crate::exchange::{self, Sent, Session};
+use crate::audit::Sent;
+use crate::exchange::{self, Session};
 use crate::protocol::{ErrorCode, Mode, ProtocolError, Reply, format_reply, parse_request_limited};
 use crate::{ClientInfo, Shared};
 use std::io;

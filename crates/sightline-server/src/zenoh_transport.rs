@@ -3,8 +3,9 @@
 //! reply, and the publisher `sightline/<cell>/detections`, putting every report the engine
 //! makes. `docs/PROTOCOL.md` ("Zenoh") is the reference.
 
+use crate::audit::Sent;
 use crate::engine::LatestReport;
-use crate::exchange::{self, Sent, Session};
+use crate::exchange::{self, Session};
 use crate::protocol::{ErrorCode, Located, Mode, ProtocolError, Reply, Task, format_reply, parse_request_limited};
 use crate::{ServerError, Shared};
 use std::net::SocketAddr;
