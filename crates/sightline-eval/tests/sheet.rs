@@ -333,5 +333,10 @@ fn evaluation_meets_the_targets_on_a_small_run() {
     for key in ["max_tilt_error_deg", "max_sigma_deg", "classification_accuracy", "decision_accuracy", "parts"] {
         assert!(json.get(key).is_some(), "{key}");
     }
-    assert!(text.contains("19.3"), "paper figures beside ours: {text}");
+    // Each Table 1 row prints the measured mean beside the paper's for the same piece.
+    for row in &evaluation.table {
+        let line = text.lines().find(|l| l.contains(&format!("{:.2}", row.mean_deg)) && l.contains('|'));
+        let line = line.unwrap_or_else(|| panic!("no row with μ {:.2}: {text}", row.mean_deg));
+        assert!(line.contains(&format!("{:.1}", row.paper.2)), "paper μ beside ours: {line}");
+    }
 }
