@@ -13,7 +13,9 @@ use sightline_vision::homography::{Correspondence, estimate_homography};
 use sightline_vision::matching::{MatchConfig, match_descriptors};
 use std::hint::black_box;
 
-use sightline_vision::synthetic::textured_scene as scene;
+#[path = "../src/synthetic.rs"]
+mod synthetic;
+use synthetic::textured_scene as scene;
 
 fn benches(c: &mut Criterion) {
     let full = scene(1920, 1080, 1);

@@ -53,7 +53,10 @@ mod planar;
 pub mod preprocess;
 #[allow(unsafe_code)]
 pub mod remap;
-pub mod synthetic;
+// Test-scene generator, needs imageproc (a dev-dependency): compiled into the unit tests here
+// and into `benches/vision.rs` through `#[path]`, never into the library.
+#[cfg(test)]
+mod synthetic;
 
 pub use error::VisionError;
 pub use kernel::{Kernel, available_kernels, default_kernel};

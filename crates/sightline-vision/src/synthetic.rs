@@ -1,5 +1,9 @@
 //! Synthetic textured scenes for tests and benchmarks: random filled rectangles and discs on a
 //! smooth ramp, lightly blurred — feature-rich, deterministic for a seed, no data files needed.
+//!
+//! Not part of the library: imageproc is a dev-dependency. The unit tests compile this file as
+//! `#[cfg(test)] mod synthetic` (lib.rs) and the bench as `#[path = "../src/synthetic.rs"] mod
+//! synthetic`, so it must use nothing from the crate itself.
 
 use image::{GrayImage, Luma};
 use imageproc::drawing::{draw_filled_circle_mut, draw_filled_rect_mut};
