@@ -179,6 +179,7 @@ fn application(args: &Args) -> Result<(Arc<dyn Locator>, AnnotateFn)> {
 pub fn run(args: Args) -> Result<()> {
     let (locator, annotate_fn) = application(&args)?;
     let grasp = locator.roles().grasp.unwrap_or_else(|| "KIND".to_string());
+    let app = locator.name().to_string();
     let source = source(&args)?;
     let server_config = ServerConfig {
         bind: args.bind,
@@ -194,7 +195,7 @@ pub fn run(args: Args) -> Result<()> {
     let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
     runtime.block_on(async move {
         let server = Server::start(server_config, source, locator, Some(annotate_fn)).await?;
-        println!("sightline serve: the {:?} application, TCP line protocol on {}", args.app, server.tcp_addr());
+        println!("sightline serve: the {app} application, TCP line protocol on {}", server.tcp_addr());
         if let Some(http) = server.http_addr() {
             println!("dashboard: http://{http}/");
         }

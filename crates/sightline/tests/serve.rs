@@ -1,0 +1,66 @@
+//! `sightline serve --app sheet` as a user runs it: a simulated sheet written to a folder,
+//! replayed to the sheet application, asked over TCP on loopback.
+
+use std::io::{BufRead, BufReader, Write};
+use std::net::TcpStream;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Kills the server when the test ends, however it ends.
+struct Running(Child);
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn the_sheet_application_is_served_from_a_replayed_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("sheet");
+    let scene = scene.to_str().unwrap();
+    // Two parts, the first aligned, the second absent.
+    let written = Command::new(env!("CARGO_BIN_EXE_sightline"))
+        .args(["sim", "sheet", "--seed", "4", "--frames", "3", "--out", scene])
+        .args(["--set", "grid_cols=2", "--set", "grid_rows=1", "--set", "states=aligned,absent"])
+        .args(["--set", "sheet_width_m=0.44", "--set", "sheet_height_m=0.22"])
+        .output()
+        .unwrap();
+    assert!(written.status.success(), "{}", String::from_utf8_lossy(&written.stderr));
+    let mut server = Running(
+        Command::new(env!("CARGO_BIN_EXE_sightline"))
+            .args(["serve", "--app", "sheet", "--scene", scene, "--port", "0", "--http-port", "0"])
+            .args(["--period-s", "0.05"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap(),
+    );
+    let mut lines = BufReader::new(server.0.stdout.take().unwrap()).lines();
+    let first = lines.next().expect("a first line").unwrap();
+    let addr = first.rsplit(' ').next().unwrap().to_string();
+    assert!(first.contains("sheet") && addr.starts_with("127.0.0.1:"), "{first}");
+    let stream = TcpStream::connect(&addr).unwrap();
+    stream.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    let mut reader = BufReader::new(stream.try_clone().unwrap());
+    let mut ask = |request: &str| {
+        (&stream).write_all(format!("{request}\n").as_bytes()).unwrap();
+        let mut reply = String::new();
+        reader.read_line(&mut reply).unwrap();
+        reply
+    };
+    // The first frames may still be on their way: NO_FRAME until one came.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut reply = ask("1 LOCATE part 1");
+    while reply.contains("NO_FRAME") && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+        reply = ask("1 LOCATE part 1");
+    }
+    assert!(reply.starts_with("1 OK LOCATE part 1 aligned"), "{reply}");
+    let reply = ask("2 GRASP 2");
+    assert!(reply.starts_with("2 ERR NOT_ACTIONABLE part 2"), "{reply}");
+    let reply = ask("3 PLACE 1");
+    assert!(reply.starts_with("3 ERR UNKNOWN_TARGET"), "{reply}");
+}
