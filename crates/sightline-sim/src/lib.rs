@@ -12,7 +12,8 @@
 //!    (`ideal`, `kinect_v1`, `kinect_v2`; each module doc states its figures and their sources).
 //! 3. [`cells`] — four generators, one per seed paper (`labware`, `door`, `belt`, `sheet`), each
 //!    with typed knobs settable by name, deterministic for a seed; [`render_cell`] gives one frame
-//!    in memory, [`generate`] writes a BOP-style scene folder.
+//!    in memory, [`generate`] writes a BOP-style scene folder. A scene that is the same for every
+//!    frame (the sheet) is ray-cast once per process; its frames only draw new sensor noise.
 //!
 //! Frames: the world frame of every cell is the robot base frame (metres, z up unless the cell
 //! says otherwise); cameras are x right, y down, z forward; pixel centres sit at integer

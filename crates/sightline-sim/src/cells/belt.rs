@@ -302,7 +302,7 @@ impl BeltConfig {
             blur_px: self.blur_px as f32,
             ..ColorSensor::default()
         };
-        Ok(CellScene { desc: d, color, sensor, depth: None, items, noise_seed: fseed, frame_index })
+        Ok(CellScene { desc: d, color, sensor, depth: None, items })
     }
 }
 

@@ -569,7 +569,7 @@ impl DoorConfig {
         for item in &mut items {
             item.gt.attributes.insert("camera".into(), serde_json::json!(self.camera));
         }
-        Ok(CellScene { desc: d, color, sensor, depth, items, noise_seed: fseed, frame_index })
+        Ok(CellScene { desc: d, color, sensor, depth, items })
     }
 
     /// World point the arm camera looks at (`frame`: on the handle-side post's inner edge; `door`:

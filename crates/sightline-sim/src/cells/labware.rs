@@ -411,7 +411,7 @@ impl LabwareConfig {
             blur_px: self.blur_px as f32,
             ..ColorSensor::default()
         };
-        Ok(CellScene { desc: d, color, sensor, depth: Some(depth), items, noise_seed: fseed, frame_index })
+        Ok(CellScene { desc: d, color, sensor, depth: Some(depth), items })
     }
 }
 

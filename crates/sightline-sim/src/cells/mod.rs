@@ -1,5 +1,10 @@
 //! The four cell generators and the code they share: camera rigs of the sensors in the papers,
 //! ground-truth projection and visibility, rendering one frame, writing a scene folder.
+//!
+//! A frame is rendered in two steps: the scene is ray-cast without noise (`CellScene::trace`:
+//! color radiance, depth samples, ground truth), then the sensors draw their noise for the frame
+//! from its seed (`TracedCell::draw`). Scenes that are the same for every frame index are traced
+//! once and kept in a small per-process cache.
 
 mod belt;
 mod door;
@@ -14,8 +19,8 @@ pub use sheet::SheetConfig;
 use crate::SimError;
 use crate::desc::{CameraDesc, SceneDesc};
 use crate::render::CompiledScene;
-use crate::sensor::color::{ColorSensor, render_color};
-use crate::sensor::depth::{DepthModel, render_depth};
+use crate::sensor::color::{ColorSensor, ColorTrace};
+use crate::sensor::depth::{DepthModel, DepthTrace};
 use serde::{Deserialize, Serialize};
 use sightline_geometry::depth::DepthRange;
 use sightline_geometry::{DepthEncoding, PinholeCamera, Point3, RigidTransform, Vector3};
@@ -23,6 +28,7 @@ use sightline_scene::{CameraRig, Frame, GtObject, SceneWriter};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
+use std::sync::{Arc, Mutex, PoisonError};
 
 /// Which cell to generate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -92,7 +98,7 @@ pub(crate) struct DepthSetup {
 }
 
 /// Ground truth before projection: world points are projected into the color image by
-/// [`CellScene::finish`].
+/// [`CellScene::trace`].
 #[derive(Debug, Clone)]
 pub(crate) struct GtItem {
     pub gt: GtObject,
@@ -114,7 +120,8 @@ impl GtItem {
     }
 }
 
-/// A generated cell frame before rendering.
+/// A generated cell scene before rendering: what the cameras see and the ground truth, without
+/// the frame's sensor noise.
 #[derive(Debug, Clone)]
 pub(crate) struct CellScene {
     pub desc: SceneDesc,
@@ -122,24 +129,17 @@ pub(crate) struct CellScene {
     pub sensor: ColorSensor,
     pub depth: Option<DepthSetup>,
     pub items: Vec<GtItem>,
-    /// Seed for the sensors' noise.
-    pub noise_seed: u64,
-    pub frame_index: usize,
 }
 
 impl CellScene {
-    /// Renders and fills the ground truth's image-space fields.
-    pub fn finish(self) -> Result<RenderedCell, SimError> {
+    /// Compiles and ray-casts the scene: the noise-free color and depth traces and the ground
+    /// truth with its image-space fields.
+    pub fn trace(self) -> Result<TracedCell, SimError> {
         let scene = CompiledScene::new(&self.desc)?;
-        self.finish_with(scene)
-    }
-
-    pub fn finish_with(self, scene: CompiledScene) -> Result<RenderedCell, SimError> {
         let (color, depth) = rayon::join(
-            || render_color(&scene, &self.color, &self.sensor, self.noise_seed),
-            || self.depth.as_ref().map(|d| render_depth(&scene, &d.camera, &d.model, self.noise_seed ^ 0xD)),
+            || ColorTrace::new(&scene, &self.color, self.sensor.blur_px),
+            || self.depth.as_ref().map(|d| DepthTrace::new(&scene, &d.camera, &d.model)),
         );
-        let depth = depth.transpose()?;
         let camera_from_world = self.color.world_from_camera.inverse();
         let intr = self.color.intrinsics;
         let project = |p: &Point3| intr.project(&camera_from_world.transform_point(p)).map(|px| [px.x, px.y]);
@@ -177,29 +177,185 @@ impl CellScene {
                 .map(|d| camera_from_world * d.camera.world_from_camera)
                 .unwrap_or_else(RigidTransform::identity),
         };
-        let frame = Frame {
-            index: self.frame_index,
-            timestamp_s: self.frame_index as f64 / 30.0,
+        Ok(TracedCell {
             color,
-            depth: depth.as_ref().map(|d| d.image.clone()),
+            sensor: self.sensor,
+            depth: depth.zip(self.depth),
+            gt: gts,
             rig,
             base_from_camera: self.color.world_from_camera,
+        })
+    }
+}
+
+/// A cell scene ray-cast without noise ([`CellScene::trace`]); [`TracedCell::draw`] makes a frame
+/// of it. Holds the traces, not the compiled scene.
+pub(crate) struct TracedCell {
+    color: ColorTrace,
+    sensor: ColorSensor,
+    depth: Option<(DepthTrace, DepthSetup)>,
+    gt: Vec<GtObject>,
+    rig: CameraRig,
+    base_from_camera: RigidTransform,
+}
+
+impl TracedCell {
+    /// Bytes held by the traces (the ground truth is a few kB).
+    fn bytes(&self) -> usize {
+        self.color.bytes() + self.depth.as_ref().map_or(0, |(d, _)| d.bytes())
+    }
+
+    /// Frame `frame_index` with the sensor noise of `noise_seed` (the depth sensor draws from
+    /// `noise_seed ^ 0xD`).
+    fn draw(&self, noise_seed: u64, frame_index: usize) -> Result<RenderedCell, SimError> {
+        let (color, depth) = rayon::join(
+            || self.color.draw(&self.sensor, noise_seed),
+            || self.depth.as_ref().map(|(trace, d)| trace.draw(&d.model, noise_seed ^ 0xD)),
+        );
+        let depth = depth.transpose()?;
+        let setup = self.depth.as_ref().map(|(_, d)| d);
+        let frame = Frame {
+            index: frame_index,
+            timestamp_s: frame_index as f64 / 30.0,
+            color,
+            depth: depth.map(|d| d.image),
+            rig: self.rig,
+            base_from_camera: self.base_from_camera,
         };
         Ok(RenderedCell {
             frame,
-            gt: gts,
-            encoding: self.depth.map(|d| d.encoding),
-            range: self.depth.map(|d| d.model.range()).unwrap_or(DepthRange::ANY),
+            gt: self.gt.clone(),
+            encoding: setup.map(|d| d.encoding),
+            range: setup.map(|d| d.model.range()).unwrap_or(DepthRange::ANY),
         })
     }
 }
 
 /// A rendered frame with everything the writer needs.
-pub(crate) struct RenderedCell {
-    pub frame: Frame,
-    pub gt: Vec<GtObject>,
-    pub encoding: Option<DepthEncoding>,
-    pub range: DepthRange,
+struct RenderedCell {
+    frame: Frame,
+    gt: Vec<GtObject>,
+    encoding: Option<DepthEncoding>,
+    range: DepthRange,
+}
+
+/// Traced static scenes kept per process, most recently used first, within a byte budget.
+struct TraceCache {
+    budget_bytes: usize,
+    entries: Mutex<Vec<(String, Arc<TracedCell>)>>,
+}
+
+/// The process's trace cache: 64 MiB, four sheet scenes (≈ 13.5 MB each: 640×480 color at
+/// 12 bytes a pixel, 640×480 depth at 32).
+static TRACES: TraceCache = TraceCache::new(64 << 20);
+
+impl TraceCache {
+    const fn new(budget_bytes: usize) -> Self {
+        Self { budget_bytes, entries: Mutex::new(Vec::new()) }
+    }
+
+    /// The trace stored under `key`, else `trace()`'s, stored (evicting the least recently used
+    /// until the budget holds; a trace larger than the budget is not kept).
+    fn get_or_trace(
+        &self,
+        key: String,
+        trace: impl FnOnce() -> Result<TracedCell, SimError>,
+    ) -> Result<Arc<TracedCell>, SimError> {
+        let lock = || self.entries.lock().unwrap_or_else(PoisonError::into_inner);
+        {
+            let mut entries = lock();
+            if let Some(k) = entries.iter().position(|(k, _)| *k == key) {
+                let entry = entries.remove(k);
+                let traced = entry.1.clone();
+                entries.insert(0, entry);
+                return Ok(traced);
+            }
+        }
+        // Traced outside the lock: two threads missing the same key both trace it, identically.
+        let traced = Arc::new(trace()?);
+        let mut entries = lock();
+        entries.retain(|(k, _)| *k != key);
+        entries.insert(0, (key, traced.clone()));
+        let mut total = 0;
+        entries.retain(|(_, t)| {
+            total += t.bytes();
+            total <= self.budget_bytes
+        });
+        Ok(traced)
+    }
+}
+
+/// A cell's knobs, parsed.
+enum CellConfig {
+    Labware(LabwareConfig),
+    Door(DoorConfig),
+    Belt(BeltConfig),
+    Sheet(SheetConfig),
+}
+
+impl CellConfig {
+    fn new(cell: CellKind, overrides: &[(String, String)]) -> Result<Self, SimError> {
+        Ok(match cell {
+            CellKind::Labware => Self::Labware(LabwareConfig::from_overrides(overrides)?),
+            CellKind::Door => Self::Door(DoorConfig::from_overrides(overrides)?),
+            CellKind::Belt => Self::Belt(BeltConfig::from_overrides(overrides)?),
+            CellKind::Sheet => Self::Sheet(SheetConfig::from_overrides(overrides)?),
+        })
+    }
+
+    fn kind(&self) -> CellKind {
+        match self {
+            Self::Labware(_) => CellKind::Labware,
+            Self::Door(_) => CellKind::Door,
+            Self::Belt(_) => CellKind::Belt,
+            Self::Sheet(_) => CellKind::Sheet,
+        }
+    }
+
+    fn scene(&self, seed: u64, frame_index: usize) -> Result<CellScene, SimError> {
+        match self {
+            Self::Labware(c) => c.scene(seed, frame_index),
+            Self::Door(c) => c.scene(seed, frame_index),
+            Self::Belt(c) => c.scene(seed, frame_index),
+            Self::Sheet(c) => c.scene(seed, frame_index),
+        }
+    }
+
+    fn to_json(&self) -> Result<serde_json::Value, SimError> {
+        match self {
+            Self::Labware(c) => serde_json::to_value(c),
+            Self::Door(c) => serde_json::to_value(c),
+            Self::Belt(c) => serde_json::to_value(c),
+            Self::Sheet(c) => serde_json::to_value(c),
+        }
+        .map_err(|e| SimError::InvalidScene(e.to_string()))
+    }
+
+    /// When the scene is the same for every frame index, a key naming it completely (cell, seed,
+    /// every knob, and the layout read from a layout file); `None` when each frame builds its own.
+    ///
+    /// Labware, door and belt seed their scene from the frame (labware: shuffled positions,
+    /// mark ids and jitter; door: room number, palette, jitter; belt: poses), so they have none.
+    /// The sheet draws its arrangement from frame 0's seed when `static_scene` is set.
+    fn static_key(&self, seed: u64) -> Result<Option<String>, SimError> {
+        match self {
+            Self::Sheet(c) if c.static_scene => {
+                Ok(Some(format!("{} {seed} {}\n{}", self.kind(), self.to_json()?, c.layout_csv()?)))
+            }
+            _ => Ok(None),
+        }
+    }
+
+    /// Frame `frame_index`, its scene traced once per static key when `cache` is given and
+    /// traced afresh otherwise (the result is the same byte for byte).
+    fn render(&self, seed: u64, frame_index: usize, cache: Option<&TraceCache>) -> Result<RenderedCell, SimError> {
+        let noise_seed = frame_seed(seed, self.kind(), frame_index);
+        let trace = || self.scene(seed, frame_index)?.trace();
+        match (cache, self.static_key(seed)?) {
+            (Some(cache), Some(key)) => cache.get_or_trace(key, trace)?.draw(noise_seed, frame_index),
+            _ => trace()?.draw(noise_seed, frame_index),
+        }
+    }
 }
 
 /// Fraction of a 16×12 grid of points on a quad that the color camera does not see (hidden by
@@ -328,30 +484,24 @@ pub(crate) fn frame_seed(seed: u64, cell: CellKind, frame_index: usize) -> u64 {
     x ^ (x >> 31)
 }
 
-fn build(cell: CellKind, seed: u64, frame_index: usize, overrides: &[(String, String)]) -> Result<CellScene, SimError> {
-    match cell {
-        CellKind::Labware => LabwareConfig::from_overrides(overrides)?.scene(seed, frame_index),
-        CellKind::Door => DoorConfig::from_overrides(overrides)?.scene(seed, frame_index),
-        CellKind::Belt => BeltConfig::from_overrides(overrides)?.scene(seed, frame_index),
-        CellKind::Sheet => SheetConfig::from_overrides(overrides)?.scene(seed, frame_index),
-    }
-}
-
 /// Renders one frame of a cell in memory (nothing touches the disk): the frame as the sensors
-/// would give it, and the exact ground truth.
+/// would give it, and the exact ground truth. A cell whose scene does not change with the frame
+/// index (the sheet with `static_scene`) is ray-cast once per seed and knobs and kept in a
+/// per-process cache of 64 MiB (four sheet scenes); its frames then cost only the sensor noise.
+/// Every frame is byte-identical to one rendered without the cache.
 pub fn render_cell(
     cell: CellKind,
     seed: u64,
     frame_index: usize,
     overrides: &[(String, String)],
 ) -> Result<(Frame, Vec<GtObject>), SimError> {
-    let rendered = build(cell, seed, frame_index, overrides)?.finish()?;
+    let rendered = CellConfig::new(cell, overrides)?.render(seed, frame_index, Some(&TRACES))?;
     Ok((rendered.frame, rendered.gt))
 }
 
 /// Writes `frames` frames of a cell as a BOP-style scene folder in `out_dir` (plus `layout.csv`
 /// for the sheet cell and `config.json` with the knobs used); `progress(done, total)` is called
-/// after each frame.
+/// after each frame. Static scenes are traced once, as in [`render_cell`].
 pub fn generate(
     cell: CellKind,
     seed: u64,
@@ -363,23 +513,16 @@ pub fn generate(
     let start = std::time::Instant::now();
     let scene_err = |e: sightline_scene::SceneError| SimError::Scene(e.to_string());
     let mut writer = SceneWriter::create(out_dir).map_err(scene_err)?;
-    let config = match cell {
-        CellKind::Labware => serde_json::to_value(LabwareConfig::from_overrides(overrides)?),
-        CellKind::Door => serde_json::to_value(DoorConfig::from_overrides(overrides)?),
-        CellKind::Belt => serde_json::to_value(BeltConfig::from_overrides(overrides)?),
-        CellKind::Sheet => {
-            let config = SheetConfig::from_overrides(overrides)?;
-            let path = out_dir.join("layout.csv");
-            std::fs::write(&path, config.layout_csv()?).map_err(|source| SimError::Io {
-                action: "writing",
-                path: path.clone(),
-                source,
-            })?;
-            serde_json::to_value(config)
-        }
+    let config = CellConfig::new(cell, overrides)?;
+    if let CellConfig::Sheet(sheet) = &config {
+        let path = out_dir.join("layout.csv");
+        std::fs::write(&path, sheet.layout_csv()?).map_err(|source| SimError::Io {
+            action: "writing",
+            path: path.clone(),
+            source,
+        })?;
     }
-    .map_err(|e| SimError::InvalidScene(e.to_string()))?;
-    let meta = serde_json::json!({ "cell": cell.name(), "seed": seed, "frames": frames, "config": config });
+    let meta = serde_json::json!({ "cell": cell.name(), "seed": seed, "frames": frames, "config": config.to_json()? });
     let path = out_dir.join("config.json");
     let text = serde_json::to_string_pretty(&meta).map_err(|e| SimError::InvalidScene(e.to_string()))?;
     std::fs::write(&path, text + "\n").map_err(|source| SimError::Io {
@@ -389,7 +532,7 @@ pub fn generate(
     })?;
     let mut objects = 0;
     for index in 0..frames {
-        let rendered = build(cell, seed, index, overrides)?.finish()?;
+        let rendered = config.render(seed, index, Some(&TRACES))?;
         objects += rendered.gt.len();
         writer
             .write_frame(
@@ -436,5 +579,110 @@ pub(crate) fn check_range(key: &str, value: f64, lo: f64, hi: f64) -> Result<(),
         Ok(())
     } else {
         Err(SimError::bad(key, value, format!("must lie in [{lo}, {hi}]")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn knobs(pairs: &[(&str, &str)]) -> Vec<(String, String)> {
+        pairs.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect()
+    }
+
+    fn assert_same(a: &RenderedCell, b: &RenderedCell, what: &str) {
+        assert!(a.frame.color.as_raw() == b.frame.color.as_raw(), "{what}: color differs");
+        let bits = |r: &RenderedCell| {
+            r.frame.depth.as_ref().map(|d| d.as_slice().iter().map(|z| z.to_bits()).collect::<Vec<_>>())
+        };
+        assert!(bits(a) == bits(b), "{what}: depth differs");
+        assert_eq!(a.gt, b.gt, "{what}: ground truth differs");
+        assert_eq!(a.frame.rig, b.frame.rig, "{what}");
+        assert_eq!(a.frame.base_from_camera, b.frame.base_from_camera, "{what}");
+        assert_eq!((a.frame.index, a.frame.timestamp_s), (b.frame.index, b.frame.timestamp_s), "{what}");
+        assert_eq!((a.encoding, a.range), (b.encoding, b.range), "{what}");
+    }
+
+    /// Frames drawn from one cached trace are byte for byte the frames traced afresh, and the
+    /// noise differs between frames.
+    #[test]
+    fn cached_frames_equal_uncached_ones() {
+        let cache = TraceCache::new(64 << 20);
+        let config = CellConfig::new(CellKind::Sheet, &knobs(&[("p_tilted", "0.5")])).unwrap();
+        let mut first = None;
+        for frame in [2, 0, 2] {
+            let cached = config.render(5, frame, Some(&cache)).unwrap();
+            let fresh = config.render(5, frame, None).unwrap();
+            assert_same(&cached, &fresh, &format!("frame {frame}"));
+            match &first {
+                None => first = Some(cached),
+                Some(f) if frame != 2 => assert!(f.frame.color.as_raw() != cached.frame.color.as_raw()),
+                Some(f) => assert_same(f, &cached, "frame 2 twice"),
+            }
+        }
+        assert_eq!(cache.entries.lock().unwrap().len(), 1, "one trace for the three frames");
+    }
+
+    /// Only the sheet with `static_scene` builds the same scene for every frame index, and only it
+    /// has a cache key; the key changes with the seed and with any knob.
+    #[test]
+    fn only_the_static_sheet_keeps_its_scene_across_frames() {
+        let cases = [
+            (CellKind::Labware, vec![]),
+            (CellKind::Door, vec![]),
+            (CellKind::Door, knobs(&[("jitter_m", "0")])),
+            (CellKind::Belt, vec![]),
+            (CellKind::Sheet, knobs(&[("static_scene", "false")])),
+            (CellKind::Sheet, vec![]),
+        ];
+        for (cell, overrides) in cases {
+            let config = CellConfig::new(cell, &overrides).unwrap();
+            let a = format!("{:?}", config.scene(3, 0).unwrap());
+            let b = format!("{:?}", config.scene(3, 4).unwrap());
+            let key = config.static_key(3).unwrap();
+            assert_eq!(a == b, key.is_some(), "{cell} {overrides:?}");
+        }
+        let key = |seed, overrides: &[(&str, &str)]| {
+            CellConfig::new(CellKind::Sheet, &knobs(overrides)).unwrap().static_key(seed).unwrap()
+        };
+        assert_ne!(key(3, &[]), key(4, &[]));
+        assert_ne!(key(3, &[]), key(3, &[("tilt_deg", "20")]));
+        assert_eq!(key(3, &[]), key(3, &[("tilt_deg", "0")]), "knobs at their defaults name the same scene");
+    }
+
+    /// The least recently used trace goes first when the budget is full; one larger than the
+    /// budget is not kept.
+    #[test]
+    fn the_cache_keeps_the_most_recent_traces_within_its_budget() {
+        let config = CellConfig::new(CellKind::Sheet, &[]).unwrap();
+        let traced = config.scene(1, 0).unwrap().trace().unwrap();
+        let bytes = traced.bytes();
+        let cache = TraceCache::new(bytes * 3 / 2);
+        let mut traced = Some(traced);
+        let one = cache.get_or_trace("one".into(), || traced.take().ok_or(SimError::InvalidScene("twice".into())));
+        let one = one.unwrap();
+        let again = cache.get_or_trace("one".into(), || Err(SimError::InvalidScene("traced twice".into()))).unwrap();
+        assert!(Arc::ptr_eq(&one, &again));
+        drop(again);
+        cache.get_or_trace("two".into(), || config.scene(2, 0).unwrap().trace()).unwrap();
+        let keys: Vec<String> = cache.entries.lock().unwrap().iter().map(|(k, _)| k.clone()).collect();
+        assert_eq!(keys, ["two"]);
+        let tiny = TraceCache::new(bytes - 1);
+        tiny.get_or_trace("one".into(), || Ok(Arc::into_inner(one).expect("one owner left"))).unwrap();
+        assert!(tiny.entries.lock().unwrap().is_empty());
+    }
+
+    /// The noise of a frame depends on its seed only, not on how many threads trace or draw it.
+    #[test]
+    fn frames_are_the_same_on_any_number_of_threads() {
+        let config = CellConfig::new(CellKind::Sheet, &[]).unwrap();
+        let pool = |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
+        let one = pool(1).install(|| config.render(8, 3, None).unwrap());
+        let three = pool(3).install(|| config.render(8, 3, None).unwrap());
+        assert_same(&one, &three, "1 vs 3 threads");
+        let traced = config.scene(8, 0).unwrap().trace().unwrap();
+        let seed = frame_seed(8, CellKind::Sheet, 3);
+        let drawn = pool(2).install(|| traced.draw(seed, 3).unwrap());
+        assert_same(&one, &drawn, "traced at frame 0, drawn for frame 3 on 2 threads");
     }
 }

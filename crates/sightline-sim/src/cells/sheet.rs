@@ -427,7 +427,6 @@ impl SheetConfig {
     }
 
     pub(crate) fn scene(&self, seed: u64, frame_index: usize) -> Result<CellScene, SimError> {
-        let fseed = frame_seed(seed, CellKind::Sheet, frame_index);
         let arrangement_frame = if self.static_scene { 0 } else { frame_index };
         let mut rng = ChaCha8Rng::seed_from_u64(frame_seed(seed, CellKind::Sheet, arrangement_frame));
         let parts = self.parts()?;
@@ -552,7 +551,7 @@ impl SheetConfig {
         let model = if self.depth_model == "ideal" { DepthModel::Ideal } else { DepthModel::kinect_v1() };
         let (color, depth) = kinect_v1_rig(world_from_color, model, self.raw_depth);
         let sensor = ColorSensor { exposure: self.exposure as f32, noise: self.noise, ..ColorSensor::default() };
-        Ok(CellScene { desc: d, color, sensor, depth: Some(depth), items, noise_seed: fseed, frame_index })
+        Ok(CellScene { desc: d, color, sensor, depth: Some(depth), items })
     }
 }
 

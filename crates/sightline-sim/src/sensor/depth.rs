@@ -251,165 +251,234 @@ struct Sample {
     glossiness: f32,
     /// Seen by the projector (Kinect v1); true otherwise.
     lit: bool,
+    /// A 4-neighbour's true depth differs by more than the model's edge jump (finite z only).
+    edge: bool,
 }
 
-const EMPTY: Sample = Sample { z: f64::NAN, theta: 0.0, ir: 0.0, specular: 0.0, glossiness: 1.0, lit: false };
+const EMPTY: Sample =
+    Sample { z: f64::NAN, theta: 0.0, ir: 0.0, specular: 0.0, glossiness: 1.0, lit: false, edge: false };
 
-/// Renders what a depth sensor reports.
+/// Renders what a depth sensor reports: the noise-free trace, then one noise draw.
 pub fn render_depth(
     scene: &CompiledScene,
     camera: &CameraDesc,
     model: &DepthModel,
     seed: u64,
 ) -> Result<DepthOutput, crate::SimError> {
-    let intr = &camera.intrinsics;
-    let (w, h) = (intr.width as usize, intr.height as usize);
-    let wfc = camera.world_from_camera;
-    let eye = wfc.transform_point(&Point3::origin());
-    let projector = match model {
-        DepthModel::KinectV1(p) => Some(wfc.transform_point(&Point3::new(p.projector_baseline_m, 0.0, 0.0))),
-        _ => None,
-    };
-    let rays = crate::render::ray_table(intr);
-    let cast = |u: f64, v: f64| -> Sample {
-        let d_cam = if u.fract() == 0.0 && v.fract() == 0.0 {
-            let [x, y] = rays[v as usize * w + u as usize];
-            sightline_geometry::Vector3::new(x, y, 1.0).normalize()
-        } else {
-            intr.ray_direction(&Pixel::new(u, v))
+    DepthTrace::new(scene, camera, model).draw(model, seed)
+}
+
+/// The noise-free half of a depth frame, for one camera and model: per pixel the exact z, the
+/// incidence angle, the material's IR reflectance and gloss, whether the projector sees the point
+/// and whether it sits on a depth edge (32 bytes a pixel), plus for `kinect_v2` the mixed depth of
+/// each edge pixel (8 + 16 bytes per edge pixel). [`DepthTrace::draw`] draws the noise and
+/// dropout of one frame from a seed, one stream per row.
+#[derive(Debug, Clone)]
+pub(crate) struct DepthTrace {
+    width: usize,
+    height: usize,
+    samples: Vec<Sample>,
+    /// `kinect_v2` edge pixels (row-major index, sorted) and their amplitude-weighted mean depth
+    /// over 2×2 sub-pixel rays, `None` where none of them returns.
+    mixed: Vec<(u32, Option<f64>)>,
+}
+
+impl DepthTrace {
+    /// Ray-casts every pixel of `camera` (and, for `kinect_v2`, the sub-pixels of depth edges).
+    pub fn new(scene: &CompiledScene, camera: &CameraDesc, model: &DepthModel) -> Self {
+        let intr = &camera.intrinsics;
+        let (w, h) = (intr.width as usize, intr.height as usize);
+        let wfc = camera.world_from_camera;
+        let eye = wfc.transform_point(&Point3::origin());
+        let projector = match model {
+            DepthModel::KinectV1(p) => Some(wfc.transform_point(&Point3::new(p.projector_baseline_m, 0.0, 0.0))),
+            _ => None,
         };
-        let dir = wfc.transform_vector(&d_cam);
-        let Some(hit) = scene.tracer.intersect(&eye, &dir, f64::INFINITY) else {
-            return EMPTY;
-        };
-        let m = scene.material_of(&hit);
-        let lit = match projector {
-            None => true,
-            Some(p) => {
-                let to = p - hit.point;
-                let r = to.norm();
-                let l = to / r;
-                hit.normal.dot(&l) > 0.0 && !scene.tracer.occluded(&(hit.point + hit.normal * 2e-5), &l, r)
-            }
-        };
-        Sample {
-            z: hit.t * d_cam.z,
-            theta: hit.normal.dot(&-dir).clamp(-1.0, 1.0).acos() as f32,
-            ir: m.ir,
-            specular: m.specular,
-            glossiness: m.glossiness,
-            lit,
-        }
-    };
-    let mut samples = vec![EMPTY; w * h];
-    samples.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
-        for (u, s) in row.iter_mut().enumerate() {
-            *s = cast(u as f64, v as f64);
-        }
-    });
-    let mut metres = vec![f32::NAN; w * h];
-    let mut raw = matches!(model, DepthModel::KinectV1(_)).then(|| vec![0u16; w * h]);
-    match model {
-        DepthModel::Ideal => {
-            for (m, s) in metres.iter_mut().zip(&samples) {
-                *m = s.z as f32;
-            }
-        }
-        DepthModel::KinectV1(p) => {
-            let field = CorrelatedField::new(seed, w, h, p.correlation_px);
-            let raw_out = raw.get_or_insert_with(Vec::new);
-            metres.par_chunks_mut(w).zip(raw_out.par_chunks_mut(w)).enumerate().for_each(|(v, (row, raw_row))| {
-                let mut r_noise = rng(seed, Stream::DepthNoise, v as u64);
-                let mut r_drop = rng(seed, Stream::DepthDropout, v as u64);
-                let mut normals = Normals::new(&mut r_noise);
-                let mut uniforms = Normals::new(&mut r_drop);
-                for u in 0..w {
-                    let s = samples[v * w + u];
-                    let drop_draw = uniforms.uniform();
-                    let edge_draw = uniforms.uniform();
-                    let white = normals.next() as f64;
-                    if !s.z.is_finite() || !s.lit {
-                        continue;
-                    }
-                    let theta = s.theta as f64;
-                    if drop_draw < p.invalid_probability(s.z, theta, s.ir as f64, s.specular as f64) {
-                        continue;
-                    }
-                    if edge_draw < p.edge_invalid && is_edge(&samples, w, h, u, v, p.edge_jump) {
-                        continue;
-                    }
-                    let sigma = p.sigma_z(s.z, theta);
-                    let q = KinectV1Params::quantisation_step(s.z);
-                    let sigma_pre = (sigma * sigma - q * q / 12.0).max(0.01 * sigma * sigma).sqrt();
-                    let c = p.correlated_fraction.clamp(0.0, 1.0);
-                    let n = (1.0 - c).sqrt() * white + c.sqrt() * field.at(u, v);
-                    let disparity = 2842.5 * ((s.z / 0.1236).atan() - 1.1863) + n * sigma_pre / q;
-                    let count = disparity.round();
-                    if !(1.0..=2046.0).contains(&count) {
-                        continue;
-                    }
-                    let Some(z) = DepthEncoding::KinectV1Raw.decode(count as u16) else { continue };
-                    if !p.range.contains(z) {
-                        continue;
-                    }
-                    row[u] = z as f32;
-                    raw_row[u] = count as u16;
+        let rays = crate::render::ray_table(intr);
+        let cast = |u: f64, v: f64| -> Sample {
+            let d_cam = if u.fract() == 0.0 && v.fract() == 0.0 {
+                let [x, y] = rays[v as usize * w + u as usize];
+                sightline_geometry::Vector3::new(x, y, 1.0).normalize()
+            } else {
+                intr.ray_direction(&Pixel::new(u, v))
+            };
+            let dir = wfc.transform_vector(&d_cam);
+            let Some(hit) = scene.tracer.intersect(&eye, &dir, f64::INFINITY) else {
+                return EMPTY;
+            };
+            let m = scene.material_of(&hit);
+            let lit = match projector {
+                None => true,
+                Some(p) => {
+                    let to = p - hit.point;
+                    let r = to.norm();
+                    let l = to / r;
+                    hit.normal.dot(&l) > 0.0 && !scene.tracer.occluded(&(hit.point + hit.normal * 2e-5), &l, r)
                 }
-            });
-        }
-        DepthModel::KinectV2(p) => {
-            metres.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
-                let mut r_noise = rng(seed, Stream::DepthNoise, v as u64);
-                let mut r_drop = rng(seed, Stream::DepthDropout, v as u64);
-                let mut normals = Normals::new(&mut r_noise);
-                let mut uniforms = Normals::new(&mut r_drop);
-                for u in 0..w {
-                    let s = samples[v * w + u];
-                    let drop_draw = uniforms.uniform();
-                    let fly_draw = uniforms.uniform();
-                    let white = normals.next() as f64;
-                    if !s.z.is_finite() {
-                        continue;
-                    }
-                    let theta = s.theta as f64;
-                    let mut z = s.z;
-                    if is_edge(&samples, w, h, u, v, p.flying_jump) {
-                        if fly_draw >= p.flying_keep {
-                            continue;
-                        }
-                        // Mixed pixel: amplitude-weighted mean over a 2×2 sub-pixel footprint.
-                        let (mut acc, mut wsum) = (0.0, 0.0);
-                        for (du, dv) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
-                            let sub = cast(u as f64 + du, v as f64 + dv);
-                            if sub.z.is_finite() {
-                                let a = signal(sub.z, sub.theta as f64, sub.ir as f64, sub.specular as f64).max(0.0);
-                                acc += a * sub.z;
-                                wsum += a;
+            };
+            Sample {
+                z: hit.t * d_cam.z,
+                theta: hit.normal.dot(&-dir).clamp(-1.0, 1.0).acos() as f32,
+                ir: m.ir,
+                specular: m.specular,
+                glossiness: m.glossiness,
+                lit,
+                edge: false,
+            }
+        };
+        let mut samples = vec![EMPTY; w * h];
+        samples.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
+            for (u, s) in row.iter_mut().enumerate() {
+                *s = cast(u as f64, v as f64);
+            }
+        });
+        let jump = match model {
+            DepthModel::Ideal => None,
+            DepthModel::KinectV1(p) => Some(p.edge_jump),
+            DepthModel::KinectV2(p) => Some(p.flying_jump),
+        };
+        let mut mixed = Vec::new();
+        if let Some(jump) = jump {
+            let edges: Vec<Vec<bool>> = (0..h)
+                .into_par_iter()
+                .map(|v| {
+                    (0..w).map(|u| samples[v * w + u].z.is_finite() && is_edge(&samples, w, h, u, v, jump)).collect()
+                })
+                .collect();
+            for (s, edge) in samples.iter_mut().zip(edges.into_iter().flatten()) {
+                s.edge = edge;
+            }
+            if matches!(model, DepthModel::KinectV2(_)) {
+                let samples = &samples;
+                mixed = (0..h)
+                    .into_par_iter()
+                    .flat_map_iter(|v| {
+                        (0..w).filter(move |u| samples[v * w + u].edge).map(move |u| {
+                            // Mixed pixel: amplitude-weighted mean over a 2×2 sub-pixel footprint.
+                            let (mut acc, mut wsum) = (0.0, 0.0);
+                            for (du, dv) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
+                                let sub = cast(u as f64 + du, v as f64 + dv);
+                                if sub.z.is_finite() {
+                                    let a =
+                                        signal(sub.z, sub.theta as f64, sub.ir as f64, sub.specular as f64).max(0.0);
+                                    acc += a * sub.z;
+                                    wsum += a;
+                                }
                             }
-                        }
-                        if wsum <= 0.0 {
+                            ((v * w + u) as u32, (wsum > 0.0).then(|| acc / wsum))
+                        })
+                    })
+                    .collect();
+            }
+        }
+        Self { width: w, height: h, samples, mixed }
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        self.samples.len() * std::mem::size_of::<Sample>()
+            + self.mixed.len() * std::mem::size_of::<(u32, Option<f64>)>()
+    }
+
+    /// What the sensor reports for one frame: `model`'s noise and dropout drawn from `seed`. The
+    /// model must be the one the trace was made with (its projector and edge jump are traced).
+    pub fn draw(&self, model: &DepthModel, seed: u64) -> Result<DepthOutput, crate::SimError> {
+        let (w, h) = (self.width, self.height);
+        let samples = &self.samples;
+        let mut metres = vec![f32::NAN; w * h];
+        let mut raw = matches!(model, DepthModel::KinectV1(_)).then(|| vec![0u16; w * h]);
+        match model {
+            DepthModel::Ideal => {
+                for (m, s) in metres.iter_mut().zip(samples) {
+                    *m = s.z as f32;
+                }
+            }
+            DepthModel::KinectV1(p) => {
+                let field = CorrelatedField::new(seed, w, h, p.correlation_px);
+                let raw_out = raw.get_or_insert_with(Vec::new);
+                metres.par_chunks_mut(w).zip(raw_out.par_chunks_mut(w)).enumerate().for_each(|(v, (row, raw_row))| {
+                    let mut r_noise = rng(seed, Stream::DepthNoise, v as u64);
+                    let mut r_drop = rng(seed, Stream::DepthDropout, v as u64);
+                    let mut normals = Normals::new(&mut r_noise);
+                    let mut uniforms = Normals::new(&mut r_drop);
+                    for u in 0..w {
+                        let s = samples[v * w + u];
+                        let drop_draw = uniforms.uniform();
+                        let edge_draw = uniforms.uniform();
+                        let white = normals.next() as f64;
+                        if !s.z.is_finite() || !s.lit {
                             continue;
                         }
-                        z = acc / wsum;
-                    } else if drop_draw
-                        < p.invalid_probability(s.z, theta, s.ir as f64, s.specular as f64, s.glossiness as f64)
-                    {
-                        continue;
+                        let theta = s.theta as f64;
+                        if drop_draw < p.invalid_probability(s.z, theta, s.ir as f64, s.specular as f64) {
+                            continue;
+                        }
+                        if edge_draw < p.edge_invalid && s.edge {
+                            continue;
+                        }
+                        let sigma = p.sigma_z(s.z, theta);
+                        let q = KinectV1Params::quantisation_step(s.z);
+                        let sigma_pre = (sigma * sigma - q * q / 12.0).max(0.01 * sigma * sigma).sqrt();
+                        let c = p.correlated_fraction.clamp(0.0, 1.0);
+                        let n = (1.0 - c).sqrt() * white + c.sqrt() * field.at(u, v);
+                        let disparity = 2842.5 * ((s.z / 0.1236).atan() - 1.1863) + n * sigma_pre / q;
+                        let count = disparity.round();
+                        if !(1.0..=2046.0).contains(&count) {
+                            continue;
+                        }
+                        let Some(z) = DepthEncoding::KinectV1Raw.decode(count as u16) else { continue };
+                        if !p.range.contains(z) {
+                            continue;
+                        }
+                        row[u] = z as f32;
+                        raw_row[u] = count as u16;
                     }
-                    if !p.range.contains(z) {
-                        continue;
+                });
+            }
+            DepthModel::KinectV2(p) => {
+                metres.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
+                    let mut r_noise = rng(seed, Stream::DepthNoise, v as u64);
+                    let mut r_drop = rng(seed, Stream::DepthDropout, v as u64);
+                    let mut normals = Normals::new(&mut r_noise);
+                    let mut uniforms = Normals::new(&mut r_drop);
+                    for u in 0..w {
+                        let s = samples[v * w + u];
+                        let drop_draw = uniforms.uniform();
+                        let fly_draw = uniforms.uniform();
+                        let white = normals.next() as f64;
+                        if !s.z.is_finite() {
+                            continue;
+                        }
+                        let theta = s.theta as f64;
+                        let mut z = s.z;
+                        if s.edge {
+                            if fly_draw >= p.flying_keep {
+                                continue;
+                            }
+                            let index = (v * w + u) as u32;
+                            let found = self.mixed.binary_search_by_key(&index, |m| m.0).ok();
+                            let Some(mixed) = found.and_then(|k| self.mixed[k].1) else { continue };
+                            z = mixed;
+                        } else if drop_draw
+                            < p.invalid_probability(s.z, theta, s.ir as f64, s.specular as f64, s.glossiness as f64)
+                        {
+                            continue;
+                        }
+                        if !p.range.contains(z) {
+                            continue;
+                        }
+                        let sigma = p.sigma_z(z, theta);
+                        let sigma_pre = (sigma * sigma - 1e-6 / 12.0).max(0.01 * sigma * sigma).sqrt();
+                        let mm = ((z + white * sigma_pre) * 1000.0).round();
+                        if mm >= 1.0 {
+                            row[u] = (mm / 1000.0) as f32;
+                        }
                     }
-                    let sigma = p.sigma_z(z, theta);
-                    let sigma_pre = (sigma * sigma - 1e-6 / 12.0).max(0.01 * sigma * sigma).sqrt();
-                    let mm = ((z + white * sigma_pre) * 1000.0).round();
-                    if mm >= 1.0 {
-                        row[u] = (mm / 1000.0) as f32;
-                    }
-                }
-            });
+                });
+            }
         }
+        Ok(DepthOutput { image: DepthImage::new(w as u32, h as u32, metres)?, raw })
     }
-    Ok(DepthOutput { image: DepthImage::new(w as u32, h as u32, metres)?, raw })
 }
 
 fn is_edge(samples: &[Sample], w: usize, h: usize, u: usize, v: usize, jump: f64) -> bool {
