@@ -6,6 +6,7 @@ use crate::SimError;
 use crate::bvh::{Aabb, Bvh, RayInv};
 use crate::desc::{MeshSource, SceneDesc, Shape};
 use nalgebra::{Isometry3, Matrix3};
+use sightline_geometry::polygon::inside_even_odd;
 use sightline_geometry::{Point3, Vector3};
 use std::sync::Arc;
 
@@ -541,7 +542,7 @@ fn candidate_local(geom: &Geom, o: &Point3, d: &Vector3, t_max: f64) -> Option<C
                     && best.is_none_or(|b| t < b.t)
                 {
                     let p = o + d * t;
-                    if inside_rings(rings, p.x, p.y) {
+                    if inside_even_odd(rings, [p.x, p.y]) {
                         best = Some(Candidate { t, part, aux: [0.0; 3] });
                     }
                 }
@@ -655,22 +656,6 @@ fn surface_local(geom: &Geom, o: &Point3, d: &Vector3, c: &Candidate) -> LocalHi
 fn fast_floor(x: f64) -> f64 {
     let i = x as i64 as f64;
     if i > x { i - 1.0 } else { i }
-}
-
-/// Even–odd point-in-polygon over all rings (outline and holes).
-fn inside_rings(rings: &[Vec<[f64; 2]>], x: f64, y: f64) -> bool {
-    let mut inside = false;
-    for ring in rings {
-        let mut j = ring.len() - 1;
-        for i in 0..ring.len() {
-            let (a, b) = (ring[i], ring[j]);
-            if (a[1] > y) != (b[1] > y) && x < (b[0] - a[0]) * (y - a[1]) / (b[1] - a[1]) + a[0] {
-                inside = !inside;
-            }
-            j = i;
-        }
-    }
-    inside
 }
 
 #[cfg(test)]
