@@ -2,7 +2,8 @@
 //!
 //! * Kinect v1 raw 11-bit disparity → metres by seed 003 Eq. 1,
 //!   `d_m = 0.1236 · tan(d_k / 2842.5 + 1.1863)`, and its inverse
-//!   `d_k = 2842.5 · (atan(d_m / 0.1236) − 1.1863)`.
+//!   `d_k = 2842.5 · (atan(d_m / 0.1236) − 1.1863)` ([`crate::depth_noise::KinectV1Noise`] holds
+//!   the formulas).
 //! * NYU Depth v2 raw disparity: `d_m = 351.3 / (1092.5 − raw)`.
 //! * Scaled unsigned 16-bit (TUM: 1/5000 m per unit; BOP and Kinect v2: millimetres).
 //! * SUN RGB-D's bit-rotated millimetres: `mm = (v >> 3) | (v << 13)`.
@@ -11,6 +12,7 @@
 //! valid range are *invalid* — stored as NaN in [`DepthImage`] and reported as `None` — never 0 m.
 
 use crate::GeometryError;
+use crate::depth_noise::KinectV1Noise;
 use serde::{Deserialize, Serialize};
 
 /// How a 16-bit depth sample encodes distance.
@@ -49,7 +51,7 @@ impl DepthEncoding {
                 if raw >= KINECT_V1_INVALID {
                     return None;
                 }
-                0.1236 * (raw as f64 / 2842.5 + 1.1863).tan()
+                KinectV1Noise::depth_m(raw as f64)
             }
             Self::NyuDisparity => {
                 if raw >= KINECT_V1_INVALID {
@@ -70,7 +72,7 @@ impl DepthEncoding {
             return None;
         }
         let raw = match *self {
-            Self::KinectV1Raw => 2842.5 * ((metres / 0.1236).atan() - 1.1863),
+            Self::KinectV1Raw => KinectV1Noise::disparity(metres),
             Self::NyuDisparity => 1092.5 - 351.3 / metres,
             Self::Scaled { metres_per_unit } => metres / metres_per_unit,
             Self::SunBitRotatedMm => {

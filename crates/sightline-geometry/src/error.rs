@@ -47,6 +47,14 @@ pub enum GeometryError {
     /// A camera parameter that is not usable (zero focal length, zero size).
     #[error("invalid camera: {0}")]
     InvalidCamera(String),
+    /// A depth noise model figure that is negative or not finite.
+    #[error("invalid depth noise model: {field} = {value}")]
+    InvalidDepthNoise {
+        /// Which figure.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
     /// A pose encoding with the wrong number of values or a non-unit rotation.
     #[error("invalid {format} pose: {reason}")]
     InvalidPose {

@@ -9,6 +9,7 @@
 pub mod camera;
 pub mod cloud;
 pub mod depth;
+pub mod depth_noise;
 mod error;
 pub mod kabsch;
 pub mod plane;
@@ -22,6 +23,7 @@ pub mod transform;
 pub use camera::{Distortion, PinholeCamera, UndistortMap};
 pub use cloud::{OrganizedCloud, back_project};
 pub use depth::{DepthEncoding, DepthImage};
+pub use depth_noise::{DepthNoiseModel, KinectV1Noise};
 pub use error::GeometryError;
 pub use kabsch::{KabschFit, kabsch};
 pub use plane::{Plane, PlaneEstimator, PlaneFit, Ray, fit_plane};

@@ -93,7 +93,8 @@ fn kinect_v1_noise_and_dropout_match_stated_figures() {
     for distance in [1.0, 2.0] {
         // σ over a bright wall, stated: σ_z(z, θ) averaged in variance over the pixels.
         let scene = wall(distance, 0.8);
-        let stated_sigma = (th.iter().map(|t| p.sigma_z(distance, *t).powi(2)).sum::<f64>() / th.len() as f64).sqrt();
+        let stated_sigma =
+            (th.iter().map(|t| p.noise.sigma_m(distance, *t).powi(2)).sum::<f64>() / th.len() as f64).sqrt();
         let stated_invalid =
             th.iter().map(|t| p.invalid_probability(distance, *t, 0.8, 0.0)).sum::<f64>() / th.len() as f64;
         let m = measure(&scene, &cam, &DepthModel::KinectV1(p), distance, 3);
@@ -107,8 +108,8 @@ fn kinect_v1_noise_and_dropout_match_stated_figures() {
         within(m.invalid, stated_dark, &format!("kinect_v1 dark-wall invalid fraction at {distance} m"));
     }
     // The stated figures themselves: 1.9 mm at 1 m, 6.1 mm at 2 m (Nguyen et al. 2012).
-    assert!((p.sigma_z(1.0, 0.0) - 0.001884).abs() < 1e-6);
-    assert!((p.sigma_z(2.0, 0.0) - 0.006064).abs() < 1e-6);
+    assert!((p.noise.sigma_m(1.0, 0.0) - 0.001884).abs() < 1e-6);
+    assert!((p.noise.sigma_m(2.0, 0.0) - 0.006064).abs() < 1e-6);
 }
 
 #[test]

@@ -10,8 +10,8 @@
 //! | effect | model | figures and source |
 //! | --- | --- | --- |
 //! | range | reading valid for 0.8 m ≤ z ≤ 4 m | Microsoft default mode ([`DepthRange::KINECT_V1`]) |
-//! | raw value | 11-bit disparity `d_k = 2842.5 (atan(z / 0.1236) − 1.1863)`, rounded: the quantisation step `q(z) = 0.1236/2842.5 · (1 + (z/0.1236)²)` grows with z² (2.9 mm at 1 m, 11.4 mm at 2 m, 45 mm at 4 m) | seed 003 Eq. 1 (Magnenat's fit); Khoshelham & Elberink 2012 report the same z² growth of the depth resolution |
-//! | axial noise | total σ_z(z, θ) = 0.0012 + 0.0019 (z − 0.4)² + 0.0001/√z · θ²/(π/2 − θ)² m (1.6 mm at 1 m, 6.1 mm at 2 m, at θ = 0) — *including* quantisation: Gaussian noise of σ = √(σ_z² − q²/12) is added to the continuous disparity before rounding | Nguyen, Izadi & Lovell 2012, fitted to Kinect v1 output; σ ∝ z² as Khoshelham & Elberink 2012 |
+//! | raw value | 11-bit disparity `d_k = 2842.5 (atan(z / 0.1236) − 1.1863)`, rounded: the quantisation step `q(z) = 0.1236/2842.5 · (1 + (z/0.1236)²)` grows with z² (2.9 mm at 1 m, 11.4 mm at 2 m, 45 mm at 4 m) | seed 003 Eq. 1 (Magnenat's fit), [`KinectV1Noise`] in sightline-geometry's `depth_noise` (one model for the simulator and the applications) |
+//! | axial noise | total σ_z(z, θ) = 0.0012 + 0.0019 (z − 0.4)² + 0.0001/√z · θ²/(π/2 − θ)² m (1.6 mm at 1 m, 6.1 mm at 2 m, at θ = 0) — *including* quantisation: Gaussian noise of σ = √(σ_z² − q²/12) is added to the continuous disparity before rounding | Nguyen, Izadi & Lovell 2012 ([`KinectV1Noise::sigma_m`]; coefficients settable as `noise`) |
 //! | spatial correlation | half the noise variance is a smooth field (bilinear over a lattice of 8 px): disparity comes from matching 9×9 windows, so neighbours share their error and a plane fit does not average it away | Khoshelham & Elberink 2012 (9×9 correlation window); split 50/50 is our estimate |
 //! | projector shadow | invalid where the IR projector, 7.5 cm to the IR camera's +x side (the RGB camera sits between them, 2.5 cm from the IR camera), does not see the point | Kinect v1 baseline 7.5 cm (Khoshelham & Elberink 2012) |
 //! | depth edges | invalid with probability 0.6 where a 4-neighbour's true depth differs by > 2 % | the correlation window straddles the edge; our estimate from published depth maps |
@@ -40,7 +40,7 @@ use crate::noise::{Normals, Stream, rng};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sightline_geometry::depth::DepthRange;
-use sightline_geometry::{DepthEncoding, DepthImage, Pixel, Point3};
+use sightline_geometry::{DepthEncoding, DepthImage, KinectV1Noise, Pixel, Point3};
 
 /// Which depth sensor to simulate.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -101,12 +101,8 @@ impl DepthModel {
 pub struct KinectV1Params {
     /// Valid range.
     pub range: DepthRange,
-    /// Nguyen et al. constant term, metres.
-    pub sigma_a: f64,
-    /// Nguyen et al. quadratic coefficient, 1/m.
-    pub sigma_b: f64,
-    /// Nguyen et al. offset, metres.
-    pub sigma_z0: f64,
+    /// Eq. 1 and the axial σ (Nguyen et al. 2012 by default).
+    pub noise: KinectV1Noise,
     /// Fraction of the noise variance that is spatially correlated.
     pub correlated_fraction: f64,
     /// Lattice spacing of the correlated field, pixels.
@@ -129,9 +125,7 @@ impl Default for KinectV1Params {
     fn default() -> Self {
         Self {
             range: DepthRange::KINECT_V1,
-            sigma_a: 0.0012,
-            sigma_b: 0.0019,
-            sigma_z0: 0.4,
+            noise: KinectV1Noise::NGUYEN_2012,
             correlated_fraction: 0.5,
             correlation_px: 8.0,
             projector_baseline_m: 0.075,
@@ -145,21 +139,6 @@ impl Default for KinectV1Params {
 }
 
 impl KinectV1Params {
-    /// Stated total axial σ at distance z and incidence θ (radians), metres (Nguyen et al. 2012).
-    pub fn sigma_z(&self, z: f64, theta: f64) -> f64 {
-        let angular = if theta > 0.0 {
-            0.0001 / z.sqrt() * theta * theta / (std::f64::consts::FRAC_PI_2 - theta).max(1e-3).powi(2)
-        } else {
-            0.0
-        };
-        self.sigma_a + self.sigma_b * (z - self.sigma_z0).powi(2) + angular
-    }
-
-    /// Depth step of one raw count at z (seed 003 Eq. 1 differentiated), metres.
-    pub fn quantisation_step(z: f64) -> f64 {
-        0.1236 / 2842.5 * (1.0 + (z / 0.1236).powi(2))
-    }
-
     /// Stated probability that a pixel is invalid, away from edges and shadows.
     pub fn invalid_probability(&self, z: f64, theta: f64, ir: f64, specular: f64) -> f64 {
         if !self.range.contains(z) || theta.to_degrees() > self.grazing_max_deg {
@@ -416,12 +395,12 @@ impl DepthTrace {
                         if edge_draw < p.edge_invalid && s.edge {
                             continue;
                         }
-                        let sigma = p.sigma_z(s.z, theta);
-                        let q = KinectV1Params::quantisation_step(s.z);
+                        let sigma = p.noise.sigma_m(s.z, theta);
+                        let q = KinectV1Noise::step_m(s.z);
                         let sigma_pre = (sigma * sigma - q * q / 12.0).max(0.01 * sigma * sigma).sqrt();
                         let c = p.correlated_fraction.clamp(0.0, 1.0);
                         let n = (1.0 - c).sqrt() * white + c.sqrt() * field.at(u, v);
-                        let disparity = 2842.5 * ((s.z / 0.1236).atan() - 1.1863) + n * sigma_pre / q;
+                        let disparity = KinectV1Noise::disparity(s.z) + n * sigma_pre / q;
                         let count = disparity.round();
                         if !(1.0..=2046.0).contains(&count) {
                             continue;
