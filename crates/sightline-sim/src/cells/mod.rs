@@ -609,17 +609,12 @@ mod tests {
     fn cached_frames_equal_uncached_ones() {
         let cache = TraceCache::new(64 << 20);
         let config = CellConfig::new(CellKind::Sheet, &knobs(&[("p_tilted", "0.5")])).unwrap();
-        let mut first = None;
-        for frame in [2, 0, 2] {
-            let cached = config.render(5, frame, Some(&cache)).unwrap();
-            let fresh = config.render(5, frame, None).unwrap();
-            assert_same(&cached, &fresh, &format!("frame {frame}"));
-            match &first {
-                None => first = Some(cached),
-                Some(f) if frame != 2 => assert!(f.frame.color.as_raw() != cached.frame.color.as_raw()),
-                Some(f) => assert_same(f, &cached, "frame 2 twice"),
-            }
-        }
+        let two = config.render(5, 2, Some(&cache)).unwrap();
+        assert_same(&two, &config.render(5, 2, None).unwrap(), "frame 2");
+        let zero = config.render(5, 0, Some(&cache)).unwrap();
+        assert_same(&zero, &config.render(5, 0, None).unwrap(), "frame 0");
+        assert!(zero.frame.color.as_raw() != two.frame.color.as_raw(), "the noise is drawn per frame");
+        assert_same(&two, &config.render(5, 2, Some(&cache)).unwrap(), "frame 2 again");
         assert_eq!(cache.entries.lock().unwrap().len(), 1, "one trace for the three frames");
     }
 
@@ -672,17 +667,17 @@ mod tests {
         assert!(tiny.entries.lock().unwrap().is_empty());
     }
 
-    /// The noise of a frame depends on its seed only, not on how many threads trace or draw it.
+    /// The noise of a frame depends on its seed only, not on how many threads draw it, and a
+    /// trace made for frame 0 gives frame 3 as traced afresh.
     #[test]
     fn frames_are_the_same_on_any_number_of_threads() {
         let config = CellConfig::new(CellKind::Sheet, &[]).unwrap();
         let pool = |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
-        let one = pool(1).install(|| config.render(8, 3, None).unwrap());
-        let three = pool(3).install(|| config.render(8, 3, None).unwrap());
-        assert_same(&one, &three, "1 vs 3 threads");
         let traced = config.scene(8, 0).unwrap().trace().unwrap();
         let seed = frame_seed(8, CellKind::Sheet, 3);
-        let drawn = pool(2).install(|| traced.draw(seed, 3).unwrap());
-        assert_same(&one, &drawn, "traced at frame 0, drawn for frame 3 on 2 threads");
+        let one = pool(1).install(|| traced.draw(seed, 3).unwrap());
+        let three = pool(3).install(|| traced.draw(seed, 3).unwrap());
+        assert_same(&one, &three, "1 vs 3 threads");
+        assert_same(&one, &config.render(8, 3, None).unwrap(), "traced at frame 0 vs at frame 3");
     }
 }

@@ -1,5 +1,6 @@
-//! Depth sensor models. Each renders the exact z of the scene along the depth camera's rays first,
-//! then turns it into what the sensor reports. `z` is the distance along the optical axis; θ the
+//! Depth sensor models. Each renders the exact z of the scene along the depth camera's rays first
+//! (`DepthTrace`, noise-free, once per static scene), then turns it into what the sensor reports
+//! for one frame (its noise drawn from the frame's seed, one stream per row). `z` is the distance along the optical axis; θ the
 //! angle between the surface normal and the ray; `a = ρ_IR · (1 − k_s) · cos θ / z²` the relative
 //! returned IR signal (ρ_IR the material's near-IR reflectance, k_s its specular fraction).
 //!
