@@ -175,6 +175,19 @@ mod tests {
         assert_eq!(k.inlier_band_m(z, 3.0), 3.0 * k.sigma_m(z, 0.0) + 0.5 * k.step_m(z));
     }
 
+    /// The sheet application's own Kinect v1 formulas, bit for bit.
+    #[test]
+    fn kinect_v1_matches_the_sheet_formulas_exactly() {
+        let k = DepthNoiseModel::KINECT_V1;
+        for z in [0.8f64, 1.0, 1.234_567, 1.7, 2.5, 4.0] {
+            let sigma = 0.0012 + 0.0019 * (z - 0.4).powi(2);
+            let step = 0.1236 / 2842.5 * (1.0 + (z / 0.1236).powi(2));
+            assert_eq!(k.sigma_m(z, 0.0).to_bits(), sigma.to_bits());
+            assert_eq!(k.step_m(z).to_bits(), step.to_bits());
+            assert_eq!(k.inlier_band_m(z, 3.0).to_bits(), (3.0 * sigma + 0.5 * step).to_bits());
+        }
+    }
+
     #[test]
     fn ideal_and_fixed_models() {
         assert_eq!(DepthNoiseModel::Ideal.inlier_band_m(2.0, 3.0), 0.0);

@@ -1,8 +1,9 @@
 //! Depth sensor models. Each renders the exact z of the scene along the depth camera's rays first
 //! (`DepthTrace`, noise-free, once per static scene), then turns it into what the sensor reports
-//! for one frame (its noise drawn from the frame's seed, one stream per row). `z` is the distance along the optical axis; θ the
-//! angle between the surface normal and the ray; `a = ρ_IR · (1 − k_s) · cos θ / z²` the relative
-//! returned IR signal (ρ_IR the material's near-IR reflectance, k_s its specular fraction).
+//! for one frame (its noise drawn from the frame's seed, one stream per row). `z` is the distance
+//! along the optical axis; θ the angle between the surface normal and the ray;
+//! `a = ρ_IR · (1 − k_s) · cos θ / z²` the relative returned IR signal (ρ_IR the material's
+//! near-IR reflectance, k_s its specular fraction).
 //!
 //! # `ideal`
 //! Exact z, NaN where no surface is hit. For tests.
@@ -251,7 +252,7 @@ pub fn render_depth(
 /// The noise-free half of a depth frame, for one camera and model: per pixel the exact z, the
 /// incidence angle, the material's IR reflectance and gloss, whether the projector sees the point
 /// and whether it sits on a depth edge (32 bytes a pixel), plus for `kinect_v2` the mixed depth of
-/// each edge pixel (8 + 16 bytes per edge pixel). [`DepthTrace::draw`] draws the noise and
+/// each edge pixel (24 bytes per edge pixel). [`DepthTrace::draw`] draws the noise and
 /// dropout of one frame from a seed, one stream per row.
 #[derive(Debug, Clone)]
 pub(crate) struct DepthTrace {
