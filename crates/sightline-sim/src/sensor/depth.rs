@@ -1,7 +1,9 @@
-//! Depth sensor models. Each renders the exact z of the scene along the depth camera's rays first,
-//! then turns it into what the sensor reports. `z` is the distance along the optical axis; θ the
-//! angle between the surface normal and the ray; `a = ρ_IR · (1 − k_s) · cos θ / z²` the relative
-//! returned IR signal (ρ_IR the material's near-IR reflectance, k_s its specular fraction).
+//! Depth sensor models. Each renders the exact z of the scene along the depth camera's rays first
+//! (`DepthTrace`, noise-free, once per static scene), then turns it into what the sensor reports
+//! for one frame (its noise drawn from the frame's seed, one stream per row). `z` is the distance
+//! along the optical axis; θ the angle between the surface normal and the ray;
+//! `a = ρ_IR · (1 − k_s) · cos θ / z²` the relative returned IR signal (ρ_IR the material's
+//! near-IR reflectance, k_s its specular fraction).
 //!
 //! # `ideal`
 //! Exact z, NaN where no surface is hit. For tests.
@@ -10,8 +12,8 @@
 //! | effect | model | figures and source |
 //! | --- | --- | --- |
 //! | range | reading valid for 0.8 m ≤ z ≤ 4 m | Microsoft default mode ([`DepthRange::KINECT_V1`]) |
-//! | raw value | 11-bit disparity `d_k = 2842.5 (atan(z / 0.1236) − 1.1863)`, rounded: the quantisation step `q(z) = 0.1236/2842.5 · (1 + (z/0.1236)²)` grows with z² (2.9 mm at 1 m, 11.4 mm at 2 m, 45 mm at 4 m) | seed 003 Eq. 1 (Magnenat's fit); Khoshelham & Elberink 2012 report the same z² growth of the depth resolution |
-//! | axial noise | total σ_z(z, θ) = 0.0012 + 0.0019 (z − 0.4)² + 0.0001/√z · θ²/(π/2 − θ)² m (1.6 mm at 1 m, 6.1 mm at 2 m, at θ = 0) — *including* quantisation: Gaussian noise of σ = √(σ_z² − q²/12) is added to the continuous disparity before rounding | Nguyen, Izadi & Lovell 2012, fitted to Kinect v1 output; σ ∝ z² as Khoshelham & Elberink 2012 |
+//! | raw value | 11-bit disparity `d_k = 2842.5 (atan(z / 0.1236) − 1.1863)`, rounded: the quantisation step `q(z) = 0.1236/2842.5 · (1 + (z/0.1236)²)` grows with z² (2.9 mm at 1 m, 11.4 mm at 2 m, 45 mm at 4 m) | seed 003 Eq. 1 (Magnenat's fit), [`KinectV1Noise`] in sightline-geometry's `depth_noise` (one model for the simulator and the applications) |
+//! | axial noise | total σ_z(z, θ) = 0.0012 + 0.0019 (z − 0.4)² + 0.0001/√z · θ²/(π/2 − θ)² m (1.6 mm at 1 m, 6.1 mm at 2 m, at θ = 0) — *including* quantisation: Gaussian noise of σ = √(σ_z² − q²/12) is added to the continuous disparity before rounding | Nguyen, Izadi & Lovell 2012 ([`KinectV1Noise::sigma_m`]; coefficients settable as `noise`) |
 //! | spatial correlation | half the noise variance is a smooth field (bilinear over a lattice of 8 px): disparity comes from matching 9×9 windows, so neighbours share their error and a plane fit does not average it away | Khoshelham & Elberink 2012 (9×9 correlation window); split 50/50 is our estimate |
 //! | projector shadow | invalid where the IR projector, 7.5 cm to the IR camera's +x side (the RGB camera sits between them, 2.5 cm from the IR camera), does not see the point | Kinect v1 baseline 7.5 cm (Khoshelham & Elberink 2012) |
 //! | depth edges | invalid with probability 0.6 where a 4-neighbour's true depth differs by > 2 % | the correlation window straddles the edge; our estimate from published depth maps |
@@ -40,7 +42,7 @@ use crate::noise::{Normals, Stream, rng};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sightline_geometry::depth::DepthRange;
-use sightline_geometry::{DepthEncoding, DepthImage, Pixel, Point3};
+use sightline_geometry::{DepthEncoding, DepthImage, KinectV1Noise, Pixel, Point3};
 
 /// Which depth sensor to simulate.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -101,12 +103,8 @@ impl DepthModel {
 pub struct KinectV1Params {
     /// Valid range.
     pub range: DepthRange,
-    /// Nguyen et al. constant term, metres.
-    pub sigma_a: f64,
-    /// Nguyen et al. quadratic coefficient, 1/m.
-    pub sigma_b: f64,
-    /// Nguyen et al. offset, metres.
-    pub sigma_z0: f64,
+    /// Eq. 1 and the axial σ (Nguyen et al. 2012 by default).
+    pub noise: KinectV1Noise,
     /// Fraction of the noise variance that is spatially correlated.
     pub correlated_fraction: f64,
     /// Lattice spacing of the correlated field, pixels.
@@ -129,9 +127,7 @@ impl Default for KinectV1Params {
     fn default() -> Self {
         Self {
             range: DepthRange::KINECT_V1,
-            sigma_a: 0.0012,
-            sigma_b: 0.0019,
-            sigma_z0: 0.4,
+            noise: KinectV1Noise::NGUYEN_2012,
             correlated_fraction: 0.5,
             correlation_px: 8.0,
             projector_baseline_m: 0.075,
@@ -145,21 +141,6 @@ impl Default for KinectV1Params {
 }
 
 impl KinectV1Params {
-    /// Stated total axial σ at distance z and incidence θ (radians), metres (Nguyen et al. 2012).
-    pub fn sigma_z(&self, z: f64, theta: f64) -> f64 {
-        let angular = if theta > 0.0 {
-            0.0001 / z.sqrt() * theta * theta / (std::f64::consts::FRAC_PI_2 - theta).max(1e-3).powi(2)
-        } else {
-            0.0
-        };
-        self.sigma_a + self.sigma_b * (z - self.sigma_z0).powi(2) + angular
-    }
-
-    /// Depth step of one raw count at z (seed 003 Eq. 1 differentiated), metres.
-    pub fn quantisation_step(z: f64) -> f64 {
-        0.1236 / 2842.5 * (1.0 + (z / 0.1236).powi(2))
-    }
-
     /// Stated probability that a pixel is invalid, away from edges and shadows.
     pub fn invalid_probability(&self, z: f64, theta: f64, ir: f64, specular: f64) -> f64 {
         if !self.range.contains(z) || theta.to_degrees() > self.grazing_max_deg {
@@ -251,165 +232,234 @@ struct Sample {
     glossiness: f32,
     /// Seen by the projector (Kinect v1); true otherwise.
     lit: bool,
+    /// A 4-neighbour's true depth differs by more than the model's edge jump (finite z only).
+    edge: bool,
 }
 
-const EMPTY: Sample = Sample { z: f64::NAN, theta: 0.0, ir: 0.0, specular: 0.0, glossiness: 1.0, lit: false };
+const EMPTY: Sample =
+    Sample { z: f64::NAN, theta: 0.0, ir: 0.0, specular: 0.0, glossiness: 1.0, lit: false, edge: false };
 
-/// Renders what a depth sensor reports.
+/// Renders what a depth sensor reports: the noise-free trace, then one noise draw.
 pub fn render_depth(
     scene: &CompiledScene,
     camera: &CameraDesc,
     model: &DepthModel,
     seed: u64,
 ) -> Result<DepthOutput, crate::SimError> {
-    let intr = &camera.intrinsics;
-    let (w, h) = (intr.width as usize, intr.height as usize);
-    let wfc = camera.world_from_camera;
-    let eye = wfc.transform_point(&Point3::origin());
-    let projector = match model {
-        DepthModel::KinectV1(p) => Some(wfc.transform_point(&Point3::new(p.projector_baseline_m, 0.0, 0.0))),
-        _ => None,
-    };
-    let rays = crate::render::ray_table(intr);
-    let cast = |u: f64, v: f64| -> Sample {
-        let d_cam = if u.fract() == 0.0 && v.fract() == 0.0 {
-            let [x, y] = rays[v as usize * w + u as usize];
-            sightline_geometry::Vector3::new(x, y, 1.0).normalize()
-        } else {
-            intr.ray_direction(&Pixel::new(u, v))
+    DepthTrace::new(scene, camera, model).draw(model, seed)
+}
+
+/// The noise-free half of a depth frame, for one camera and model: per pixel the exact z, the
+/// incidence angle, the material's IR reflectance and gloss, whether the projector sees the point
+/// and whether it sits on a depth edge (32 bytes a pixel), plus for `kinect_v2` the mixed depth of
+/// each edge pixel (24 bytes per edge pixel). [`DepthTrace::draw`] draws the noise and
+/// dropout of one frame from a seed, one stream per row.
+#[derive(Debug, Clone)]
+pub(crate) struct DepthTrace {
+    width: usize,
+    height: usize,
+    samples: Vec<Sample>,
+    /// `kinect_v2` edge pixels (row-major index, sorted) and their amplitude-weighted mean depth
+    /// over 2×2 sub-pixel rays, `None` where none of them returns.
+    mixed: Vec<(u32, Option<f64>)>,
+}
+
+impl DepthTrace {
+    /// Ray-casts every pixel of `camera` (and, for `kinect_v2`, the sub-pixels of depth edges).
+    pub fn new(scene: &CompiledScene, camera: &CameraDesc, model: &DepthModel) -> Self {
+        let intr = &camera.intrinsics;
+        let (w, h) = (intr.width as usize, intr.height as usize);
+        let wfc = camera.world_from_camera;
+        let eye = wfc.transform_point(&Point3::origin());
+        let projector = match model {
+            DepthModel::KinectV1(p) => Some(wfc.transform_point(&Point3::new(p.projector_baseline_m, 0.0, 0.0))),
+            _ => None,
         };
-        let dir = wfc.transform_vector(&d_cam);
-        let Some(hit) = scene.tracer.intersect(&eye, &dir, f64::INFINITY) else {
-            return EMPTY;
-        };
-        let m = scene.material_of(&hit);
-        let lit = match projector {
-            None => true,
-            Some(p) => {
-                let to = p - hit.point;
-                let r = to.norm();
-                let l = to / r;
-                hit.normal.dot(&l) > 0.0 && !scene.tracer.occluded(&(hit.point + hit.normal * 2e-5), &l, r)
-            }
-        };
-        Sample {
-            z: hit.t * d_cam.z,
-            theta: hit.normal.dot(&-dir).clamp(-1.0, 1.0).acos() as f32,
-            ir: m.ir,
-            specular: m.specular,
-            glossiness: m.glossiness,
-            lit,
-        }
-    };
-    let mut samples = vec![EMPTY; w * h];
-    samples.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
-        for (u, s) in row.iter_mut().enumerate() {
-            *s = cast(u as f64, v as f64);
-        }
-    });
-    let mut metres = vec![f32::NAN; w * h];
-    let mut raw = matches!(model, DepthModel::KinectV1(_)).then(|| vec![0u16; w * h]);
-    match model {
-        DepthModel::Ideal => {
-            for (m, s) in metres.iter_mut().zip(&samples) {
-                *m = s.z as f32;
-            }
-        }
-        DepthModel::KinectV1(p) => {
-            let field = CorrelatedField::new(seed, w, h, p.correlation_px);
-            let raw_out = raw.get_or_insert_with(Vec::new);
-            metres.par_chunks_mut(w).zip(raw_out.par_chunks_mut(w)).enumerate().for_each(|(v, (row, raw_row))| {
-                let mut r_noise = rng(seed, Stream::DepthNoise, v as u64);
-                let mut r_drop = rng(seed, Stream::DepthDropout, v as u64);
-                let mut normals = Normals::new(&mut r_noise);
-                let mut uniforms = Normals::new(&mut r_drop);
-                for u in 0..w {
-                    let s = samples[v * w + u];
-                    let drop_draw = uniforms.uniform();
-                    let edge_draw = uniforms.uniform();
-                    let white = normals.next() as f64;
-                    if !s.z.is_finite() || !s.lit {
-                        continue;
-                    }
-                    let theta = s.theta as f64;
-                    if drop_draw < p.invalid_probability(s.z, theta, s.ir as f64, s.specular as f64) {
-                        continue;
-                    }
-                    if edge_draw < p.edge_invalid && is_edge(&samples, w, h, u, v, p.edge_jump) {
-                        continue;
-                    }
-                    let sigma = p.sigma_z(s.z, theta);
-                    let q = KinectV1Params::quantisation_step(s.z);
-                    let sigma_pre = (sigma * sigma - q * q / 12.0).max(0.01 * sigma * sigma).sqrt();
-                    let c = p.correlated_fraction.clamp(0.0, 1.0);
-                    let n = (1.0 - c).sqrt() * white + c.sqrt() * field.at(u, v);
-                    let disparity = 2842.5 * ((s.z / 0.1236).atan() - 1.1863) + n * sigma_pre / q;
-                    let count = disparity.round();
-                    if !(1.0..=2046.0).contains(&count) {
-                        continue;
-                    }
-                    let Some(z) = DepthEncoding::KinectV1Raw.decode(count as u16) else { continue };
-                    if !p.range.contains(z) {
-                        continue;
-                    }
-                    row[u] = z as f32;
-                    raw_row[u] = count as u16;
+        let rays = crate::render::ray_table(intr);
+        let cast = |u: f64, v: f64| -> Sample {
+            let d_cam = if u.fract() == 0.0 && v.fract() == 0.0 {
+                let [x, y] = rays[v as usize * w + u as usize];
+                sightline_geometry::Vector3::new(x, y, 1.0).normalize()
+            } else {
+                intr.ray_direction(&Pixel::new(u, v))
+            };
+            let dir = wfc.transform_vector(&d_cam);
+            let Some(hit) = scene.tracer.intersect(&eye, &dir, f64::INFINITY) else {
+                return EMPTY;
+            };
+            let m = scene.material_of(&hit);
+            let lit = match projector {
+                None => true,
+                Some(p) => {
+                    let to = p - hit.point;
+                    let r = to.norm();
+                    let l = to / r;
+                    hit.normal.dot(&l) > 0.0 && !scene.tracer.occluded(&(hit.point + hit.normal * 2e-5), &l, r)
                 }
-            });
-        }
-        DepthModel::KinectV2(p) => {
-            metres.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
-                let mut r_noise = rng(seed, Stream::DepthNoise, v as u64);
-                let mut r_drop = rng(seed, Stream::DepthDropout, v as u64);
-                let mut normals = Normals::new(&mut r_noise);
-                let mut uniforms = Normals::new(&mut r_drop);
-                for u in 0..w {
-                    let s = samples[v * w + u];
-                    let drop_draw = uniforms.uniform();
-                    let fly_draw = uniforms.uniform();
-                    let white = normals.next() as f64;
-                    if !s.z.is_finite() {
-                        continue;
-                    }
-                    let theta = s.theta as f64;
-                    let mut z = s.z;
-                    if is_edge(&samples, w, h, u, v, p.flying_jump) {
-                        if fly_draw >= p.flying_keep {
-                            continue;
-                        }
-                        // Mixed pixel: amplitude-weighted mean over a 2×2 sub-pixel footprint.
-                        let (mut acc, mut wsum) = (0.0, 0.0);
-                        for (du, dv) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
-                            let sub = cast(u as f64 + du, v as f64 + dv);
-                            if sub.z.is_finite() {
-                                let a = signal(sub.z, sub.theta as f64, sub.ir as f64, sub.specular as f64).max(0.0);
-                                acc += a * sub.z;
-                                wsum += a;
+            };
+            Sample {
+                z: hit.t * d_cam.z,
+                theta: hit.normal.dot(&-dir).clamp(-1.0, 1.0).acos() as f32,
+                ir: m.ir,
+                specular: m.specular,
+                glossiness: m.glossiness,
+                lit,
+                edge: false,
+            }
+        };
+        let mut samples = vec![EMPTY; w * h];
+        samples.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
+            for (u, s) in row.iter_mut().enumerate() {
+                *s = cast(u as f64, v as f64);
+            }
+        });
+        let jump = match model {
+            DepthModel::Ideal => None,
+            DepthModel::KinectV1(p) => Some(p.edge_jump),
+            DepthModel::KinectV2(p) => Some(p.flying_jump),
+        };
+        let mut mixed = Vec::new();
+        if let Some(jump) = jump {
+            let edges: Vec<Vec<bool>> = (0..h)
+                .into_par_iter()
+                .map(|v| {
+                    (0..w).map(|u| samples[v * w + u].z.is_finite() && is_edge(&samples, w, h, u, v, jump)).collect()
+                })
+                .collect();
+            for (s, edge) in samples.iter_mut().zip(edges.into_iter().flatten()) {
+                s.edge = edge;
+            }
+            if matches!(model, DepthModel::KinectV2(_)) {
+                let samples = &samples;
+                mixed = (0..h)
+                    .into_par_iter()
+                    .flat_map_iter(|v| {
+                        (0..w).filter(move |u| samples[v * w + u].edge).map(move |u| {
+                            // Mixed pixel: amplitude-weighted mean over a 2×2 sub-pixel footprint.
+                            let (mut acc, mut wsum) = (0.0, 0.0);
+                            for (du, dv) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
+                                let sub = cast(u as f64 + du, v as f64 + dv);
+                                if sub.z.is_finite() {
+                                    let a =
+                                        signal(sub.z, sub.theta as f64, sub.ir as f64, sub.specular as f64).max(0.0);
+                                    acc += a * sub.z;
+                                    wsum += a;
+                                }
                             }
-                        }
-                        if wsum <= 0.0 {
+                            ((v * w + u) as u32, (wsum > 0.0).then(|| acc / wsum))
+                        })
+                    })
+                    .collect();
+            }
+        }
+        Self { width: w, height: h, samples, mixed }
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        self.samples.len() * std::mem::size_of::<Sample>()
+            + self.mixed.len() * std::mem::size_of::<(u32, Option<f64>)>()
+    }
+
+    /// What the sensor reports for one frame: `model`'s noise and dropout drawn from `seed`. The
+    /// model must be the one the trace was made with (its projector and edge jump are traced).
+    pub fn draw(&self, model: &DepthModel, seed: u64) -> Result<DepthOutput, crate::SimError> {
+        let (w, h) = (self.width, self.height);
+        let samples = &self.samples;
+        let mut metres = vec![f32::NAN; w * h];
+        let mut raw = matches!(model, DepthModel::KinectV1(_)).then(|| vec![0u16; w * h]);
+        match model {
+            DepthModel::Ideal => {
+                for (m, s) in metres.iter_mut().zip(samples) {
+                    *m = s.z as f32;
+                }
+            }
+            DepthModel::KinectV1(p) => {
+                let field = CorrelatedField::new(seed, w, h, p.correlation_px);
+                let raw_out = raw.get_or_insert_with(Vec::new);
+                metres.par_chunks_mut(w).zip(raw_out.par_chunks_mut(w)).enumerate().for_each(|(v, (row, raw_row))| {
+                    let mut r_noise = rng(seed, Stream::DepthNoise, v as u64);
+                    let mut r_drop = rng(seed, Stream::DepthDropout, v as u64);
+                    let mut normals = Normals::new(&mut r_noise);
+                    let mut uniforms = Normals::new(&mut r_drop);
+                    for u in 0..w {
+                        let s = samples[v * w + u];
+                        let drop_draw = uniforms.uniform();
+                        let edge_draw = uniforms.uniform();
+                        let white = normals.next() as f64;
+                        if !s.z.is_finite() || !s.lit {
                             continue;
                         }
-                        z = acc / wsum;
-                    } else if drop_draw
-                        < p.invalid_probability(s.z, theta, s.ir as f64, s.specular as f64, s.glossiness as f64)
-                    {
-                        continue;
+                        let theta = s.theta as f64;
+                        if drop_draw < p.invalid_probability(s.z, theta, s.ir as f64, s.specular as f64) {
+                            continue;
+                        }
+                        if edge_draw < p.edge_invalid && s.edge {
+                            continue;
+                        }
+                        let sigma = p.noise.sigma_m(s.z, theta);
+                        let q = KinectV1Noise::step_m(s.z);
+                        let sigma_pre = (sigma * sigma - q * q / 12.0).max(0.01 * sigma * sigma).sqrt();
+                        let c = p.correlated_fraction.clamp(0.0, 1.0);
+                        let n = (1.0 - c).sqrt() * white + c.sqrt() * field.at(u, v);
+                        let disparity = KinectV1Noise::disparity(s.z) + n * sigma_pre / q;
+                        let count = disparity.round();
+                        if !(1.0..=2046.0).contains(&count) {
+                            continue;
+                        }
+                        let Some(z) = DepthEncoding::KinectV1Raw.decode(count as u16) else { continue };
+                        if !p.range.contains(z) {
+                            continue;
+                        }
+                        row[u] = z as f32;
+                        raw_row[u] = count as u16;
                     }
-                    if !p.range.contains(z) {
-                        continue;
+                });
+            }
+            DepthModel::KinectV2(p) => {
+                metres.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
+                    let mut r_noise = rng(seed, Stream::DepthNoise, v as u64);
+                    let mut r_drop = rng(seed, Stream::DepthDropout, v as u64);
+                    let mut normals = Normals::new(&mut r_noise);
+                    let mut uniforms = Normals::new(&mut r_drop);
+                    for u in 0..w {
+                        let s = samples[v * w + u];
+                        let drop_draw = uniforms.uniform();
+                        let fly_draw = uniforms.uniform();
+                        let white = normals.next() as f64;
+                        if !s.z.is_finite() {
+                            continue;
+                        }
+                        let theta = s.theta as f64;
+                        let mut z = s.z;
+                        if s.edge {
+                            if fly_draw >= p.flying_keep {
+                                continue;
+                            }
+                            let index = (v * w + u) as u32;
+                            let found = self.mixed.binary_search_by_key(&index, |m| m.0).ok();
+                            let Some(mixed) = found.and_then(|k| self.mixed[k].1) else { continue };
+                            z = mixed;
+                        } else if drop_draw
+                            < p.invalid_probability(s.z, theta, s.ir as f64, s.specular as f64, s.glossiness as f64)
+                        {
+                            continue;
+                        }
+                        if !p.range.contains(z) {
+                            continue;
+                        }
+                        let sigma = p.sigma_z(z, theta);
+                        let sigma_pre = (sigma * sigma - 1e-6 / 12.0).max(0.01 * sigma * sigma).sqrt();
+                        let mm = ((z + white * sigma_pre) * 1000.0).round();
+                        if mm >= 1.0 {
+                            row[u] = (mm / 1000.0) as f32;
+                        }
                     }
-                    let sigma = p.sigma_z(z, theta);
-                    let sigma_pre = (sigma * sigma - 1e-6 / 12.0).max(0.01 * sigma * sigma).sqrt();
-                    let mm = ((z + white * sigma_pre) * 1000.0).round();
-                    if mm >= 1.0 {
-                        row[u] = (mm / 1000.0) as f32;
-                    }
-                }
-            });
+                });
+            }
         }
+        Ok(DepthOutput { image: DepthImage::new(w as u32, h as u32, metres)?, raw })
     }
-    Ok(DepthOutput { image: DepthImage::new(w as u32, h as u32, metres)?, raw })
 }
 
 fn is_edge(samples: &[Sample], w: usize, h: usize, u: usize, v: usize, jump: f64) -> bool {
