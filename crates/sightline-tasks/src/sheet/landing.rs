@@ -1,4 +1,4 @@
-//! Where a part that fell through its cut-out lies (step 6 of [`super::analysis`]): the floor
+//! Where a part that fell through its cut-out lies (step 6 of [`super::analyzer`]): the floor
 //! below the cut-out on a grid, and the search over the places a falling part can land.
 //!
 //! A part falls flat onto the floor, up to `fall_slide_m` off straight below its cut-out along x
@@ -13,7 +13,7 @@
 //! Each place gives the mean height `m` of the `N` points it covers and a score
 //! `(m − t/2) / se`, `t` the part's thickness: a part lying there raises them by `t`, bare
 //! floor by 0. `se` is the standard error of `m` under the Kinect v1 noise of
-//! [`super::analysis::kinect_v1_sigma_m`] over the `F` frames of the temporal mean:
+//! [`super::noise::kinect_v1_sigma_m`] over the `F` frames of the temporal mean:
 //! `se² = σ²/F · ((1 − c)/N + c · min(1, 81/N))`. Half the variance (`c = ½`) is shared by the
 //! pixels of one 9×9 correlation window (the Kinect's disparity matching), which a mean over the
 //! pixels does not average away. This is a generalised likelihood-ratio test: the best place
@@ -28,6 +28,7 @@
 //! cells with a custom score, which no image-processing crate offers in this form.
 
 use super::layout::{Part, PartShape};
+use super::noise::kinect_v1_sigma_m;
 use sightline_geometry::polygon::signed_edge_distance;
 
 /// Grid cell, metres.
@@ -238,7 +239,7 @@ impl LandingGrid {
         }
         // score = (h/N − t/2)/se(N) = (h − N·t/2) · k · g(N), g(N) = 1/(N·√((1 − c)/N + c·min(1, 81/N)))
         // from a table: a square root per place would cost more than the sums.
-        let k = (frames.max(1) as f64).sqrt() / super::analysis::kinect_v1_sigma_m(depth_sum / total as f64);
+        let k = (frames.max(1) as f64).sqrt() / kinect_v1_sigma_m(depth_sum / total as f64);
         sums.gain.clear();
         sums.gain.extend((0..=total).map(|n| {
             let n = n.max(1) as f64;

@@ -6,7 +6,7 @@
 //!    from the cutting job (CSV, JSON or DXF; [`layout`]).
 //! 2. **Pre-processing** ([`preprocess`]) — temporal median of `frames` (3) consecutive frames
 //!    where every frame is valid (Fig. 4), then the world-frame ROI crop (§3.2).
-//! 3. **Per part** ([`analysis`]) — the part's footprint from the layout mapped into the depth
+//! 3. **Per part** ([`analyzer`]) — the part's footprint from the layout mapped into the depth
 //!    map at its known position, RANSAC + SVD plane, tilt against the sheet normal; for an empty
 //!    cut-out the search of the floor below it for the part that fell ([`landing`]);
 //!    `aligned` / `tilted` / `fallen` / `absent` / `fallen_or_absent` / `not_visible` with the
@@ -18,16 +18,23 @@
 //!    picture ([`annotate_depth`]) and the [`SheetLocator`] for transports (Table 1 and the
 //!    confusion matrix are sightline-eval's `sheet`).
 
-pub mod analysis;
+pub mod analyzer;
+pub mod config;
+pub mod footprint;
 pub mod landing;
 pub mod layout;
+pub mod noise;
+pub mod plane;
 pub mod preprocess;
+pub mod verdict;
 
-pub use analysis::{
-    FrameMean, PartResult, PartState, SheetAnalyzer, SheetConfig, empty_cloud, kinect_v1_sigma_m, kinect_v1_threshold_m,
-};
+pub use analyzer::{SheetAnalyzer, empty_cloud};
+pub use config::SheetConfig;
 pub use layout::{Layout, Part, PartShape};
+pub use noise::{kinect_v1_sigma_m, kinect_v1_threshold_m};
+pub use plane::FrameMean;
 pub use preprocess::{Roi, cloud_depth, crop_to_roi, crop_to_roi_into, temporal_mean, temporal_median};
+pub use verdict::{PartResult, PartState};
 
 use crate::annotate;
 use crate::{CellState, FrameWindow, Locator, Report, Roles, TargetQuery, TargetReport, TaskError, WindowSpec};
@@ -260,7 +267,7 @@ pub fn analyze_with(analyzer: &SheetAnalyzer, window: &FrameWindow<'_>) -> Resul
     let median = temporal_median(&depths[n_mean - n..])?;
     let mean = (n_mean > 1).then(|| temporal_mean(&depths)).transpose()?;
     let t_median = start.elapsed().as_secs_f64() * 1000.0;
-    let mut cloud = analysis::empty_cloud();
+    let mut cloud = empty_cloud();
     analyzer.crop(&median, &mut cloud)?;
     let t_roi = start.elapsed().as_secs_f64() * 1000.0;
     let parts = analyzer.analyze_cloud(&cloud, mean.as_ref().map(|depth| FrameMean { depth, frames: n_mean }))?;

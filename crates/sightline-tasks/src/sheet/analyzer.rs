@@ -1,4 +1,5 @@
-//! Per-part analysis (seed 003 §3.3) and the tool frame (Eq. 4–5).
+//! The per-part analysis (seed 003 §3.3) and the tool frame (Eq. 4–5): [`SheetAnalyzer`] takes a
+//! median-filtered depth frame to one [`PartResult`] per part of the layout, as follows.
 //!
 //! For each part of the layout:
 //! 1. **Region in the depth map.** The paper's circle around the part's known centre (radius
@@ -11,6 +12,7 @@
 //!    region is the circle; an L's centre lies in its removed quadrant, so its region is the
 //!    inner parts of both arms (not the cut-out, the sheet or the slats below it). The largest
 //!    circle in the material ([`Part::measuring_circle`]) is drawn in the Fig. 6b picture.
+//!    Module [`super::footprint`].
 //! 2. **Points.** The frame is back-projected once (Eq. 2, sightline-geometry's `BackProjector`)
 //!    and cropped to the world-frame ROI; each part takes the valid points of its pixel list.
 //! 3. **Plane.** Seeded RANSAC with the SVD plane fit (sightline-geometry's `PlaneEstimator`)
@@ -21,18 +23,14 @@
 //!    ray with a σ that grows with z², i.e. is near-constant in `1/z`; the SVD (total least
 //!    squares) treats it as isotropic and tilts the normal towards the ray by
 //!    ≈ σ²/(r²/4)·sin 2α/2 — about 1° for a 4 cm circle at 1.7 m. The SVD tilt is kept in the
-//!    report (`tilt_svd_deg`) so both candidates are visible. These least squares take each
-//!    inlier at the frames' temporal mean depth when the caller gives the mean: the median chooses
-//!    the points (robust to a stray reading), the mean measures them (finer than one raw count),
-//!    wherever it lies within one raw count of the median (else the median's depth stands).
-//!    On the confusion sheets of seeds 1–6 the largest tilt measured on an aligned part fell from
-//!    5.54° to 4.13° (one `aligned` part had been called `tilted`), and the largest error on a
-//!    tilted one from 4.65° to 3.94°. *Second departure:* the plane is
-//!    refit once over the whole part — the points within the threshold of it whose place on it,
-//!    turned flat about its horizontal line through the part centre, lies `edge_margin_m`
-//!    inside the outline — when that holds more points than the circle. Tilt precision grows with
-//!    the spread of the points, so on the 210 mm Table 1 parts at 1.7 m σ over three runs fell
-//!    from 0.46° to 0.33° (seed 3; 0.19–0.31° on seeds 1, 2, 4, 5, 6, were 0.22–0.48°).
+//!    report (`tilt_svd_deg`) so both candidates are visible (module [`super::plane`]). These
+//!    least squares take each inlier at the frames' temporal mean depth when the caller gives the
+//!    mean: the median chooses the points (robust to a stray reading), the mean measures them
+//!    (finer than one raw count), wherever it lies within one raw count of the median (else the
+//!    median's depth stands). *Second departure:* the plane is refit once over the whole part —
+//!    the points within the threshold of it whose place on it, turned flat about its horizontal
+//!    line through the part centre, lies `edge_margin_m` inside the outline — when that holds more
+//!    points than the circle: tilt precision grows with the spread of the points.
 //! 4. **Tilt.** The angle between the part normal `z_n` (oriented upwards) and the sheet normal
 //!    `z_w` (base z); the 2D direction of tilt is the angle of the normal's projection on the
 //!    sheet's xOy plane (the direction the part slopes down to), degrees from base x.
@@ -49,7 +47,7 @@
 //!    lies flat on the floor up to `fall_slide_m` off straight below its cut-out and turned by any
 //!    angle, its top `thickness_m` above the floor. The depth pixels whose ray meets that plane
 //!    around the cut-out, at floor level (within the Kinect v1 threshold), give heights above the
-//!    floor, and [`super::landing`] searches every place the part could lie for the one whose
+//!    floor, and [`landing`] searches every place the part could lie for the one whose
 //!    points stand highest above bare floor, scored against the standard error of their mean.
 //!    `fallen` when the best place scores at least `fallen_min_score`, `absent` when every place
 //!    is in view and scores at most `absent_max_score`, else `fallen_or_absent` with the numbers:
@@ -80,359 +78,19 @@
 //!    plane above the part's centre; for a tilted part also an approach pose `approach_distance_m`
 //!    out along `z_n`. The tool z axis is the part's outward normal (pointing up).
 
-use super::landing::{self, LandingGrid};
+use super::config::SheetConfig;
+use super::footprint::{PartMask, part_mask};
+use super::landing;
 use super::layout::{Layout, Part};
+use super::noise::kinect_v1_threshold_m;
+use super::plane::{DisparitySums, FrameMean, at_mean_depth, disparity_plane};
 use super::preprocess::{Roi, crop_to_roi_into};
+use super::verdict::{PartResult, PartState};
 use crate::TaskError;
 use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 use sightline_geometry::cloud::{BackProjector, OrganizedCloud};
-use sightline_geometry::polygon::signed_edge_distance;
-use sightline_geometry::{
-    DepthImage, PinholeCamera, Pixel, PlaneEstimator, RansacConfig, RigidTransform, ransac, tool_frame,
-};
-
-/// Tunables of the sheet application; defaults follow seed 003.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SheetConfig {
-    /// Consecutive frames in the temporal median (the paper: 3).
-    pub frames: usize,
-    /// Below this tilt a part is `aligned`, degrees (the paper: 5°).
-    pub aligned_max_deg: f64,
-    /// Steepest plane taken as a part in its cut-out, degrees; steeper ones are the support's
-    /// slats (vertical plates) seen through an empty cut-out.
-    pub max_tilt_deg: f64,
-    /// The measured region is the part's footprint (its layout outline on the sheet plane) inset
-    /// by this margin, metres: it keeps the kerf, the sheet's edge and the depth-edge pixels
-    /// (the Kinect's 9×9 correlation window straddles the edge) out of the fit.
-    pub edge_margin_m: f64,
-    /// ... within this fraction of half the part's smaller side from its centre (the line a
-    /// tilting part pivots about): farther out a tilted part's surface leaves its place on the
-    /// sheet plane as seen along the camera's rays.
-    pub radius_factor: f64,
-    /// Fewest valid points (and RANSAC inliers) for a plane.
-    pub min_points: usize,
-    /// Fewest RANSAC inliers as a fraction of the circle's pixels.
-    pub min_coverage: f64,
-    /// A plane whose highest point within the measured region lies this far below the sheet is
-    /// not a part in its cut-out (the support or the floor seen through it), metres.
-    pub fallen_depth_m: f64,
-    /// A plane in place passes the part's centre within this distance of the sheet, plus
-    /// `L/2 · (1 − cos θ) · sin θ` (L the larger side, θ the tilt), metres; farther, the plane is the
-    /// support (the slats' 45° tooth flanks) or the tray seen through an empty cut-out. A part
-    /// tilting in its own cut-out (0.5 mm kerf) pivots about a line near its middle: it can slide
-    /// sideways by at most `L/2 · (1 − cos θ)` before its edges meet the cut-out.
-    pub max_centre_offset_m: f64,
-    /// RANSAC inlier distance, metres; `None` = from the Kinect v1 noise at the part's depth
-    /// (3σ_z + half the quantisation step, at least 4 mm).
-    pub ransac_threshold_m: Option<f64>,
-    /// RANSAC seed.
-    pub ransac_seed: u64,
-    /// RANSAC hypotheses at most.
-    pub ransac_max_iterations: usize,
-    /// World-frame ROI; `None` = the layout's bounding box grown by `roi_margin_m`, z in `roi_z_m`.
-    pub roi: Option<Roi>,
-    /// Margin around the layout for the default ROI, metres.
-    pub roi_margin_m: f64,
-    /// z range of the default ROI relative to the sheet, metres.
-    pub roi_z_m: [f64; 2],
-    /// Height of the sheet plane in the base frame, metres.
-    pub sheet_z_m: f64,
-    /// Sheet (and part) thickness, metres: a fallen part's top lies this far above the floor.
-    pub thickness_m: f64,
-    /// Depth of the floor (the tray a part falls onto) below the sheet's top surface, metres;
-    /// sightline-sim's sheet cell: 3 mm sheet on 150 mm slats, tray 50 mm below them.
-    pub floor_depth_m: f64,
-    /// A falling part lands up to this far from straight below its cut-out, metres: the landing
-    /// zone is the footprint grown by it.
-    pub fall_slide_m: f64,
-    /// An empty cut-out is `fallen` when the best place of the landing zone for the part scores
-    /// at least this (module `landing`: `(height − thickness/2) / standard error`).
-    pub fallen_min_score: f64,
-    /// ... and `absent` when every place scores at most this; between the two,
-    /// `fallen_or_absent`.
-    pub absent_max_score: f64,
-    /// Frames of the temporal mean on which an empty cut-out is judged: a sheet with one is
-    /// looked at a second time ([`SheetConfig::wants_second_look`]); the mean's noise falls as
-    /// 1/√frames (30: 1 s at 30 fps).
-    pub second_look_frames: usize,
-    /// ... and so is a sheet with a part whose tilt reads within this of `aligned_max_deg`,
-    /// degrees: on 3 frames a small aligned part far off can read 5–8°.
-    pub second_look_tilt_band_deg: f64,
-    /// Distance of the approach pose from the part along its normal, metres.
-    pub approach_distance_m: f64,
-    /// The world axis `x_w` of Eq. 4.
-    pub reference_x: [f64; 3],
-    /// Below this fraction of the circle inside the image a part is `not_visible`.
-    pub min_visible_fraction: f64,
-}
-
-impl Default for SheetConfig {
-    fn default() -> Self {
-        Self {
-            frames: 3,
-            aligned_max_deg: 5.0,
-            max_tilt_deg: 60.0,
-            edge_margin_m: 0.008,
-            radius_factor: 0.85,
-            min_points: 30,
-            min_coverage: 0.6,
-            fallen_depth_m: 0.03,
-            max_centre_offset_m: 0.01,
-            ransac_threshold_m: None,
-            ransac_seed: 3,
-            ransac_max_iterations: 200,
-            roi: None,
-            roi_margin_m: 0.05,
-            roi_z_m: [-0.25, 0.25],
-            sheet_z_m: 0.0,
-            thickness_m: 0.003,
-            floor_depth_m: 0.203,
-            fall_slide_m: 0.03,
-            fallen_min_score: 1.5,
-            absent_max_score: -3.0,
-            second_look_frames: 30,
-            second_look_tilt_band_deg: 3.0,
-            approach_distance_m: 0.10,
-            reference_x: [1.0, 0.0, 0.0],
-            min_visible_fraction: 0.5,
-        }
-    }
-}
-
-impl SheetConfig {
-    /// The ROI to use for `layout`.
-    pub fn roi_for(&self, layout: &Layout) -> Roi {
-        if let Some(roi) = self.roi {
-            return roi;
-        }
-        let (lo, hi) = layout.bounds();
-        let m = self.roi_margin_m;
-        Roi {
-            min_m: [lo[0] - m, lo[1] - m, self.sheet_z_m + self.roi_z_m[0]],
-            max_m: [hi[0] + m, hi[1] + m, self.sheet_z_m + self.roi_z_m[1]],
-        }
-    }
-
-    /// True when the verdicts `parts`, measured on a temporal mean of `mean_frames`, want a
-    /// second look on `second_look_frames`: an empty cut-out (`fallen`, `absent`,
-    /// `fallen_or_absent`), or a part whose tilt reads within `second_look_tilt_band_deg` of
-    /// `aligned_max_deg`.
-    pub fn wants_second_look(&self, parts: &[PartResult], mean_frames: usize) -> bool {
-        mean_frames < self.second_look_frames
-            && parts.iter().any(|p| match p.state {
-                PartState::Fallen | PartState::Absent | PartState::FallenOrAbsent => true,
-                PartState::Aligned | PartState::Tilted => {
-                    p.tilt_deg.is_some_and(|t| (t - self.aligned_max_deg).abs() < self.second_look_tilt_band_deg)
-                }
-                PartState::NotVisible => false,
-            })
-    }
-
-    /// Checks ranges; errors name the field.
-    pub fn validate(&self) -> Result<(), TaskError> {
-        let bad = |message: String| TaskError::BadInput { source_name: "sheet config".into(), message };
-        if self.frames == 0 || self.frames > super::preprocess::MAX_MEDIAN_FRAMES {
-            return Err(bad(format!("frames = {} (expected 1..=32)", self.frames)));
-        }
-        if !((0.0..0.5).contains(&self.edge_margin_m) && self.radius_factor > 0.0 && self.radius_factor <= 1.5) {
-            return Err(bad(format!(
-                "edge_margin_m = {} and radius_factor = {} (expected 0 ≤ m < 0.5 and 0 < f ≤ 1.5)",
-                self.edge_margin_m, self.radius_factor
-            )));
-        }
-        if !(self.thickness_m > 0.0 && self.floor_depth_m > self.thickness_m + self.fallen_depth_m) {
-            return Err(bad(format!(
-                "floor_depth_m = {} must exceed thickness_m = {} (> 0) plus fallen_depth_m = {}",
-                self.floor_depth_m, self.thickness_m, self.fallen_depth_m
-            )));
-        }
-        if !(self.aligned_max_deg > 0.0 && self.aligned_max_deg < self.max_tilt_deg) {
-            return Err(bad(format!(
-                "aligned_max_deg = {} must be positive and below max_tilt_deg = {}",
-                self.aligned_max_deg, self.max_tilt_deg
-            )));
-        }
-        if ![self.min_coverage, self.min_visible_fraction].iter().all(|f| (0.0..=1.0).contains(f)) {
-            return Err(bad("min_coverage and min_visible_fraction must lie in 0..=1".into()));
-        }
-        if !(0.0..=0.1).contains(&self.fall_slide_m) {
-            return Err(bad(format!("fall_slide_m = {} (expected 0 ≤ s ≤ 0.1)", self.fall_slide_m)));
-        }
-        if !(self.absent_max_score.is_finite() && self.fallen_min_score > self.absent_max_score) {
-            return Err(bad(format!(
-                "fallen_min_score = {} must exceed absent_max_score = {} (both finite)",
-                self.fallen_min_score, self.absent_max_score
-            )));
-        }
-        if self.second_look_tilt_band_deg.is_nan() || self.second_look_tilt_band_deg < 0.0 {
-            return Err(bad(format!("second_look_tilt_band_deg = {} (expected ≥ 0)", self.second_look_tilt_band_deg)));
-        }
-        if !(self.frames..=super::preprocess::MAX_MEDIAN_FRAMES).contains(&self.second_look_frames) {
-            return Err(bad(format!(
-                "second_look_frames = {} (expected frames = {} ..= {})",
-                self.second_look_frames,
-                self.frames,
-                super::preprocess::MAX_MEDIAN_FRAMES
-            )));
-        }
-        if Vector3::from(self.reference_x).norm() < 1e-9 {
-            return Err(bad("reference_x has zero length".into()));
-        }
-        Ok(())
-    }
-}
-
-/// What the application decided for one part.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PartState {
-    /// Flat on the sheet: pick straight.
-    Aligned,
-    /// Tilted: pick along its normal (adaptive), approach first.
-    Tilted,
-    /// Fell through its cut-out and seen lying on the floor below it: never picked.
-    Fallen,
-    /// Empty cut-out and the floor where it would have landed seen bare: picked. Never picked.
-    Absent,
-    /// Empty cut-out and too little of the landing zone seen to tell a fallen part from a picked
-    /// one: never picked.
-    FallenOrAbsent,
-    /// Outside the camera's view.
-    NotVisible,
-}
-
-impl PartState {
-    /// All states, in table order.
-    pub const ALL: [PartState; 6] =
-        [Self::Aligned, Self::Tilted, Self::Fallen, Self::Absent, Self::FallenOrAbsent, Self::NotVisible];
-
-    /// snake_case name (`aligned`, `not_visible`…).
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Aligned => "aligned",
-            Self::Tilted => "tilted",
-            Self::Fallen => "fallen",
-            Self::Absent => "absent",
-            Self::FallenOrAbsent => "fallen_or_absent",
-            Self::NotVisible => "not_visible",
-        }
-    }
-
-    /// Parses a name as written by [`PartState::name`].
-    pub fn parse(text: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|s| s.name().eq_ignore_ascii_case(text.trim()))
-    }
-
-    /// True when the robot may pick a part in this state.
-    pub fn pickable(&self) -> bool {
-        matches!(self, Self::Aligned | Self::Tilted)
-    }
-}
-
-/// The analysis of one part, with the numbers behind the verdict.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PartResult {
-    /// Part id.
-    pub id: u32,
-    /// Verdict.
-    pub state: PartState,
-    /// True when the robot may pick it (`aligned` or `tilted`).
-    pub pickable: bool,
-    /// Why, with numbers.
-    pub reason: String,
-    /// Angle between the part normal and the sheet normal, degrees.
-    pub tilt_deg: Option<f64>,
-    /// Direction the part slopes down to, degrees from base x in the sheet plane.
-    pub tilt_direction_deg: Option<f64>,
-    /// Tilt of the plain SVD (RANSAC) plane, degrees (the paper's estimator).
-    pub tilt_svd_deg: Option<f64>,
-    /// Part normal in the base frame (pointing up).
-    pub normal: Option<[f64; 3]>,
-    /// Height of the fitted plane above the part centre relative to the sheet, metres.
-    pub height_m: Option<f64>,
-    /// Part centre in the depth image, pixels.
-    pub centre_px: Option<[f64; 2]>,
-    /// Approximate circle radius in the depth image, pixels.
-    pub radius_px: Option<f64>,
-    /// Radius of the part's measuring circle on the sheet (Fig. 6b), metres.
-    pub radius_m: f64,
-    /// Depth pixels of the measured footprint (in the image).
-    pub circle_pixels: usize,
-    /// Valid points among them inside the ROI.
-    pub valid_points: usize,
-    /// Points of the final plane fit: the circle's RANSAC inliers, or the whole part's
-    /// (`surface_points`) when that refit has more.
-    pub inliers: usize,
-    /// Points of the whole-part refit (step 3 of the module doc), 0 when not used.
-    pub surface_points: usize,
-    /// RMS point-to-plane distance of the inliers, millimetres.
-    pub rms_mm: Option<f64>,
-    /// Empty cut-out: valid points at floor level in the best place for a part that fell.
-    pub floor_points: usize,
-    /// Empty cut-out: their mean height above the floor, millimetres (a part lying there: its
-    /// thickness).
-    pub floor_height_mm: Option<f64>,
-    /// Empty cut-out: that place's score, `(height − thickness/2) / standard error`.
-    pub floor_score: Option<f64>,
-    /// Empty cut-out: that place, `[x mm, y mm, turn °]` from straight below the cut-out.
-    pub floor_place: Option<[f64; 3]>,
-    /// Empty cut-out: the fraction of the landing zone seen at floor level.
-    pub landing_seen: Option<f64>,
-    /// `base_from_tool` at the part centre (Eq. 4–5).
-    pub pose: Option<RigidTransform>,
-    /// Approach pose along the normal (tilted parts).
-    pub approach_pose: Option<RigidTransform>,
-}
-
-impl PartResult {
-    fn empty(part: &Part, radius_m: f64) -> Self {
-        Self {
-            id: part.id,
-            state: PartState::Absent,
-            pickable: false,
-            reason: String::new(),
-            tilt_deg: None,
-            tilt_direction_deg: None,
-            tilt_svd_deg: None,
-            normal: None,
-            height_m: None,
-            centre_px: None,
-            radius_px: None,
-            radius_m,
-            circle_pixels: 0,
-            valid_points: 0,
-            inliers: 0,
-            surface_points: 0,
-            rms_mm: None,
-            floor_points: 0,
-            floor_height_mm: None,
-            floor_score: None,
-            floor_place: None,
-            landing_seen: None,
-            pose: None,
-            approach_pose: None,
-        }
-    }
-}
-
-/// Kinect v1 axial σ (Nguyen et al. 2012, at normal incidence) plus half the Eq. 1 quantisation
-/// step, for the default RANSAC threshold.
-pub fn kinect_v1_threshold_m(z: f64) -> f64 {
-    (3.0 * kinect_v1_sigma_m(z) + 0.5 * kinect_v1_step_m(z)).max(0.004)
-}
-
-/// Kinect v1 axial σ at depth `z` and normal incidence (Nguyen et al. 2012), metres.
-pub fn kinect_v1_sigma_m(z: f64) -> f64 {
-    0.0012 + 0.0019 * (z - 0.4).powi(2)
-}
-
-/// Depth step of one Kinect v1 raw count at depth `z` (Eq. 1's derivative), metres.
-fn kinect_v1_step_m(z: f64) -> f64 {
-    0.1236 / 2842.5 * (1.0 + (z / 0.1236).powi(2))
-}
+use sightline_geometry::{DepthImage, PinholeCamera, PlaneEstimator, RansacConfig, RigidTransform, ransac, tool_frame};
 
 /// The per-part stage for one camera pose and layout: the back-projection rays (sightline-geometry's
 /// [`BackProjector`]) and each part's circle of pixels computed once, so a frame costs one
@@ -449,58 +107,16 @@ pub struct SheetAnalyzer {
     masks: Vec<PartMask>,
 }
 
-/// A part's measuring circle mapped into the depth image (step 1 of the module doc).
-#[derive(Debug, Clone)]
-struct PartMask {
-    /// Circle radius, metres.
-    radius_m: f64,
-    /// Circle centre in the depth image.
-    centre_px: Option<[f64; 2]>,
-    /// Circle radius in the depth image at the centre's depth.
-    radius_px: Option<f64>,
-    /// Row-major indices of the footprint's pixels inside the image.
-    pixels: Vec<u32>,
-    /// Footprint pixels outside the image.
-    outside: usize,
-    /// Pixels whose ray meets the top of a part lying on the floor on the landing grid, and
-    /// their cells.
-    landing_pixels: Vec<u32>,
-    landing_cells: Vec<u32>,
-    /// The places a part that fell through the cut-out can lie.
-    landing: LandingGrid,
-    /// Radius of the measured region around the part centre, metres.
-    reach_m: f64,
-    /// The part's outline in the sheet frame and its centre (for the whole-part refit).
-    outline: Vec<[f64; 2]>,
-    centre_xy: [f64; 2],
-    /// Where the whole-part refit may take points: the outline inset by `edge_margin_m`.
-    inset: InsetRaster,
-    /// Why the part cannot be seen at all, when so.
-    not_visible: Option<String>,
-}
-
 /// Reusable per-thread buffers (no allocation per point or per part after warm-up).
 #[derive(Default)]
 struct Scratch {
     /// The footprint's valid points (the median's).
-    points: Vec<nalgebra::Point3<f32>>,
+    points: Vec<Point3<f32>>,
     /// The same points moved along their rays to the temporal mean's depth, for the least
     /// squares (the median's points when there is no mean).
-    fit_points: Vec<nalgebra::Point3<f32>>,
+    fit_points: Vec<Point3<f32>>,
     /// The landing grid's sums (empty cut-outs).
     landing: landing::Sums,
-}
-
-/// The temporal mean behind a median ([`temporal_mean`](super::temporal_mean)) and how many
-/// frames it averages: the finer depth for the planes' least squares and for the floor below an
-/// empty cut-out (module doc, steps 3 and 6). It may average more frames than the median (a
-/// second look at an empty cut-out, [`SheetConfig::second_look_frames`]).
-#[derive(Debug, Clone, Copy)]
-pub struct FrameMean<'a> {
-    /// Per-pixel mean depth, the median's size.
-    pub depth: &'a DepthImage,
-    /// Frames averaged.
-    pub frames: usize,
 }
 
 /// An empty organized cloud, to pass to [`SheetAnalyzer::crop`] and reuse.
@@ -1013,240 +629,5 @@ impl SheetAnalyzer {
     }
 }
 
-/// The median's point `i` moved along its ray to the temporal mean's depth (module doc, steps 3
-/// and 6). The median's point without a mean, or where the mean lies more than one raw count
-/// from the median: a stray reading in one frame drags the mean but not the median.
-#[inline]
-fn at_mean_depth((cloud, mean): (&OrganizedCloud, Option<FrameMean<'_>>), i: usize) -> nalgebra::Point3<f32> {
-    let point = cloud.points[i];
-    match mean.map(|m| m.depth.as_slice()[i]) {
-        Some(z) if ((z - point.z) as f64).abs() <= kinect_v1_step_m(point.z as f64) => point * (z / point.z),
-        _ => point,
-    }
-}
-
-/// Sums for the disparity-space plane `1/z = a·x/z + b·y/z + c`.
-#[derive(Default)]
-struct DisparitySums {
-    ata: Matrix3<f64>,
-    atb: Vector3<f64>,
-}
-
-impl DisparitySums {
-    #[inline]
-    fn add(&mut self, p: &nalgebra::Point3<f32>) {
-        let z = p.z as f64;
-        if z.is_nan() || z <= 0.0 {
-            return;
-        }
-        let row = Vector3::new(p.x as f64 / z, p.y as f64 / z, 1.0);
-        self.ata += row * row.transpose();
-        self.atb += row / z;
-    }
-
-    /// Normal (unit) and offset of `n·p + d = 0` in the camera frame.
-    fn solve(&self) -> Option<(Vector3<f64>, f64)> {
-        let abc = self.ata.lu().solve(&self.atb)?;
-        let norm = abc.norm();
-        (norm.is_finite() && norm > 1e-12).then(|| (abc / norm, -1.0 / norm))
-    }
-}
-
-fn disparity_plane(points: &[nalgebra::Point3<f32>], inliers: &[usize]) -> Option<(Vector3<f64>, f64)> {
-    let mut sums = DisparitySums::default();
-    for &i in inliers {
-        sums.add(&points[i]);
-    }
-    sums.solve()
-}
-
-/// Maps a part into the depth image (step 1 of the module doc): its footprint on the sheet plane
-/// inset by `edge_margin_m`, and its footprint on the top of a part lying on the floor straight
-/// below the cut-out; plus the measuring circle for the picture.
-fn part_mask(
-    camera: &PinholeCamera,
-    base_from_camera: &RigidTransform,
-    camera_from_base: &RigidTransform,
-    part: &Part,
-    cfg: &SheetConfig,
-) -> PartMask {
-    let (centre, radius_m) = part.measuring_circle();
-    let outline = part.outline();
-    let reach_m = cfg.radius_factor * part.inscribed_radius_m();
-    let mut mask = PartMask {
-        radius_m,
-        centre_px: None,
-        radius_px: None,
-        pixels: Vec::new(),
-        outside: 0,
-        landing_pixels: Vec::new(),
-        landing_cells: Vec::new(),
-        landing: LandingGrid::default(),
-        reach_m,
-        outline: Vec::new(),
-        centre_xy: [part.x_m, part.y_m],
-        inset: InsetRaster::new(&outline, cfg.edge_margin_m),
-        not_visible: None,
-    };
-    let centre_cam = camera_from_base.transform_point(&Point3::new(centre[0], centre[1], cfg.sheet_z_m));
-    let Some(centre_px) = camera.project(&centre_cam) else {
-        mask.not_visible =
-            Some(format!("part centre is behind the camera (z = {:.3} m in the camera frame)", centre_cam.z));
-        return mask;
-    };
-    mask.centre_px = Some([centre_px.x, centre_px.y]);
-    mask.radius_px = Some(radius_m * camera.fx / centre_cam.z);
-    let sheet = Footprint {
-        outline: &outline,
-        plane_z: cfg.sheet_z_m,
-        inset_m: cfg.edge_margin_m,
-        within: Some(([part.x_m, part.y_m], reach_m)),
-    };
-    match sheet.pixels(camera, base_from_camera, camera_from_base) {
-        Some((pixels, _, outside)) => (mask.pixels, mask.outside) = (pixels, outside),
-        None => {
-            mask.not_visible = Some("the part's footprint reaches behind the camera".to_string());
-            return mask;
-        }
-    }
-    // The landing grid's square on the top of a part lying on the floor.
-    mask.landing = LandingGrid::new(part, &outline, cfg.fall_slide_m);
-    let e = mask.landing.half_side_m();
-    let square = [[-e, -e], [e, -e], [e, e], [-e, e]].map(|[x, y]| [part.x_m + x, part.y_m + y]);
-    let landing = Footprint {
-        outline: &square,
-        plane_z: cfg.sheet_z_m - cfg.floor_depth_m + cfg.thickness_m,
-        inset_m: 0.0,
-        within: None,
-    };
-    if let Some((pixels, hits, _)) = landing.pixels(camera, base_from_camera, camera_from_base) {
-        for (pixel, [x, y]) in pixels.into_iter().zip(hits) {
-            if let Some(cell) = mask.landing.cell(x - part.x_m, y - part.y_m) {
-                mask.landing_pixels.push(pixel);
-                mask.landing_cells.push(cell);
-            }
-        }
-    }
-    mask.outline = outline;
-    mask
-}
-
-/// A polygon's inside less a margin on a 2 mm grid (sheet frame): one lookup per point where
-/// [`signed_edge_distance`] walks every edge, for the whole-part refit that tests a few thousand
-/// pixels per part and frame.
-#[derive(Debug, Clone)]
-struct InsetRaster {
-    origin: [f64; 2],
-    cols: usize,
-    rows: usize,
-    inside: Vec<bool>,
-}
-
-impl InsetRaster {
-    const CELL_M: f64 = 0.002;
-
-    fn new(outline: &[[f64; 2]], margin_m: f64) -> Self {
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for q in outline {
-            for k in 0..2 {
-                lo[k] = lo[k].min(q[k]);
-                hi[k] = hi[k].max(q[k]);
-            }
-        }
-        if !(lo[0].is_finite() && hi[0].is_finite()) {
-            return Self { origin: [0.0; 2], cols: 0, rows: 0, inside: Vec::new() };
-        }
-        let cols = ((hi[0] - lo[0]) / Self::CELL_M).ceil() as usize + 1;
-        let rows = ((hi[1] - lo[1]) / Self::CELL_M).ceil() as usize + 1;
-        let inside = (0..rows)
-            .flat_map(|j| (0..cols).map(move |i| (i, j)))
-            .map(|(i, j)| {
-                let p = [lo[0] + (i as f64 + 0.5) * Self::CELL_M, lo[1] + (j as f64 + 0.5) * Self::CELL_M];
-                signed_edge_distance(outline, p) >= margin_m
-            })
-            .collect();
-        Self { origin: lo, cols, rows, inside }
-    }
-
-    #[inline]
-    fn contains(&self, x: f64, y: f64) -> bool {
-        let (i, j) = ((x - self.origin[0]) / Self::CELL_M, (y - self.origin[1]) / Self::CELL_M);
-        i >= 0.0 && j >= 0.0 && (i as usize) < self.cols && (j as usize) < self.rows && {
-            self.inside[j as usize * self.cols + i as usize]
-        }
-    }
-}
-
-/// A region of a horizontal plane: the points at least `inset_m` inside `outline` (negative: up to
-/// `−inset_m` outside it) at height `plane_z`, and within the disc `within` (centre, radius) when
-/// given.
-struct Footprint<'a> {
-    outline: &'a [[f64; 2]],
-    plane_z: f64,
-    inset_m: f64,
-    within: Option<([f64; 2], f64)>,
-}
-
-impl Footprint<'_> {
-    /// The depth pixels whose ray (Eq. 2 inverted, then Eq. 3) meets the plane inside the region:
-    /// row-major indices inside the image, where their rays meet the plane (`[x, y]`, base
-    /// frame) and the count outside the image; `None` when the region reaches behind the camera.
-    fn pixels(
-        &self,
-        camera: &PinholeCamera,
-        base_from_camera: &RigidTransform,
-        camera_from_base: &RigidTransform,
-    ) -> Option<(Vec<u32>, Vec<[f64; 2]>, usize)> {
-        // Image bounding box: the corners of the (grown) outline's box.
-        let grow = (-self.inset_m).max(0.0);
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for q in self.outline {
-            for k in 0..2 {
-                lo[k] = lo[k].min(q[k] - grow);
-                hi[k] = hi[k].max(q[k] + grow);
-            }
-        }
-        let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for (x, y) in [(lo[0], lo[1]), (hi[0], lo[1]), (hi[0], hi[1]), (lo[0], hi[1])] {
-            let px = camera.project(&camera_from_base.transform_point(&Point3::new(x, y, self.plane_z)))?;
-            u0 = u0.min(px.x);
-            v0 = v0.min(px.y);
-            u1 = u1.max(px.x);
-            v1 = v1.max(px.y);
-        }
-        let (u0, v0, u1, v1) =
-            ((u0 - 2.0).floor() as i64, (v0 - 2.0).floor() as i64, (u1 + 2.0).ceil() as i64, (v1 + 2.0).ceil() as i64);
-        let (w, h) = (camera.width as i64, camera.height as i64);
-        let r = base_from_camera.rotation_matrix();
-        let o = base_from_camera.translation();
-        let (mut pixels, mut hits, mut outside) = (Vec::new(), Vec::new(), 0);
-        for v in v0..=v1 {
-            for u in u0..=u1 {
-                let (rx, ry) = camera.normalized(&Pixel::new(u as f64, v as f64));
-                // Ray direction in the base frame, meeting the plane.
-                let dz = r[(2, 0)] * rx + r[(2, 1)] * ry + r[(2, 2)];
-                if dz.abs() < 1e-12 {
-                    continue;
-                }
-                let s = (self.plane_z - o.z) / dz;
-                if s <= 0.0 {
-                    continue;
-                }
-                let qx = o.x + s * (r[(0, 0)] * rx + r[(0, 1)] * ry + r[(0, 2)]);
-                let qy = o.y + s * (r[(1, 0)] * rx + r[(1, 1)] * ry + r[(1, 2)]);
-                if self.within.is_some_and(|(c, r)| (qx - c[0]).hypot(qy - c[1]) > r)
-                    || signed_edge_distance(self.outline, [qx, qy]) < self.inset_m
-                {
-                    continue;
-                }
-                if u >= 0 && v >= 0 && u < w && v < h {
-                    pixels.push((v * w + u) as u32);
-                    hits.push([qx, qy]);
-                } else {
-                    outside += 1;
-                }
-            }
-        }
-        Some((pixels, hits, outside))
-    }
-}
+#[cfg(test)]
+mod tests;
