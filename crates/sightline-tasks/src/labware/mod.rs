@@ -42,19 +42,26 @@ pub mod catalog;
 mod config;
 mod detect;
 mod draw;
+mod hit;
 mod localize;
+mod photometric;
 mod rectify;
+mod references;
+mod rejection;
+mod similarity;
 mod verify;
 
 pub use catalog::{Catalog, CatalogError, MarkClass, TaughtMark, teach_mark};
 pub use config::{DepthConfig, GateConfig, LabwareConfig, RectifyConfig, TeachConfig, TopViewStrip, paper_chain};
-pub use detect::Rejection;
 pub use draw::annotate;
+pub use rejection::Rejection;
 
 use crate::{CellState, FrameWindow, Locator, Report, Roles, TargetQuery, TargetReport, TaskError};
-use detect::{Hit, MarkSearch, ReferencePool, point_in_polygon};
+use detect::point_in_polygon;
+use hit::{Hit, MarkSearch};
 pub use rectify::top_view_image;
 use rectify::{DetectionSpace, TopView};
+use references::ReferencePool;
 use sightline_geometry::cloud::BackProjector;
 use sightline_geometry::{
     DepthRegistration, NoDepth, NoDepthReason, PinholeCamera, PixelWindow, Point3, RigidTransform, Vector3,
@@ -114,7 +121,7 @@ pub struct LabwareLocator {
     /// Every reference descriptor, indexed once.
     references: ReferencePool,
     /// Each catalog mark's smoothed appearance, in catalog order.
-    appearances: Vec<verify::SmoothedReference>,
+    appearances: Vec<photometric::SmoothedReference>,
     top_view: Mutex<Option<Arc<TopView>>>,
     /// The depth camera's rays, kept between frames of the same sensor.
     depth_rays: Mutex<Option<Arc<BackProjector>>>,
@@ -123,7 +130,7 @@ pub struct LabwareLocator {
 /// One detection before it becomes a [`TargetReport`].
 struct Detection {
     hit: Hit,
-    verdict: Result<(), detect::Rejection>,
+    verdict: Result<(), Rejection>,
 }
 
 impl LabwareLocator {
@@ -156,7 +163,8 @@ impl LabwareLocator {
         });
         let references = ReferencePool::new(catalog.marks(), bound)
             .map_err(|e| TaskError::BadInput { source_name: "labware config".into(), message: e.to_string() })?;
-        let appearances = catalog.marks().iter().map(verify::SmoothedReference::new).collect();
+        let appearances =
+            catalog.marks().iter().map(|m| photometric::SmoothedReference::new(m.size_px, &m.appearance)).collect();
         Ok(Self { catalog, config, references, appearances, top_view: Mutex::new(None), depth_rays: Mutex::new(None) })
     }
 
@@ -342,7 +350,7 @@ impl Locator for LabwareLocator {
                 .iter()
                 .map(|_| MarkSearch {
                     hits: Vec::new(),
-                    rejection: Some((detect::Rejection::NoSceneFeatures { message: message.clone() }, 0)),
+                    rejection: Some((Rejection::NoSceneFeatures { message: message.clone() }, 0)),
                 })
                 .collect(),
         };
@@ -366,7 +374,7 @@ impl Locator for LabwareLocator {
                         && (point_in_polygon(centre, &s.hit.quad.corners.map(|p| [p.x, p.y]))
                             || point_in_polygon(centre_of(&s.hit), &polygon))
                 }) {
-                    d.verdict = Err(detect::Rejection::Overlap {
+                    d.verdict = Err(Rejection::Overlap {
                         stronger: marks[stronger.hit.mark].label(),
                         stronger_inliers: stronger.hit.inliers,
                     });
@@ -409,7 +417,7 @@ impl Locator for LabwareLocator {
 
         let t = Instant::now();
         let mut found: Vec<TargetReport> = Vec::new();
-        let mut late_rejections: BTreeMap<usize, (detect::Rejection, usize)> = BTreeMap::new();
+        let mut late_rejections: BTreeMap<usize, (Rejection, usize)> = BTreeMap::new();
         for d in &detections {
             if let Err(r) = &d.verdict {
                 late_rejections.entry(d.hit.mark).or_insert((r.clone(), d.hit.inliers));
@@ -433,7 +441,7 @@ impl Locator for LabwareLocator {
             let (rejection, inliers) = late_rejections
                 .remove(&mi)
                 .or_else(|| search.rejection.clone())
-                .unwrap_or((detect::Rejection::TooFewMatches { found: 0, needed: self.config.gates.min_inliers }, 0));
+                .unwrap_or((Rejection::TooFewMatches { found: 0, needed: self.config.gates.min_inliers }, 0));
             let mut details = BTreeMap::new();
             details.insert("best_inliers".to_string(), inliers as f64);
             targets.push(TargetReport {
@@ -492,13 +500,14 @@ impl LabwareLocator {
         space: &DetectionSpace,
         scene: &image::GrayImage,
         registration: Option<&DepthRegistration>,
-    ) -> Result<TargetReport, detect::Rejection> {
+    ) -> Result<TargetReport, Rejection> {
         let mark = &self.catalog.marks()[catalog_index];
         let size_px = mark.size_px_f64();
         let gates = &self.config.gates;
         let appearance = &self.appearances[catalog_index];
-        let compare =
-            |h: &Homography| verify::compare_cells(appearance, h, scene, gates.appearance_grid, gates.min_cell_ncc);
+        let compare = |h: &Homography| {
+            photometric::compare_cells(appearance, h, scene, gates.appearance_grid, gates.min_cell_ncc)
+        };
         let (mut homography, mut cells) = (hit.homography, compare(&hit.homography));
         // A hit that fails in place gets a second chance, realigned on the pixels, and is kept
         // only if it then agrees twice as clearly (module `verify`). Otherwise the hit goes on as
@@ -518,17 +527,20 @@ impl LabwareLocator {
             // 3 px from the nearest similarity's) also from that similarity, then from its
             // inliers' similarity.
             let top_view = matches!(space, DetectionSpace::TopView(_));
-            let first =
-                if top_view && hit.similarity { verify::Motion::Similarity } else { verify::Motion::Homography };
+            let first = if top_view && hit.similarity {
+                photometric::Motion::Similarity
+            } else {
+                photometric::Motion::Homography
+            };
             let nearest = (top_view && !hit.similarity)
-                .then(|| detect::SimilarityEstimator::nearest(&hit.homography, size_px))
+                .then(|| similarity::SimilarityEstimator::nearest(&hit.homography, size_px))
                 .flatten()
-                .filter(|s| verify::corner_shift(&hit.homography, s, size_px).is_some_and(|d| d > 3.0))
-                .map(|s| (s, verify::Motion::Similarity));
-            let from_inliers = hit.inlier_similarity.filter(|_| top_view).map(|s| (s, verify::Motion::Similarity));
+                .filter(|s| photometric::corner_shift(&hit.homography, s, size_px).is_some_and(|d| d > 3.0))
+                .map(|s| (s, photometric::Motion::Similarity));
+            let from_inliers = hit.inlier_similarity.filter(|_| top_view).map(|s| (s, photometric::Motion::Similarity));
             let starts = [Some((hit.homography, first)), nearest, from_inliers];
             for (start, motion) in starts.into_iter().flatten() {
-                let Some(refined) = verify::realign(appearance, &start, scene, gates.realign_max_shift_px, motion)
+                let Some(refined) = photometric::realign(appearance, &start, scene, gates.realign_max_shift_px, motion)
                 else {
                     continue;
                 };
@@ -539,8 +551,7 @@ impl LabwareLocator {
                 }
             }
         }
-        let image =
-            localize::image_mark(&homography, space, size_px.0, size_px.1).ok_or(detect::Rejection::NotConvex)?;
+        let image = localize::image_mark(&homography, space, size_px.0, size_px.1).ok_or(Rejection::NotConvex)?;
         let min_inliers = self.config.gates.min_inliers;
         let score = hit.inliers as f64 / (hit.inliers + min_inliers) as f64;
         let mut details = BTreeMap::new();
@@ -572,7 +583,7 @@ impl LabwareLocator {
             details,
         };
         details.insert("realigned".to_string(), if realigned { 1.0 } else { 0.0 });
-        let judged = |hidden: &dyn Fn(&verify::Cell) -> bool| {
+        let judged = |hidden: &dyn Fn(&photometric::Cell) -> bool| {
             verify::judge(&cells, hidden, if realigned { strict } else { allowance }, min_agreeing).map(|a| {
                 let mut d = details.clone();
                 d.insert("cells_agreeing".to_string(), a.agreeing as f64);
@@ -609,7 +620,7 @@ impl LabwareLocator {
             }
         };
         // A cell contradicting because something stands in front of the mark is excused.
-        let mut details = judged(&|c: &verify::Cell| {
+        let mut details = judged(&|c: &photometric::Cell| {
             localize::mark_to_color(&homography, space, c.centre.x, c.centre.y)
                 .and_then(|px| registration.point_at(&px, 2).ok())
                 .is_some_and(|p| space_mark.plane.signed_distance(&p) > gates.occluder_margin_m)
@@ -619,7 +630,7 @@ impl LabwareLocator {
         let [ew, eh] = mark.size_mm;
         let tol = self.config.gates.max_size_error;
         if !((w_mm / ew - 1.0).abs() <= tol && (h_mm / eh - 1.0).abs() <= tol) {
-            return Err(detect::Rejection::PhysicalSize {
+            return Err(Rejection::PhysicalSize {
                 width_mm: w_mm,
                 height_mm: h_mm,
                 expected_width_mm: ew,
