@@ -8,8 +8,8 @@
 //! has near copies in several references, and the plain ratio test (nearest against second)
 //! rejects it. A lid washed out by the lamp keeps little else: mark 16 at P1 of seed 2017's
 //! frame 14 under GS_HE_L kept 10 matches and 4 inliers. The copies are grouped
-//! ([`ReferencePool`](super::references::ReferencePool)) and the ratio test also looks past the
-//! nearest's group; such a shared match counts for every mark of the group that passes it. A mark is searched first on its
+//! ([`ReferencePool`]) and the ratio test also looks past the nearest's group; such a shared
+//! match counts for every mark of the group that passes it. A mark is searched first on its
 //! plain matches alone, as if nothing were shared; only a mark not found so is searched again
 //! with the shared matches, and its hits are then weak. Shared matches are no mark's own
 //! evidence: a hit needs `min_own_inliers` inliers matched to that mark alone, and a

@@ -20,10 +20,10 @@
 //!    around its hits too (a look-alike's stronger hit takes its place by overlap), then gates
 //!    that keep false positives at zero: inliers, convex and unmirrored quadrilateral, area and
 //!    aspect, corner skew, inlier extent, physical size at the measured depth, appearance
-//!    (module `verify`: the reference correlated with the scene cell by cell, cells hidden
-//!    behind something nearer excused), and overlap suppression between marks. Several
-//!    instances of a mark are found by removing an accepted one's matches and searching again;
-//!    a half-hidden mark keeps enough inliers (Fig. 17).
+//!    (modules `verify` and `photometric`: the reference correlated with the scene cell by
+//!    cell, cells hidden behind something nearer excused), and overlap suppression between
+//!    marks. Several instances of a mark are found by removing an accepted one's matches and
+//!    searching again; a half-hidden mark keeps enough inliers (Fig. 17).
 //! 5. **Localization** (module `localize`) — the homography centre, mapped colour → depth →
 //!    camera space through the foundation's [`DepthRegistration`] (window median), a plane
 //!    fitted to the depth inside the mark, centre ray ∩ plane, then `base_from_camera`.

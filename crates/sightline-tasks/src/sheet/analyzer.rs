@@ -538,7 +538,7 @@ impl SheetAnalyzer {
     /// The verdict for an empty cut-out (`why`), step 6 of the module doc: the floor-level
     /// points of the landing area (within the Kinect v1 threshold at each point's depth of the
     /// height of a part lying there) searched for the place of a part that fell
-    /// ([`LandingGrid::search`]). `fallen` when the best place scores at least
+    /// ([`landing::LandingGrid::search`]). `fallen` when the best place scores at least
     /// `fallen_min_score`; `absent` when every place scores at most `absent_max_score` (each one
     /// covers enough points, all at floor level); else `fallen_or_absent`.
     fn empty_cut_out(
