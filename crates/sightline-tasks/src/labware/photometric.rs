@@ -608,4 +608,59 @@ mod tests {
         assert!(m[(2, 0)].abs() < 1e-12 && m[(2, 1)].abs() < 1e-12, "perspective {m}");
         assert!((m[(0, 0)] - m[(1, 1)]).abs() < 1e-9 && (m[(0, 1)] + m[(1, 0)]).abs() < 1e-9, "not a similarity {m}");
     }
+
+    /// Under the true homography every cell of the textured reference agrees with the scene (at
+    /// another gain and offset); on a flat scene every cell is covered; on another texture most
+    /// contradict; where the reference leaves the scene there is no evidence.
+    #[test]
+    fn cells_agree_only_where_the_scene_shows_the_reference() {
+        let reference = textured_reference();
+        let truth = Homography::from_matrix(Matrix3::new(1.1, 0.05, 40.0, -0.04, 1.05, 30.0, 0.0, 0.0, 1.0))
+            .expect("homography");
+        let verdicts = |scene: &GrayImage| -> Vec<CellVerdict> {
+            compare_cells(&reference, &truth, scene, [6, 4], 0.8).iter().map(|c| c.verdict).collect()
+        };
+        let count = |v: &[CellVerdict], which: CellVerdict| v.iter().filter(|&&c| c == which).count();
+        let same = scene_under(&truth, 240, 180, |x, y| (0.7 * texture(x, y) + 30.0).round().clamp(0.0, 255.0) as u8);
+        assert_eq!(count(&verdicts(&same), CellVerdict::Agree), 24, "{:?}", verdicts(&same));
+        let flat = GrayImage::from_pixel(240, 180, image::Luma([128]));
+        assert_eq!(count(&verdicts(&flat), CellVerdict::Covered), 24);
+        let other = scene_under(&truth, 240, 180, |x, y| texture(0.8 * y + 17.0, 1.3 * x + 5.0).round() as u8);
+        let against = verdicts(&other);
+        assert!(count(&against, CellVerdict::Contradict) >= 20, "{against:?}");
+        // A scene 100 px wide shows the reference's first 54 px or so (x = 40 + 1.1·x_ref): the two
+        // columns of cells inside it agree, the cells past its edge say nothing.
+        let cut = scene_under(&truth, 100, 180, |x, y| (0.7 * texture(x, y) + 30.0).round().clamp(0.0, 255.0) as u8);
+        let cut = verdicts(&cut);
+        assert_eq!((count(&cut, CellVerdict::Agree), count(&cut, CellVerdict::NoEvidence)), (8, 16), "{cut:?}");
+    }
+
+    /// A contradicting cell beside a covered one is excused, one that `hidden` names counts as
+    /// hidden, the rest contradict; the mean correlation is over the agreeing and contradicting
+    /// cells.
+    #[test]
+    fn the_appearance_excuses_cells_at_a_cover_s_edge_and_hidden_ones() {
+        use CellVerdict::*;
+        let verdicts = [Agree, Agree, Covered, Contradict, Contradict, Contradict, NoEvidence, Agree];
+        let cells: Vec<Cell> = verdicts
+            .iter()
+            .enumerate()
+            .map(|(i, &verdict)| {
+                let i = i as u32;
+                let ncc = match verdict {
+                    Agree => 0.9,
+                    Contradict => 0.1,
+                    _ => 0.0,
+                };
+                Cell { centre: Point2::new(f64::from(i), 0.0), ncc, verdict, grid: [i, 0] }
+            })
+            .collect();
+        // Cell 3 borders the covered cell 2; cell 5 is hidden; cell 4 contradicts.
+        let a = Appearance::of(&cells, |c| c.grid[0] == 5);
+        assert_eq!((a.agreeing, a.contradicting, a.covered, a.hidden), (3, 1, 1, 1));
+        let mean = a.mean_ncc.expect("evidence");
+        assert!((mean - (3.0 * 0.9 + 3.0 * 0.1) / 6.0).abs() < 1e-12, "{mean}");
+        let none = Appearance::of(&cells[6..7], |_| false);
+        assert_eq!((none.agreeing, none.contradicting, none.mean_ncc), (0, 0, None));
+    }
 }
