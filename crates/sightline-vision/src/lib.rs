@@ -10,7 +10,9 @@
 //! The flow for a planar mark is
 //! [`preprocess`] → [`features::detect_and_compute`] → [`matching::match_descriptors`] →
 //! [`homography::estimate_homography`] → [`homography::refine_homography`] →
-//! [`homography::Homography::check_rectangle`], or in one call [`match_planar`].
+//! [`homography::Homography::check_rectangle`], or in one call [`match_planar`]; a
+//! [`similarity`] stands in for the homography of a target seen straight on, and
+//! [`photometric`] checks and refines the alignment on the pixels themselves.
 //!
 //! # SIMD kernels
 //!
@@ -49,10 +51,12 @@ pub mod features;
 pub mod homography;
 pub mod kernel;
 pub mod matching;
+pub mod photometric;
 mod planar;
 pub mod preprocess;
 #[allow(unsafe_code)]
 pub mod remap;
+pub mod similarity;
 // Test-scene generator, needs imageproc (a dev-dependency): compiled into the unit tests here
 // and into `benches/vision.rs` through `#[path]`, never into the library.
 #[cfg(test)]

@@ -44,8 +44,9 @@ use super::config::LabwareConfig;
 use super::hit::{Hit, MarkSearch, gate_2d};
 use super::references::ReferencePool;
 use super::rejection::Rejection;
-use super::similarity::SimilarityEstimator;
+use sightline_vision::similarity::SimilarityEstimator;
 use nalgebra::Point2;
+use sightline_geometry::polygon::inside_even_odd;
 use sightline_geometry::{RansacConfig, RansacError, ransac};
 use sightline_vision::VisionError;
 use sightline_vision::features::Features;
@@ -288,7 +289,7 @@ fn search_mark(
             keep[i] = false;
         }
         for (i, c) in corr.iter().enumerate() {
-            if polygon.as_ref().is_some_and(|polygon| point_in_polygon([c.dst.x, c.dst.y], polygon)) {
+            if polygon.as_ref().is_some_and(|polygon| inside_even_odd(&[polygon], [c.dst.x, c.dst.y])) {
                 keep[i] = false;
             }
         }
@@ -327,33 +328,4 @@ fn search_mark(
 /// The RANSAC seed of a mark's search `stream` (its instance), from the configured one.
 fn ransac_seed(config: &LabwareConfig, mark: &TaughtMark, stream: u64) -> u64 {
     config.ransac.seed ^ (u64::from(mark.id) << 8) ^ ((mark.kind as u64) << 40) ^ stream
-}
-
-/// Even–odd point-in-polygon test.
-pub(crate) fn point_in_polygon(p: [f64; 2], polygon: &[[f64; 2]]) -> bool {
-    let mut inside = false;
-    let n = polygon.len();
-    for i in 0..n {
-        let (a, b) = (polygon[i], polygon[(i + 1) % n]);
-        if (a[1] > p[1]) != (b[1] > p[1]) {
-            let x = a[0] + (p[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
-            if p[0] < x {
-                inside = !inside;
-            }
-        }
-    }
-    inside
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn polygon_test() {
-        let square = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]];
-        assert!(point_in_polygon([5.0, 5.0], &square));
-        assert!(!point_in_polygon([15.0, 5.0], &square));
-        assert!(!point_in_polygon([5.0, -1.0], &square));
-    }
 }

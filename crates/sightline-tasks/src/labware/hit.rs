@@ -5,7 +5,7 @@
 use super::catalog::TaughtMark;
 use super::config::GateConfig;
 use super::rejection::Rejection;
-use super::similarity::SimilarityEstimator;
+use sightline_vision::similarity::SimilarityEstimator;
 use sightline_geometry::RansacFit;
 use sightline_vision::homography::{Correspondence, Homography, QuadCheck};
 

@@ -44,11 +44,9 @@ mod detect;
 mod draw;
 mod hit;
 mod localize;
-mod photometric;
 mod rectify;
 mod references;
 mod rejection;
-mod similarity;
 mod verify;
 
 pub use catalog::{Catalog, CatalogError, MarkClass, TaughtMark, teach_mark};
@@ -57,12 +55,12 @@ pub use draw::annotate;
 pub use rejection::Rejection;
 
 use crate::{CellState, FrameWindow, Locator, Report, Roles, TargetQuery, TargetReport, TaskError};
-use detect::point_in_polygon;
 use hit::{Hit, MarkSearch};
 pub use rectify::top_view_image;
 use rectify::{DetectionSpace, TopView};
 use references::ReferencePool;
 use sightline_geometry::cloud::BackProjector;
+use sightline_geometry::polygon::inside_even_odd;
 use sightline_geometry::{
     DepthRegistration, NoDepth, NoDepthReason, PinholeCamera, PixelWindow, Point3, RigidTransform, Vector3,
 };
@@ -121,7 +119,7 @@ pub struct LabwareLocator {
     /// Every reference descriptor, indexed once.
     references: ReferencePool,
     /// Each catalog mark's smoothed appearance, in catalog order.
-    appearances: Vec<photometric::SmoothedReference>,
+    appearances: Vec<sightline_vision::photometric::SmoothedReference>,
     top_view: Mutex<Option<Arc<TopView>>>,
     /// The depth camera's rays, kept between frames of the same sensor.
     depth_rays: Mutex<Option<Arc<BackProjector>>>,
@@ -164,7 +162,7 @@ impl LabwareLocator {
         let references = ReferencePool::new(catalog.marks(), bound)
             .map_err(|e| TaskError::BadInput { source_name: "labware config".into(), message: e.to_string() })?;
         let appearances =
-            catalog.marks().iter().map(|m| photometric::SmoothedReference::new(m.size_px, &m.appearance)).collect();
+            catalog.marks().iter().map(|m| sightline_vision::photometric::SmoothedReference::new(m.size_px, &m.appearance)).collect();
         Ok(Self { catalog, config, references, appearances, top_view: Mutex::new(None), depth_rays: Mutex::new(None) })
     }
 
@@ -371,8 +369,8 @@ impl Locator for LabwareLocator {
                 let centre = centre_of(&d.hit);
                 if let Some(stronger) = before.iter().find(|s| {
                     s.verdict.is_ok()
-                        && (point_in_polygon(centre, &s.hit.quad.corners.map(|p| [p.x, p.y]))
-                            || point_in_polygon(centre_of(&s.hit), &polygon))
+                        && (inside_even_odd(&[s.hit.quad.corners.map(|p| [p.x, p.y])], centre)
+                            || inside_even_odd(&[&polygon], centre_of(&s.hit)))
                 }) {
                     d.verdict = Err(Rejection::Overlap {
                         stronger: marks[stronger.hit.mark].label(),
@@ -506,7 +504,7 @@ impl LabwareLocator {
         let gates = &self.config.gates;
         let appearance = &self.appearances[catalog_index];
         let compare = |h: &Homography| {
-            photometric::compare_cells(appearance, h, scene, gates.appearance_grid, gates.min_cell_ncc)
+            sightline_vision::photometric::compare_cells(appearance, h, scene, gates.appearance_grid, gates.min_cell_ncc)
         };
         let (mut homography, mut cells) = (hit.homography, compare(&hit.homography));
         // A hit that fails in place gets a second chance, realigned on the pixels, and is kept
@@ -528,19 +526,19 @@ impl LabwareLocator {
             // inliers' similarity.
             let top_view = matches!(space, DetectionSpace::TopView(_));
             let first = if top_view && hit.similarity {
-                photometric::Motion::Similarity
+                sightline_vision::photometric::Motion::Similarity
             } else {
-                photometric::Motion::Homography
+                sightline_vision::photometric::Motion::Homography
             };
             let nearest = (top_view && !hit.similarity)
-                .then(|| similarity::SimilarityEstimator::nearest(&hit.homography, size_px))
+                .then(|| sightline_vision::similarity::SimilarityEstimator::nearest(&hit.homography, size_px))
                 .flatten()
-                .filter(|s| photometric::corner_shift(&hit.homography, s, size_px).is_some_and(|d| d > 3.0))
-                .map(|s| (s, photometric::Motion::Similarity));
-            let from_inliers = hit.inlier_similarity.filter(|_| top_view).map(|s| (s, photometric::Motion::Similarity));
+                .filter(|s| sightline_vision::photometric::corner_shift(&hit.homography, s, size_px).is_some_and(|d| d > 3.0))
+                .map(|s| (s, sightline_vision::photometric::Motion::Similarity));
+            let from_inliers = hit.inlier_similarity.filter(|_| top_view).map(|s| (s, sightline_vision::photometric::Motion::Similarity));
             let starts = [Some((hit.homography, first)), nearest, from_inliers];
             for (start, motion) in starts.into_iter().flatten() {
-                let Some(refined) = photometric::realign(appearance, &start, scene, gates.realign_max_shift_px, motion)
+                let Some(refined) = sightline_vision::photometric::realign(appearance, &start, scene, gates.realign_max_shift_px, motion)
                 else {
                     continue;
                 };
@@ -583,7 +581,7 @@ impl LabwareLocator {
             details,
         };
         details.insert("realigned".to_string(), if realigned { 1.0 } else { 0.0 });
-        let judged = |hidden: &dyn Fn(&photometric::Cell) -> bool| {
+        let judged = |hidden: &dyn Fn(&sightline_vision::photometric::Cell) -> bool| {
             verify::judge(&cells, hidden, if realigned { strict } else { allowance }, min_agreeing).map(|a| {
                 let mut d = details.clone();
                 d.insert("cells_agreeing".to_string(), a.agreeing as f64);
@@ -620,7 +618,7 @@ impl LabwareLocator {
             }
         };
         // A cell contradicting because something stands in front of the mark is excused.
-        let mut details = judged(&|c: &photometric::Cell| {
+        let mut details = judged(&|c: &sightline_vision::photometric::Cell| {
             localize::mark_to_color(&homography, space, c.centre.x, c.centre.y)
                 .and_then(|px| registration.point_at(&px, 2).ok())
                 .is_some_and(|p| space_mark.plane.signed_distance(&p) > gates.occluder_margin_m)

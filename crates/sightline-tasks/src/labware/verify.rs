@@ -16,7 +16,7 @@
 //! corners (4–7 px seen on a holder mark under the lamp; up to 22 px on red-path marks, whose
 //! binary image has its keypoints in the text of the top half, so the homography came out 9 %
 //! too large), which thin strokes do not forgive. A hit that fails the comparison is therefore
-//! aligned once more on the pixels themselves ([`realign`](super::photometric::realign):
+//! aligned once more on the pixels themselves ([`realign`](sightline_vision::photometric::realign):
 //! Gauss–Newton on the homography and a gain and offset, first at quarter scale so that the
 //! basin reaches a dozen pixels, then at full scale) and compared again, and kept only if it
 //! then agrees twice as clearly (a look-alike "124" for mark 24 went from 8 contradicting cells
@@ -26,14 +26,14 @@
 //!
 //! In a top view, where a mark is a similarity of its reference, the coarse level of a
 //! similarity hit moves it as a similarity
-//! ([`Motion::Similarity`](super::photometric::Motion::Similarity); with all 8 parameters a
+//! ([`Motion::Similarity`](sightline_vision::photometric::Motion::Similarity); with all 8 parameters a
 //! blurred, washed-out mark folded onto flat scene), and a skewed homography is realigned from
 //! its nearest similarity as well, and last from the least-squares similarity of its inliers: a
 //! homography fitted to inliers bunched on one side of a mark extrapolates the other side
 //! (seed 7, GS_HE_L, mark 15 at P8: 18 inliers on "DWELL" and the left texture, the right edge
 //! 25 px short, 13 of 24 cells contradicting; from its inliers' similarity, 2).
 
-use super::photometric::{Appearance, Cell};
+use sightline_vision::photometric::{Appearance, Cell};
 use super::rejection::Rejection;
 
 /// Judges the cells ([`Appearance::of`]: a contradicting cell beside a covered one, or one for
@@ -65,7 +65,7 @@ pub(crate) fn judge(
 
 #[cfg(test)]
 mod tests {
-    use super::super::photometric::CellVerdict;
+    use sightline_vision::photometric::CellVerdict;
     use super::*;
     use nalgebra::Point2;
 

@@ -82,7 +82,6 @@ use super::config::SheetConfig;
 use super::footprint::{PartMask, part_mask};
 use super::landing;
 use super::layout::{Layout, Part};
-use super::noise::kinect_v1_threshold_m;
 use super::plane::{DisparitySums, FrameMean, at_mean_depth, disparity_plane};
 use super::preprocess::{Roi, crop_to_roi_into};
 use super::verdict::{PartResult, PartState};
@@ -296,7 +295,7 @@ impl SheetAnalyzer {
             let i = i as usize;
             if cloud.valid[i] {
                 scratch.points.push(cloud.points[i]);
-                scratch.fit_points.push(at_mean_depth((cloud, mean), i));
+                scratch.fit_points.push(at_mean_depth((cloud, mean), &cfg.depth_noise, i));
             }
         }
         let inside = mask.pixels.len();
@@ -342,7 +341,7 @@ impl SheetAnalyzer {
             ));
         }
         let mean_z = points.iter().map(|p| p.z as f64).sum::<f64>() / points.len() as f64;
-        let threshold = cfg.ransac_threshold_m.unwrap_or_else(|| kinect_v1_threshold_m(mean_z));
+        let threshold = cfg.ransac_threshold_m.unwrap_or_else(|| cfg.noise_band_m(mean_z));
         let ransac_config = RansacConfig {
             inlier_threshold: threshold,
             max_iterations: cfg.ransac_max_iterations,
@@ -527,7 +526,7 @@ impl SheetAnalyzer {
                 let fx = m[(0, 0)] * x + m[(0, 1)] * y + m[(0, 2)] * z + shift.x;
                 let fy = m[(1, 0)] * x + m[(1, 1)] * y + m[(1, 2)] * z + shift.y;
                 if mask.inset.contains(cx + fx, cy + fy) {
-                    sums.add(&at_mean_depth((cloud, mean), i));
+                    sums.add(&at_mean_depth((cloud, mean), &self.config.depth_noise, i));
                     count += 1;
                 }
             }
@@ -536,7 +535,7 @@ impl SheetAnalyzer {
     }
 
     /// The verdict for an empty cut-out (`why`), step 6 of the module doc: the floor-level
-    /// points of the landing area (within the Kinect v1 threshold at each point's depth of the
+    /// points of the landing area (within the noise band at each point's depth of the
     /// height of a part lying there) searched for the place of a part that fell
     /// ([`landing::LandingGrid::search`]). `fallen` when the best place scores at least
     /// `fallen_min_score`; `absent` when every place scores at most `absent_max_score` (each one
@@ -558,15 +557,16 @@ impl SheetAnalyzer {
             if !cloud.valid[i] {
                 return None;
             }
-            let p = at_mean_depth((cloud, mean), i);
+            let p = at_mean_depth((cloud, mean), &cfg.depth_noise, i);
             let z = r[(2, 0)] * p.x as f64 + r[(2, 1)] * p.y as f64 + r[(2, 2)] * p.z as f64 + o.z;
-            ((z - middle).abs() <= kinect_v1_threshold_m(p.z as f64)).then_some((cell, z - floor_z, p.z as f64))
+            ((z - middle).abs() <= cfg.noise_band_m(p.z as f64)).then_some((cell, z - floor_z, p.z as f64))
         });
         let frames = mean.map_or(1, |m| m.frames);
         let search = mask.landing.search(
             floor_level,
             &mask.landing_cells,
             (cfg.thickness_m, frames, cfg.min_points),
+            &cfg.depth_noise,
             &mut scratch.landing,
         );
         result.pose = None;

@@ -7,6 +7,11 @@ use super::verdict::{PartResult, PartState};
 use crate::TaskError;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+use sightline_geometry::DepthNoiseModel;
+
+/// The narrowest noise band ([`SheetConfig::noise_band_m`]), metres: below it a band would
+/// cut into a 3 mm plate's own flatness and the sheet's.
+pub const MIN_NOISE_BAND_M: f64 = 0.004;
 
 /// Tunables of the sheet application; defaults follow seed 003.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -40,9 +45,14 @@ pub struct SheetConfig {
     /// tilting in its own cut-out (0.5 mm kerf) pivots about a line near its middle: it can slide
     /// sideways by at most `L/2 · (1 − cos θ)` before its edges meet the cut-out.
     pub max_centre_offset_m: f64,
-    /// RANSAC inlier distance, metres; `None` = from the Kinect v1 noise at the part's depth
-    /// (3σ_z + half the quantisation step, at least 4 mm).
+    /// RANSAC inlier distance, metres; `None` = the depth noise's band at the part's depth
+    /// ([`SheetConfig::noise_band_m`]).
     pub ransac_threshold_m: Option<f64>,
+    /// The depth camera's noise: it sizes the RANSAC and floor-level bands
+    /// ([`SheetConfig::noise_band_m`]), the landing search's standard error and the window in
+    /// which the temporal mean may move a point (one depth step). Seed 003's Kinect v1 by default
+    /// (`{ model = "kinect_v1" }`); a cell with another depth camera names its model here.
+    pub depth_noise: DepthNoiseModel,
     /// RANSAC seed.
     pub ransac_seed: u64,
     /// RANSAC hypotheses at most.
@@ -97,6 +107,7 @@ impl Default for SheetConfig {
             fallen_depth_m: 0.03,
             max_centre_offset_m: 0.01,
             ransac_threshold_m: None,
+            depth_noise: DepthNoiseModel::KINECT_V1,
             ransac_seed: 3,
             ransac_max_iterations: 200,
             roi: None,
@@ -146,9 +157,17 @@ impl SheetConfig {
             })
     }
 
+    /// The band a reading at depth `z` lies in around its surface: 3σ of the depth noise plus
+    /// half its depth step, at least [`MIN_NOISE_BAND_M`] (the RANSAC threshold and the
+    /// floor-level test).
+    pub fn noise_band_m(&self, z: f64) -> f64 {
+        self.depth_noise.inlier_band_m(z, 3.0).max(MIN_NOISE_BAND_M)
+    }
+
     /// Checks ranges; errors name the field.
     pub fn validate(&self) -> Result<(), TaskError> {
         let bad = |message: String| TaskError::BadInput { source_name: "sheet config".into(), message };
+        self.depth_noise.validate().map_err(|e| bad(format!("depth_noise: {e}")))?;
         if self.frames == 0 || self.frames > MAX_MEDIAN_FRAMES {
             return Err(bad(format!("frames = {} (expected 1..=32)", self.frames)));
         }

@@ -12,8 +12,9 @@
 //!
 //! Each place gives the mean height `m` of the `N` points it covers and a score
 //! `(m − t/2) / se`, `t` the part's thickness: a part lying there raises them by `t`, bare
-//! floor by 0. `se` is the standard error of `m` under the Kinect v1 noise of
-//! [`super::noise::kinect_v1_sigma_m`] over the `F` frames of the temporal mean:
+//! floor by 0. `se` is the standard error of `m` under the depth camera's noise σ at normal
+//! incidence (the configured `DepthNoiseModel`, the Kinect v1 by default) over the `F` frames of the
+//! temporal mean:
 //! `se² = σ²/F · ((1 − c)/N + c · min(1, 81/N))`. Half the variance (`c = ½`) is shared by the
 //! pixels of one 9×9 correlation window (the Kinect's disparity matching), which a mean over the
 //! pixels does not average away. This is a generalised likelihood-ratio test: the best place
@@ -28,7 +29,7 @@
 //! cells with a custom score, which no image-processing crate offers in this form.
 
 use super::layout::{Part, PartShape};
-use super::noise::kinect_v1_sigma_m;
+use sightline_geometry::DepthNoiseModel;
 use sightline_geometry::polygon::signed_edge_distance;
 
 /// Grid cell, metres.
@@ -206,6 +207,7 @@ impl LandingGrid {
         points: impl Iterator<Item = (u32, f64, f64)>,
         all_cells: &[u32],
         (thickness, frames, min_points): (f64, usize, usize),
+        noise: &DepthNoiseModel,
         sums: &mut Sums,
     ) -> Search {
         let side = self.side;
@@ -239,7 +241,7 @@ impl LandingGrid {
         }
         // score = (h/N − t/2)/se(N) = (h − N·t/2) · k · g(N), g(N) = 1/(N·√((1 − c)/N + c·min(1, 81/N)))
         // from a table: a square root per place would cost more than the sums.
-        let k = (frames.max(1) as f64).sqrt() / kinect_v1_sigma_m(depth_sum / total as f64);
+        let k = (frames.max(1) as f64).sqrt() / noise.sigma_m(depth_sum / total as f64, 0.0);
         sums.gain.clear();
         sums.gain.extend((0..=total).map(|n| {
             let n = n.max(1) as f64;
@@ -359,7 +361,7 @@ mod tests {
                 signed_edge_distance(&relative, [c * u + s * v, -s * u + c * v]) >= 0.0
             };
             let (points, cells) = lattice(&grid, |x, y| if on_part(x, y) { 0.003 } else { 0.0 });
-            let found = grid.search(points.into_iter(), &cells, (0.003, 15, 30), &mut Sums::default());
+            let found = grid.search(points.into_iter(), &cells, (0.003, 15, 30), &DepthNoiseModel::KINECT_V1, &mut Sums::default());
             let best = found.best.expect("a place");
             prop_assert!((best.offset_m[0] - dx).abs() <= CELL_M && (best.offset_m[1] - dy).abs() <= CELL_M,
                 "{best:?} vs {dx:.4}, {dy:.4}");
@@ -369,7 +371,7 @@ mod tests {
             prop_assert!(best.height_m > 0.0025 && best.score > 3.0, "{best:?}");
             prop_assert!((found.zone_seen - 1.0).abs() < 1e-12);
             let (bare, cells) = lattice(&grid, |_, _| 0.0);
-            let empty = grid.search(bare.into_iter(), &cells, (0.003, 15, 30), &mut Sums::default());
+            let empty = grid.search(bare.into_iter(), &cells, (0.003, 15, 30), &DepthNoiseModel::KINECT_V1, &mut Sums::default());
             prop_assert!(!empty.unseen_place && empty.best.is_some_and(|b| b.score < -3.0), "{empty:?}");
         }
     }
@@ -410,7 +412,8 @@ mod tests {
         // Points only on the half x < 0 of the grid.
         let (points, cells) = lattice(&grid, |_, _| 0.0);
         let half: Vec<_> = points.into_iter().filter(|p| (p.0 as usize % grid.side) < grid.side / 2 - 10).collect();
-        let found = grid.search(half.into_iter(), &cells, (0.003, 15, 30), &mut Sums::default());
+        let found =
+            grid.search(half.into_iter(), &cells, (0.003, 15, 30), &DepthNoiseModel::KINECT_V1, &mut Sums::default());
         assert!(found.unseen_place);
         assert!(found.zone_seen < 0.5, "{found:?}");
         assert!(found.best.is_some_and(|b| b.score < 0.0), "{found:?}");

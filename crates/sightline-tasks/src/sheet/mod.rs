@@ -23,15 +23,13 @@ pub mod config;
 pub mod footprint;
 pub mod landing;
 pub mod layout;
-pub mod noise;
 pub mod plane;
 pub mod preprocess;
 pub mod verdict;
 
 pub use analyzer::{SheetAnalyzer, empty_cloud};
-pub use config::SheetConfig;
+pub use config::{MIN_NOISE_BAND_M, SheetConfig};
 pub use layout::{Layout, Part, PartShape};
-pub use noise::{kinect_v1_sigma_m, kinect_v1_threshold_m};
 pub use plane::FrameMean;
 pub use preprocess::{Roi, cloud_depth, crop_to_roi, crop_to_roi_into, temporal_mean, temporal_median};
 pub use verdict::{PartResult, PartState};

@@ -1,9 +1,9 @@
 //! The least squares of a part's plane in disparity space, `1/z = a·x/z + b·y/z + c` (step 3 of
 //! [`super::analyzer`]), on the points of the median moved to the temporal mean's depth.
 
-use super::noise::kinect_v1_step_m;
 use nalgebra::{Matrix3, Point3, Vector3};
 use sightline_geometry::DepthImage;
+use sightline_geometry::DepthNoiseModel;
 use sightline_geometry::cloud::OrganizedCloud;
 
 /// The temporal mean behind a median ([`temporal_mean`](super::temporal_mean)) and how many
@@ -20,12 +20,16 @@ pub struct FrameMean<'a> {
 
 /// The median's point `i` moved along its ray to the temporal mean's depth ([`super::analyzer`],
 /// steps 3 and 6). The median's point without a mean, or where the mean lies more than one raw count
-/// from the median: a stray reading in one frame drags the mean but not the median.
+/// from the median (one step of the depth `noise`): a stray reading in one frame drags the mean but not the median.
 #[inline]
-pub(super) fn at_mean_depth((cloud, mean): (&OrganizedCloud, Option<FrameMean<'_>>), i: usize) -> Point3<f32> {
+pub(super) fn at_mean_depth(
+    (cloud, mean): (&OrganizedCloud, Option<FrameMean<'_>>),
+    noise: &DepthNoiseModel,
+    i: usize,
+) -> Point3<f32> {
     let point = cloud.points[i];
     match mean.map(|m| m.depth.as_slice()[i]) {
-        Some(z) if ((z - point.z) as f64).abs() <= kinect_v1_step_m(point.z as f64) => point * (z / point.z),
+        Some(z) if ((z - point.z) as f64).abs() <= noise.step_m(point.z as f64) => point * (z / point.z),
         _ => point,
     }
 }

@@ -3,6 +3,7 @@
 
 use super::{Layout, Part, PartShape, bad};
 use crate::TaskError;
+use sightline_geometry::polygon::inside_even_odd;
 use std::path::Path;
 
 impl Layout {
@@ -268,14 +269,7 @@ impl Contour {
             let (dx, dy) = (p[0] - self.centre[0], p[1] - self.centre[1]);
             return dx * dx + dy * dy <= self.radius * self.radius;
         }
-        let mut inside = false;
-        for (i, a) in self.points.iter().enumerate() {
-            let b = self.points[(i + 1) % self.points.len()];
-            if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]) {
-                inside = !inside;
-            }
-        }
-        inside
+        inside_even_odd(&[&self.points], p)
     }
 
     /// True when `other` is smaller and its centre and bounding box lie inside this contour.

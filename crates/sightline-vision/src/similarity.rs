@@ -4,7 +4,7 @@
 //! a sample) where a homography has 8. Generic vision: correspondences in, homography out.
 
 use sightline_geometry::Estimator;
-use sightline_vision::homography::{Correspondence, Homography, rectangle_corners};
+use crate::homography::{Correspondence, Homography, rectangle_corners};
 
 /// A similarity (rotation, uniform scale, translation) as a homography, estimated from point
 /// correspondences: the model of a planar target lying parallel to the image plane (a mark in a

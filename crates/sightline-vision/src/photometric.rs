@@ -8,7 +8,7 @@
 
 use image::GrayImage;
 use nalgebra::{Matrix3, Point2, SMatrix, SVector};
-use sightline_vision::homography::{Homography, rectangle_corners};
+use crate::homography::{Homography, rectangle_corners};
 
 /// What one cell of the reference says about the scene.
 #[derive(Debug, Clone, Copy, PartialEq)]
