@@ -269,7 +269,7 @@ const PATTERN_REACH: usize = 18;
 /// [`steered_brief`] with AVX2: the rotation and rounding 8 pairs at a time in registers (the
 /// same `f32` operations in the same order, so the same offsets), the 512 pixels fetched by
 /// scalar loads into two 256-byte rows, and each 32 comparisons one `vpmaxub`/`vpcmpeqb` and a
-/// `vpmovmskb`. Scalar loads rather than gathers: on the AMD Zen 3 of the ninth session 2.62 ms
+/// `vpmovmskb`. Scalar loads rather than gathers: on an AMD Zen 3 (machine C of BENCHMARKS.md) 2.62 ms
 /// against 3.21 ms for 8000 keypoints, the same descriptors (on the Xeon before it, scalar
 /// loads were within the noise of the gathers). A NaN or infinite `angle` is described
 /// unrotated, as by [`steered_brief`].
