@@ -1,9 +1,10 @@
 //! Laser-cut part alignment and adaptive picking (seed 003).
 //!
 //! Pipeline, per the paper:
-//! 1. **Input** — Kinect v1 depth (raw 11-bit decoded by Eq. 1 in the scene reader, or metres),
-//!    the depth camera's `base_from_camera` (Kabsch calibration, Eq. 3) and the part [`Layout`]
-//!    from the cutting job (CSV, JSON or DXF; [`layout`]).
+//! 1. **Input** — depth in metres (seed 003's Kinect v1 raw 11-bit decoded by Eq. 1 in the scene
+//!    reader), the depth camera's `base_from_camera` (Kabsch calibration, Eq. 3), its noise model
+//!    ([`SheetConfig::depth_noise`], the Kinect v1 by default) and the part [`Layout`] from the
+//!    cutting job (CSV, JSON or DXF; [`layout`]).
 //! 2. **Pre-processing** ([`preprocess`]) — temporal median of `frames` (3) consecutive frames
 //!    where every frame is valid (Fig. 4), then the world-frame ROI crop (§3.2).
 //! 3. **Per part** ([`analyzer`]) — the part's footprint from the layout mapped into the depth
