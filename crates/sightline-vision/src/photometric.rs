@@ -6,9 +6,9 @@
 //! homographies and grids of cells, not what is printed on them. Seed 000 identifies marks by
 //! local features alone; this is the appearance check its application adds on top.
 
+use crate::homography::{Homography, rectangle_corners};
 use image::GrayImage;
 use nalgebra::{Matrix3, Point2, SMatrix, SVector};
-use crate::homography::{Homography, rectangle_corners};
 
 /// What one cell of the reference says about the scene.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -3,8 +3,8 @@
 //! estimator: the model of a planar target seen straight on, with 4 degrees of freedom (2 points
 //! a sample) where a homography has 8. Generic vision: correspondences in, homography out.
 
-use sightline_geometry::Estimator;
 use crate::homography::{Correspondence, Homography, rectangle_corners};
+use sightline_geometry::Estimator;
 
 /// A similarity (rotation, uniform scale, translation) as a homography, estimated from point
 /// correspondences: the model of a planar target lying parallel to the image plane (a mark in a

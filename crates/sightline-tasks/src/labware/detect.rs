@@ -37,14 +37,13 @@
 //! many inliers it has: at seed 7 a look-alike lid gave a 14-inlier similarity where no
 //! homography passed, and the normal allowance (6 of 24 cells contradicting) let it through. A
 //! similarity from the homography's own fallback (a partly hidden mark) is weak when it passes
-//! only on the lower bars. Why 5 inliers: BENCHMARKS.md.
+//! only on the lower bars. Why 5 inliers: crates/sightline-tasks/BENCH_NOTES_LABWARE.md, "Weak hits".
 
 use super::catalog::TaughtMark;
 use super::config::LabwareConfig;
 use super::hit::{Hit, MarkSearch, gate_2d};
 use super::references::ReferencePool;
 use super::rejection::Rejection;
-use sightline_vision::similarity::SimilarityEstimator;
 use nalgebra::Point2;
 use sightline_geometry::polygon::inside_even_odd;
 use sightline_geometry::{RansacConfig, RansacError, ransac};
@@ -52,6 +51,7 @@ use sightline_vision::VisionError;
 use sightline_vision::features::Features;
 use sightline_vision::homography::{Correspondence, estimate_homography};
 use sightline_vision::matching::Match;
+use sightline_vision::similarity::SimilarityEstimator;
 
 /// Matches scene features against every mark of `pool` (the whole catalog) and runs RANSAC +
 /// gates for the marks `asked` and every mark that could take an asked mark's place; the

@@ -5,9 +5,9 @@
 use super::catalog::TaughtMark;
 use super::config::GateConfig;
 use super::rejection::Rejection;
-use sightline_vision::similarity::SimilarityEstimator;
 use sightline_geometry::RansacFit;
 use sightline_vision::homography::{Correspondence, Homography, QuadCheck};
+use sightline_vision::similarity::SimilarityEstimator;
 
 /// A homography that passed the 2D gates.
 #[derive(Debug, Clone)]

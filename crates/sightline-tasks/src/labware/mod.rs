@@ -161,8 +161,11 @@ impl LabwareLocator {
         });
         let references = ReferencePool::new(catalog.marks(), bound)
             .map_err(|e| TaskError::BadInput { source_name: "labware config".into(), message: e.to_string() })?;
-        let appearances =
-            catalog.marks().iter().map(|m| sightline_vision::photometric::SmoothedReference::new(m.size_px, &m.appearance)).collect();
+        let appearances = catalog
+            .marks()
+            .iter()
+            .map(|m| sightline_vision::photometric::SmoothedReference::new(m.size_px, &m.appearance))
+            .collect();
         Ok(Self { catalog, config, references, appearances, top_view: Mutex::new(None), depth_rays: Mutex::new(None) })
     }
 
@@ -504,7 +507,13 @@ impl LabwareLocator {
         let gates = &self.config.gates;
         let appearance = &self.appearances[catalog_index];
         let compare = |h: &Homography| {
-            sightline_vision::photometric::compare_cells(appearance, h, scene, gates.appearance_grid, gates.min_cell_ncc)
+            sightline_vision::photometric::compare_cells(
+                appearance,
+                h,
+                scene,
+                gates.appearance_grid,
+                gates.min_cell_ncc,
+            )
         };
         let (mut homography, mut cells) = (hit.homography, compare(&hit.homography));
         // A hit that fails in place gets a second chance, realigned on the pixels, and is kept
@@ -533,13 +542,23 @@ impl LabwareLocator {
             let nearest = (top_view && !hit.similarity)
                 .then(|| sightline_vision::similarity::SimilarityEstimator::nearest(&hit.homography, size_px))
                 .flatten()
-                .filter(|s| sightline_vision::photometric::corner_shift(&hit.homography, s, size_px).is_some_and(|d| d > 3.0))
+                .filter(|s| {
+                    sightline_vision::photometric::corner_shift(&hit.homography, s, size_px).is_some_and(|d| d > 3.0)
+                })
                 .map(|s| (s, sightline_vision::photometric::Motion::Similarity));
-            let from_inliers = hit.inlier_similarity.filter(|_| top_view).map(|s| (s, sightline_vision::photometric::Motion::Similarity));
+            let from_inliers = hit
+                .inlier_similarity
+                .filter(|_| top_view)
+                .map(|s| (s, sightline_vision::photometric::Motion::Similarity));
             let starts = [Some((hit.homography, first)), nearest, from_inliers];
             for (start, motion) in starts.into_iter().flatten() {
-                let Some(refined) = sightline_vision::photometric::realign(appearance, &start, scene, gates.realign_max_shift_px, motion)
-                else {
+                let Some(refined) = sightline_vision::photometric::realign(
+                    appearance,
+                    &start,
+                    scene,
+                    gates.realign_max_shift_px,
+                    motion,
+                ) else {
                     continue;
                 };
                 let again = compare(&refined);

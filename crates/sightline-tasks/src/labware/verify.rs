@@ -33,8 +33,8 @@
 //! (seed 7, GS_HE_L, mark 15 at P8: 18 inliers on "DWELL" and the left texture, the right edge
 //! 25 px short, 13 of 24 cells contradicting; from its inliers' similarity, 2).
 
-use sightline_vision::photometric::{Appearance, Cell};
 use super::rejection::Rejection;
+use sightline_vision::photometric::{Appearance, Cell};
 
 /// Judges the cells ([`Appearance::of`]: a contradicting cell beside a covered one, or one for
 /// which `hidden` says something stands in front of the mark, is excused): more than
@@ -65,9 +65,9 @@ pub(crate) fn judge(
 
 #[cfg(test)]
 mod tests {
-    use sightline_vision::photometric::CellVerdict;
     use super::*;
     use nalgebra::Point2;
+    use sightline_vision::photometric::CellVerdict;
 
     /// A weak hit needs agreeing cells, not only few contradicting ones: one agreeing cell among
     /// covered ones passes the plain judgement and fails with half the grid required.
