@@ -11,7 +11,7 @@ use crate::protocol::ErrorCode;
 use sightline_contract::{CellState, FrameWindow, Locator, Report, Roles, TargetQuery, TargetReport, TaskError};
 use sightline_scene::{Frame, FrameSource, SourcePoll};
 use std::collections::{HashMap, VecDeque};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 #[cfg(feature = "zenoh")]
@@ -79,11 +79,13 @@ struct Cache {
     entries: HashMap<(u64, String), Arc<OnceCell<LocateResult>>>,
 }
 
-/// Source health, for `STATUS` and the dashboard.
+/// Source health, for `STATUS`, the dashboard and the freshness check of every answer.
 #[derive(Debug, Default)]
 pub(crate) struct SourceHealth {
     pub frames: AtomicU64,
     pub last_error: Mutex<Option<String>>,
+    /// The source will give no more frames (a snapshot, a replay played once).
+    pub finished: AtomicBool,
 }
 
 pub(crate) struct Engine {
@@ -95,6 +97,8 @@ pub(crate) struct Engine {
     completed: Mutex<Option<Arc<Prefetched>>>,
     permits: Arc<Semaphore>,
     wait_timeout: Duration,
+    /// Oldest frame an answer may come from while the source is live.
+    max_frame_age: Duration,
     pub locates: AtomicU64,
     pub health: Arc<SourceHealth>,
     serial: AtomicU64,
@@ -132,7 +136,7 @@ impl Engine {
         frames: watch::Receiver<Option<Arc<FrameEntry>>>,
         health: Arc<SourceHealth>,
         workers: usize,
-        wait_timeout: Duration,
+        (wait_timeout, max_frame_age): (Duration, Duration),
     ) -> Self {
         let state = locator.new_state();
         let state = (!state.is_stateless()).then(|| Arc::new(Mutex::new(state)));
@@ -144,6 +148,7 @@ impl Engine {
             completed: Mutex::new(None),
             permits: Arc::new(Semaphore::new(workers.max(1))),
             wait_timeout,
+            max_frame_age,
             locates: AtomicU64::new(0),
             health,
             serial: AtomicU64::new(0),
@@ -175,6 +180,36 @@ impl Engine {
     #[cfg(feature = "zenoh")]
     pub fn subscribe_reports(&self) -> broadcast::Receiver<Arc<LatestReport>> {
         self.reports.subscribe()
+    }
+
+    /// Refuses an answer from `entry` that the robot must not act on: while the source is failing
+    /// (`SOURCE_FAILED`, with its error), or from a frame older than the maximum age while the
+    /// source is live (`STALE_FRAME`). A finished source's last frame is answered at any age.
+    fn check_fresh(&self, entry: &FrameEntry) -> Result<(), Failure> {
+        let age = entry.received.elapsed();
+        let failing = self.health.last_error.lock().unwrap_or_else(PoisonError::into_inner).clone();
+        if let Some(cause) = failing {
+            return Err((
+                ErrorCode::SourceFailed,
+                format!(
+                    "the frame source is failing: {cause}; its newest good frame {} is {} ms old",
+                    entry.frame.index,
+                    age.as_millis()
+                ),
+            ));
+        }
+        if age > self.max_frame_age && !self.health.finished.load(Ordering::Relaxed) {
+            return Err((
+                ErrorCode::StaleFrame,
+                format!(
+                    "frame {} is {} ms old (at most {} ms): the source has given no newer frame",
+                    entry.frame.index,
+                    age.as_millis(),
+                    self.max_frame_age.as_millis()
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// The newest frame, or with `next` the first one newer than the newest at call time.
@@ -211,6 +246,7 @@ impl Engine {
                 (entry, all)
             }
         };
+        self.check_fresh(&entry)?;
         let covered = all.as_ref().ok().and_then(|c| covered(&c.report, &query).map(|t| (c.clone(), t)));
         if let Some((computed, targets)) = covered {
             return Ok(Answer { entry, computed, targets, cached: !ran });
@@ -395,7 +431,10 @@ pub(crate) async fn drive_source(
                 set_error(None);
             }
             Ok(SourcePoll::Pending) => {}
-            Ok(SourcePoll::Finished) => break,
+            Ok(SourcePoll::Finished) => {
+                health.finished.store(true, Ordering::Relaxed);
+                break;
+            }
             Err(e) => set_error(Some(e.to_string())),
         }
         let pause = period.saturating_sub(started.elapsed()).max(Duration::from_millis(1));

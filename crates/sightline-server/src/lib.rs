@@ -93,6 +93,9 @@ pub struct ServerConfig {
     pub write_timeout: Duration,
     /// How long `NEXT` waits for a new frame (`ERR TIMEOUT`).
     pub wait_timeout: Duration,
+    /// Answers from a frame older than this are refused while the source is live
+    /// (`ERR STALE_FRAME`); `None`: three of the source's periods plus one second.
+    pub max_frame_age: Option<Duration>,
     /// Longest request line, bytes before the `\n` (at most [`protocol::MAX_LINE`]).
     pub max_line: usize,
     /// Connections beyond this are answered `ERR BUSY` and closed.
@@ -123,6 +126,7 @@ impl Default for ServerConfig {
             idle_timeout: Duration::from_secs(600),
             write_timeout: Duration::from_secs(10),
             wait_timeout: Duration::from_secs(5),
+            max_frame_age: None,
             max_line: protocol::MAX_LINE,
             max_clients: 256,
             default_format: PoseFormat::Abb,
@@ -144,6 +148,9 @@ impl ServerConfig {
     fn check(&self) -> Result<(), ServerError> {
         if self.max_line == 0 || self.max_line > protocol::MAX_LINE {
             return Err(ServerError::Config(format!("max_line {} must be 1..={}", self.max_line, protocol::MAX_LINE)));
+        }
+        if self.max_frame_age.is_some_and(|age| age.is_zero()) {
+            return Err(ServerError::Config("max_frame_age must be above zero".into()));
         }
         if self.max_clients == 0 {
             return Err(ServerError::Config("max_clients must be at least 1".into()));
@@ -260,7 +267,8 @@ impl Server {
         let (shutdown_tx, shutdown_rx) = watch::channel(false);
         let health = Arc::new(SourceHealth::default());
         let window = locator.window().most;
-        let engine = Engine::new(locator, frames_rx, health.clone(), workers, config.wait_timeout);
+        let max_frame_age = config.max_frame_age.unwrap_or_else(|| 3 * source.period() + Duration::from_secs(1));
+        let engine = Engine::new(locator, frames_rx, health.clone(), workers, (config.wait_timeout, max_frame_age));
         let source_name = source.describe();
         let mut start = AuditRecord::now("start");
         start.note = Some(format!(

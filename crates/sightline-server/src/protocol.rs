@@ -148,6 +148,11 @@ pub enum ErrorCode {
     NoFrame,
     /// No new frame within the wait limit (`NEXT`).
     Timeout,
+    /// The answer's frame is older than the maximum age while the source is live: the camera has
+    /// stopped giving frames.
+    StaleFrame,
+    /// The frame source is failing (its last poll gave an error, named in the message).
+    SourceFailed,
     /// The application does not know this kind or id.
     UnknownTarget,
     /// The frame lacks what the application needs (depth, a camera).
@@ -166,7 +171,7 @@ pub enum ErrorCode {
 
 impl ErrorCode {
     /// Every code, in the order of the table in `docs/PROTOCOL.md`.
-    pub const ALL: [ErrorCode; 19] = [
+    pub const ALL: [ErrorCode; 21] = [
         Self::Empty,
         Self::BadLine,
         Self::LineTooLong,
@@ -179,6 +184,8 @@ impl ErrorCode {
         Self::AuthFailed,
         Self::NoFrame,
         Self::Timeout,
+        Self::StaleFrame,
+        Self::SourceFailed,
         Self::UnknownTarget,
         Self::BadFrame,
         Self::LocateFailed,
@@ -203,6 +210,8 @@ impl ErrorCode {
             Self::AuthFailed => "AUTH_FAILED",
             Self::NoFrame => "NO_FRAME",
             Self::Timeout => "TIMEOUT",
+            Self::StaleFrame => "STALE_FRAME",
+            Self::SourceFailed => "SOURCE_FAILED",
             Self::UnknownTarget => "UNKNOWN_TARGET",
             Self::BadFrame => "BAD_FRAME",
             Self::LocateFailed => "LOCATE_FAILED",

@@ -4,6 +4,7 @@
 mod applications;
 mod browser;
 mod common;
+mod faults;
 mod server;
 #[cfg(feature = "zenoh")]
 mod zenoh_transport;

@@ -68,6 +68,10 @@ pub struct Args {
     /// Seconds between frames of the source.
     #[arg(long, default_value_t = 1.0)]
     period_s: f64,
+    /// Oldest frame a pose may come from while the source is live, milliseconds (older:
+    /// `ERR STALE_FRAME`); three periods plus one second when omitted.
+    #[arg(long)]
+    max_frame_age_ms: Option<u64>,
     /// Catalog folder (labware); the project's own marks when omitted.
     #[arg(long)]
     catalog: Option<PathBuf>,
@@ -188,6 +192,7 @@ pub fn run(args: Args) -> Result<()> {
         http_port: (args.http_port != 0).then_some(args.http_port),
         audit: args.audit.clone(),
         token: args.token.clone(),
+        max_frame_age: args.max_frame_age_ms.map(Duration::from_millis),
         #[cfg(feature = "zenoh")]
         zenoh: zenoh_config(&args),
         ..ServerConfig::default()
