@@ -1,30 +1,13 @@
 //! Frame sources over real scene folders: replay (looping and once) and a watched folder.
 
+mod support;
+
+use sightline_geometry::DepthEncoding;
 use sightline_geometry::depth::DepthRange;
-use sightline_geometry::{DepthEncoding, DepthImage, PinholeCamera, RigidTransform};
-use sightline_scene::{CameraRig, DirectoryWatch, FnSource, Frame, FrameSource, SceneReplay, SceneWriter, SourcePoll};
+use sightline_scene::{DirectoryWatch, FnSource, FrameSource, SceneReplay, SceneWriter, SourcePoll};
 use std::path::Path;
 use std::time::Duration;
-
-const WIDTH: u32 = 16;
-const HEIGHT: u32 = 12;
-
-/// A 16 × 12 frame whose colour encodes its index; depth 0.5 m everywhere when `with_depth`.
-fn tiny_frame(index: usize, with_depth: bool) -> Frame {
-    let color =
-        image::RgbImage::from_fn(WIDTH, HEIGHT, |x, y| image::Rgb([(x * 15) as u8, (y * 20) as u8, index as u8]));
-    let camera = PinholeCamera::new(WIDTH, HEIGHT, 20.0, 20.0, 7.5, 5.5);
-    let depth =
-        with_depth.then(|| DepthImage::new(WIDTH, HEIGHT, vec![0.5; (WIDTH * HEIGHT) as usize]).expect("size matches"));
-    Frame {
-        index,
-        timestamp_s: index as f64 * 0.01,
-        color,
-        depth,
-        rig: CameraRig::registered(camera),
-        base_from_camera: RigidTransform::identity(),
-    }
-}
+use support::tiny_frame;
 
 fn write_scene(dir: &Path, frames: std::ops::Range<usize>) {
     let mut writer = SceneWriter::create(dir).expect("scene folder");

@@ -2,8 +2,8 @@
 #![allow(dead_code)]
 
 use sightline_contract::{CellState, FrameWindow, Locator, Report, Roles, TargetQuery, TargetReport, TaskError};
-use sightline_geometry::{DepthImage, PinholeCamera, RigidTransform, Vector3};
-use sightline_scene::{CameraRig, Frame, FrameSource, SourceError, SourcePoll};
+use sightline_geometry::{RigidTransform, Vector3};
+use sightline_scene::{Frame, FrameSource, SourceError, SourcePoll};
 use sightline_server::{Server, ServerConfig};
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
@@ -14,25 +14,9 @@ use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
 use tokio::net::TcpStream;
 use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
 
-pub const WIDTH: u32 = 16;
-pub const HEIGHT: u32 = 12;
-
-/// A tiny frame: a grey gradient, with or without depth (0.5 m everywhere).
-pub fn tiny_frame(index: usize, with_depth: bool) -> Frame {
-    let color =
-        image::RgbImage::from_fn(WIDTH, HEIGHT, |x, y| image::Rgb([(x * 15) as u8, (y * 20) as u8, index as u8]));
-    let camera = PinholeCamera::new(WIDTH, HEIGHT, 20.0, 20.0, 7.5, 5.5);
-    let depth =
-        with_depth.then(|| DepthImage::new(WIDTH, HEIGHT, vec![0.5; (WIDTH * HEIGHT) as usize]).expect("size matches"));
-    Frame {
-        index,
-        timestamp_s: index as f64 * 0.01,
-        color,
-        depth,
-        rig: CameraRig::registered(camera),
-        base_from_camera: RigidTransform::identity(),
-    }
-}
+#[path = "../../../sightline-scene/tests/support/mod.rs"]
+mod frames;
+pub use frames::{WIDTH, tiny_frame};
 
 /// The fake application: kinds `labware` and `holder`, ids 1..=8. Id 7 is "tilted" (not
 /// actionable); a frame without depth gives `no_depth`; kind `panic` panics; kind `strict`

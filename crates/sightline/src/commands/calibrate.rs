@@ -21,7 +21,7 @@ pub struct Args {
     /// Largest acceptable RMS residual, millimetres.
     #[arg(long, default_value_t = 5.0)]
     max_rms_mm: f64,
-    /// Print {"rotation": [9, row-major], "translation": [3], "rms_m": …} instead of the table.
+    /// Print `{"rotation": [9, row-major], "translation": [3], "rms_m": …}` instead of the table.
     #[arg(long)]
     json: bool,
 }
