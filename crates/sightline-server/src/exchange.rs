@@ -45,10 +45,12 @@ impl Outcome {
         format_reply(self.seq, mode, &self.reply, format)
     }
 
-    /// The request as logged and shown: the token masked.
-    pub fn shown_request(&self, bytes: &[u8], max: usize) -> String {
+    /// The request as logged and shown: masked when it carried or may carry the token, or holds
+    /// the server's `token` anywhere.
+    pub fn shown_request(&self, bytes: &[u8], max: usize, token: Option<&str>) -> String {
+        let holds_token = token.is_some_and(|t| !t.is_empty() && bytes.windows(t.len()).any(|w| w == t.as_bytes()));
         match self.seq {
-            _ if !self.secret => show_bytes(bytes, max),
+            _ if !self.secret && !holds_token => show_bytes(bytes, max),
             Some(seq) => format!("{seq} AUTH ***"),
             None => "AUTH ***".to_string(),
         }
@@ -80,7 +82,12 @@ pub(crate) async fn answer(
     let config = &shared.config;
     let request = match parsed {
         Ok(request) => request,
-        Err(e) => return Outcome::new(e.seq, e.mode, e.reply()),
+        Err(e) => {
+            // A line that quotes the token in its error (the token alone on a line) is hidden too.
+            let e =
+                if config.token.as_deref().is_some_and(|t| e.message.contains(t)) { e.hiding_the_line() } else { e };
+            return Outcome { secret: e.secret, ..Outcome::new(e.seq, e.mode, e.reply()) };
+        }
     };
     let (seq, mode) = (request.seq, request.mode);
     let error = |code, message: String| Reply::Error { code, message };

@@ -239,13 +239,24 @@ pub struct ProtocolError {
     pub mode: Mode,
     /// The code.
     pub code: ErrorCode,
-    /// What is wrong, with the offending text.
+    /// What is wrong, with the offending text (none of it when `secret`).
     pub message: String,
+    /// The line may carry the shared token ([`names_the_token`]): it is neither logged nor
+    /// echoed.
+    pub secret: bool,
 }
 
 impl ProtocolError {
     fn text(seq: Option<u32>, code: ErrorCode, message: impl Into<String>) -> Self {
-        Self { seq, mode: Mode::Text, code, message: message.into() }
+        Self { seq, mode: Mode::Text, code, message: message.into(), secret: false }
+    }
+
+    /// This error for a line that may carry the token: the message quotes nothing of it.
+    pub(crate) fn hiding_the_line(self) -> Self {
+        let message = "a malformed request that names the token; send AUTH <token> alone on its line \
+                       (the line is neither logged nor echoed)"
+            .to_string();
+        Self { message, secret: true, ..self }
     }
 
     /// The reply to send for this error.
@@ -259,8 +270,19 @@ pub fn parse_request(line: &[u8]) -> Result<Request, ProtocolError> {
     parse_request_limited(line, MAX_LINE)
 }
 
+/// True when a line may carry the shared token: it names `auth` or `token` anywhere, in any
+/// case. Such a line that does not parse is neither logged nor echoed.
+pub fn names_the_token(line: &[u8]) -> bool {
+    let lower = line.to_ascii_lowercase();
+    [&b"auth"[..], b"token"].iter().any(|word| lower.windows(word.len()).any(|w| w == *word))
+}
+
 /// [`parse_request`] with another line limit.
 pub fn parse_request_limited(line: &[u8], max_line: usize) -> Result<Request, ProtocolError> {
+    parse_line(line, max_line).map_err(|e| if names_the_token(line) { e.hiding_the_line() } else { e })
+}
+
+fn parse_line(line: &[u8], max_line: usize) -> Result<Request, ProtocolError> {
     let line = line.strip_suffix(b"\n").unwrap_or(line);
     let line = line.strip_suffix(b"\r").unwrap_or(line);
     if line.len() > max_line {
@@ -400,7 +422,7 @@ struct JsonRequest {
 }
 
 fn parse_json(text: &str) -> Result<Request, ProtocolError> {
-    let json_err = |seq, code, message: String| ProtocolError { seq, mode: Mode::Json, code, message };
+    let json_err = |seq, code, message: String| ProtocolError { seq, mode: Mode::Json, code, message, secret: false };
     let request: JsonRequest = match serde_json::from_str(text) {
         Ok(request) => request,
         Err(e) => {

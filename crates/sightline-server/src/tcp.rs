@@ -173,7 +173,7 @@ async fn connection(stream: TcpStream, peer: SocketAddr, id: u64, shared: Arc<Sh
         let outcome = exchange::answer(parse(&line, config.max_line), &mut session, &shared).await;
         let reply = outcome.line(outcome.mode, session.format);
         let request = match &line {
-            RawLine::Complete(bytes) => outcome.shown_request(bytes, config.max_line),
+            RawLine::Complete(bytes) => outcome.shown_request(bytes, config.max_line, config.token.as_deref()),
             RawLine::TooLong { len, .. } => format!("({len} bytes, over the limit)"),
         };
         let sent = Sent {
@@ -219,6 +219,7 @@ fn parse(line: &RawLine, max_line: usize) -> Result<crate::Request, ProtocolErro
             } else {
                 format!("over {len} bytes without a newline, closing")
             },
+            secret: false,
         }),
     }
 }

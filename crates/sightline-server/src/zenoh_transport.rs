@@ -215,6 +215,7 @@ fn request_bytes(query: &Query) -> Result<Vec<u8>, ProtocolError> {
             mode: Mode::Json,
             code: ErrorCode::BadArg,
             message: "give the request as the payload or as selector parameters, not both".into(),
+            secret: false,
         }),
         Some(payload) => Ok(payload.to_bytes().into_owned()),
         None => Ok(parameters_request(parameters.iter())),
@@ -250,7 +251,7 @@ async fn answer(query: Query, locate_key: Arc<str>, shared: Arc<Shared>, _permit
     let outcome = exchange::answer(parsed, &mut session, &shared).await;
     let reply = outcome.line(Mode::Json, session.format);
     let request = match &bytes {
-        Ok(bytes) => outcome.shown_request(bytes, config.max_line),
+        Ok(bytes) => outcome.shown_request(bytes, config.max_line, config.token.as_deref()),
         Err(_) => query.selector().to_string(),
     };
     let sent = Sent {

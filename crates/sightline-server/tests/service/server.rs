@@ -305,6 +305,35 @@ async fn a_token_guards_every_command() {
 }
 
 #[tokio::test]
+async fn a_malformed_auth_line_never_shows_the_token() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let audit = dir.path().join("audit.jsonl");
+    let token = "s3cret-42";
+    let config = ServerConfig { token: Some(token.into()), audit: Some(audit.clone()), http_port: Some(0), ..config() };
+    let server = start(config, Box::new(NoFrames), FakeLocator::new(Duration::ZERO)).await;
+    let mut c = Client::connect(server.tcp_addr()).await;
+    for line in [
+        format!("1 AUTH {token} x"),
+        token.to_string(),
+        format!("2 auth {token}\u{1}"),
+        format!(r#"{{"seq":3,"cmd":"auth","token":"{token}","x":1}}"#),
+        r#"{"seq":4,"cmd":"auth","token":5}"#.to_string(),
+        format!("5 LOCATE {token} 1"),
+    ] {
+        let reply = c.ask(&line).await;
+        let refused = reply.contains(" ERR ") || reply.starts_with("ERR") || reply.contains(r#""ok":false"#);
+        assert!(refused && !reply.contains(token), "{line:?}: {reply}");
+    }
+    let http = server.http_addr().expect("dashboard");
+    let (_, state) = http_get(http, "/api/state").await;
+    assert!(!String::from_utf8_lossy(&state).contains(token), "dashboard state shows the token");
+    server.shutdown().await.expect("clean shutdown");
+    let log = std::fs::read_to_string(&audit).expect("audit file");
+    assert!(!log.contains(token), "the token stays out of the log: {log}");
+    assert!(log.contains("***"), "the masked requests are logged: {log}");
+}
+
+#[tokio::test]
 async fn open_addresses_need_a_token() {
     let config = ServerConfig { bind: "0.0.0.0".parse().expect("address"), ..config() };
     let refused =
