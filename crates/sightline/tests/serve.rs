@@ -64,3 +64,42 @@ fn the_sheet_application_is_served_from_a_replayed_scene() {
     let reply = ask("3 PLACE 1");
     assert!(reply.starts_with("3 ERR UNKNOWN_TARGET"), "{reply}");
 }
+
+#[cfg(unix)]
+#[test]
+fn sigterm_ends_the_service_with_its_stop_record() {
+    let dir = tempfile::tempdir().unwrap();
+    let audit = dir.path().join("audit.jsonl");
+    let mut server = Running(
+        Command::new(env!("CARGO_BIN_EXE_sightline"))
+            .args(["serve", "--watch", dir.path().join("none").to_str().unwrap(), "--port", "0", "--http-port", "0"])
+            .args(["--audit", audit.to_str().unwrap()])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap(),
+    );
+    let mut lines = BufReader::new(server.0.stdout.take().unwrap()).lines();
+    let first = lines.next().expect("a first line").unwrap();
+    let addr = first.rsplit(' ').next().unwrap().to_string();
+    let mut client = TcpStream::connect(&addr).unwrap();
+    client.write_all(b"1 PING\n").unwrap();
+    let mut reply = String::new();
+    BufReader::new(client.try_clone().unwrap()).read_line(&mut reply).unwrap();
+    assert_eq!(reply, "1 OK PONG\n");
+    let status = Command::new("kill").args(["-TERM", &server.0.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let exit = loop {
+        if let Some(exit) = server.0.try_wait().unwrap() {
+            break exit;
+        }
+        assert!(Instant::now() < deadline, "still running 20 s after SIGTERM");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(exit.success(), "{exit:?}");
+    let log = std::fs::read_to_string(&audit).unwrap();
+    let last = log.lines().last().unwrap_or_default();
+    assert!(last.contains(r#""stop""#), "the last record is the stop: {log}");
+    assert!(log.contains(r#""disconnect""#), "the client's disconnect is recorded: {log}");
+}

@@ -221,11 +221,24 @@ pub fn run(args: Args) -> Result<()> {
             server.tcp_addr().ip(),
             server.tcp_addr().port()
         );
-        server
-            .run_until(async {
-                let _ = tokio::signal::ctrl_c().await;
-            })
-            .await?;
+        server.run_until(stop_signal()).await?;
         anyhow::Ok(())
     })
+}
+
+/// Resolves on Ctrl-C, or on SIGTERM (a service manager stopping the service): either ends the
+/// service the same way, its `stop` and `disconnect` records written.
+async fn stop_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        if let Ok(mut term) = signal(SignalKind::terminate()) {
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => {}
+                _ = term.recv() => {}
+            }
+            return;
+        }
+    }
+    let _ = tokio::signal::ctrl_c().await;
 }
