@@ -13,9 +13,9 @@ use sightline_geometry::PoseFormat;
 use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::Path;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, mpsc};
-use std::time::{SystemTime, UNIX_EPOCH};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use tokio::sync::oneshot;
 
 /// One audit record.
@@ -84,18 +84,25 @@ pub fn show_bytes(bytes: &[u8], max: usize) -> String {
     out
 }
 
-type Job = (String, Option<oneshot::Sender<()>>);
+/// A record and, when the caller waits, where to say whether it was written.
+type Job = (String, Option<oneshot::Sender<bool>>);
+
+/// Longest wait for one record; a sink that takes longer is stalled, and records fail at once
+/// until it has caught up.
+const WRITE_TIMEOUT: Duration = Duration::from_secs(1);
 
 /// Handle to the audit writer thread; cloning is cheap. A log without a file discards records.
 #[derive(Debug, Clone)]
 pub(crate) struct AuditLog {
     jobs: Option<mpsc::Sender<Job>>,
     pub errors: Arc<AtomicU64>,
+    /// Set when a write timed out, cleared when the writer finishes a record.
+    stalled: Arc<AtomicBool>,
 }
 
 impl AuditLog {
     pub fn disabled() -> Self {
-        Self { jobs: None, errors: Arc::new(AtomicU64::new(0)) }
+        Self { jobs: None, errors: Arc::new(AtomicU64::new(0)), stalled: Arc::new(AtomicBool::new(false)) }
     }
 
     /// Opens `path` for appending (creating it) and starts the writer thread.
@@ -103,21 +110,34 @@ impl AuditLog {
         let file = OpenOptions::new().create(true).append(true).open(path)?;
         let (jobs, queue) = mpsc::channel::<Job>();
         let errors = Arc::new(AtomicU64::new(0));
-        let thread_errors = errors.clone();
-        std::thread::Builder::new().name("sightline-audit".into()).spawn(move || writer(file, queue, thread_errors))?;
-        Ok(Self { jobs: Some(jobs), errors })
+        let stalled = Arc::new(AtomicBool::new(false));
+        let (thread_errors, thread_stalled) = (errors.clone(), stalled.clone());
+        std::thread::Builder::new()
+            .name("sightline-audit".into())
+            .spawn(move || writer(file, queue, thread_errors, thread_stalled))?;
+        Ok(Self { jobs: Some(jobs), errors, stalled })
     }
 
-    /// Appends `record`; returns once it has been written (or failed: counted in `errors`).
-    pub async fn write(&self, record: &AuditRecord) {
-        let Some(jobs) = &self.jobs else { return };
+    /// Appends `record` and waits until it is written: true when it is (or the log is
+    /// disabled), false when the write failed, took over a second, or the sink is stalled
+    /// (each counted in `errors`).
+    pub async fn write(&self, record: &AuditRecord) -> bool {
+        let Some(jobs) = &self.jobs else { return true };
         let (done, written) = oneshot::channel();
-        let sent = serde_json::to_string(record).ok().is_some_and(|line| jobs.send((line, Some(done))).is_ok());
-        if sent {
-            let _ = written.await;
-        } else {
+        let sent = !self.stalled.load(Ordering::Relaxed)
+            && serde_json::to_string(record).ok().is_some_and(|line| jobs.send((line, Some(done))).is_ok());
+        let ok = sent
+            && match tokio::time::timeout(WRITE_TIMEOUT, written).await {
+                Ok(result) => result.unwrap_or(false),
+                Err(_) => {
+                    self.stalled.store(true, Ordering::Relaxed);
+                    false
+                }
+            };
+        if !ok {
             self.errors.fetch_add(1, Ordering::Relaxed);
         }
+        ok
     }
 
     /// Appends `record` without waiting.
@@ -130,15 +150,18 @@ impl AuditLog {
     }
 }
 
-fn writer(mut file: File, queue: mpsc::Receiver<Job>, errors: Arc<AtomicU64>) {
+fn writer(mut file: File, queue: mpsc::Receiver<Job>, errors: Arc<AtomicU64>, stalled: Arc<AtomicBool>) {
     for (mut line, done) in queue {
         line.push('\n');
         // One write per record on an O_APPEND file: records never interleave.
-        if file.write_all(line.as_bytes()).and_then(|()| file.flush()).is_err() {
+        let written = file.write_all(line.as_bytes()).and_then(|()| file.flush()).is_ok();
+        if !written && done.is_none() {
             errors.fetch_add(1, Ordering::Relaxed);
         }
+        // A write returned: the sink takes records again.
+        stalled.store(false, Ordering::Relaxed);
         if let Some(done) = done {
-            let _ = done.send(());
+            let _ = done.send(written);
         }
     }
 }

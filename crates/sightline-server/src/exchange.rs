@@ -56,6 +56,17 @@ impl Outcome {
         }
     }
 
+    /// Replaces a reply that gives poses with `ERR AUDIT` (its record could not be written: no
+    /// pose leaves the server unrecorded); true when it did.
+    pub fn withhold_pose(&mut self) -> bool {
+        if !matches!(self.reply, Reply::Located(_)) {
+            return false;
+        }
+        let message = "the audit record of this reply could not be written, so its pose is withheld".to_string();
+        self.reply = Reply::Error { code: ErrorCode::Audit, message };
+        true
+    }
+
     /// The pose values a one-target reply in `mode` carries: rounded as printed on a text
     /// line, in full in JSON.
     fn pose(&self, mode: Mode, format: PoseFormat) -> Option<Vec<f64>> {
@@ -158,8 +169,9 @@ pub(crate) async fn answer(
 }
 
 /// Writes the audit record of one exchange (before the reply goes out: a pose a robot received
-/// is always in the log), counts it and shows it on the dashboard.
-pub(crate) async fn record(shared: &Shared, outcome: &Outcome, sent: Sent<'_>) {
+/// is always in the log), counts it and shows it on the dashboard. False when the record could
+/// not be written: the caller then withholds a pose ([`Outcome::withhold_pose`]).
+pub(crate) async fn record(shared: &Shared, outcome: &Outcome, sent: Sent<'_>) -> bool {
     let mut record = AuditRecord::now("exchange");
     record.client = sent.client;
     record.peer = Some(sent.peer.to_string());
@@ -171,9 +183,10 @@ pub(crate) async fn record(shared: &Shared, outcome: &Outcome, sent: Sent<'_>) {
     record.format = Some(sent.format.name());
     record.pose = outcome.pose(sent.mode, sent.format);
     record.latency_ms = Some(sent.latency_ms);
-    shared.audit.write(&record).await;
+    let written = shared.audit.write(&record).await;
     shared.requests.fetch_add(1, Ordering::Relaxed);
     crate::dashboard::exchange(shared, &sent, outcome.reply.code());
+    written
 }
 
 fn status(shared: &Shared, format: PoseFormat) -> StatusInfo {

@@ -165,13 +165,15 @@ pub enum ErrorCode {
     Busy,
     /// No request within the idle timeout; the connection is closed.
     IdleTimeout,
+    /// The audit record of a reply with poses could not be written: the poses are withheld.
+    Audit,
     /// A server fault (the application panicked); the server keeps serving.
     Internal,
 }
 
 impl ErrorCode {
     /// Every code, in the order of the table in `docs/PROTOCOL.md`.
-    pub const ALL: [ErrorCode; 21] = [
+    pub const ALL: [ErrorCode; 22] = [
         Self::Empty,
         Self::BadLine,
         Self::LineTooLong,
@@ -192,6 +194,7 @@ impl ErrorCode {
         Self::NotActionable,
         Self::Busy,
         Self::IdleTimeout,
+        Self::Audit,
         Self::Internal,
     ];
 
@@ -218,6 +221,7 @@ impl ErrorCode {
             Self::NotActionable => "NOT_ACTIONABLE",
             Self::Busy => "BUSY",
             Self::IdleTimeout => "IDLE_TIMEOUT",
+            Self::Audit => "AUDIT",
             Self::Internal => "INTERNAL",
         }
     }

@@ -170,7 +170,7 @@ async fn connection(stream: TcpStream, peer: SocketAddr, id: u64, shared: Arc<Sh
             Ok(Ok(Some(line))) => line,
         };
         let started = Instant::now();
-        let outcome = exchange::answer(parse(&line, config.max_line), &mut session, &shared).await;
+        let mut outcome = exchange::answer(parse(&line, config.max_line), &mut session, &shared).await;
         let reply = outcome.line(outcome.mode, session.format);
         let request = match &line {
             RawLine::Complete(bytes) => outcome.shown_request(bytes, config.max_line, config.token.as_deref()),
@@ -185,7 +185,9 @@ async fn connection(stream: TcpStream, peer: SocketAddr, id: u64, shared: Arc<Sh
             format: session.format,
             latency_ms: started.elapsed().as_secs_f64() * 1000.0,
         };
-        exchange::record(&shared, &outcome, sent).await;
+        let written = exchange::record(&shared, &outcome, sent).await;
+        let reply =
+            if !written && outcome.withhold_pose() { outcome.line(outcome.mode, session.format) } else { reply };
         if !send(&mut write, &reply, config.write_timeout).await {
             break "client gone before its reply";
         }

@@ -248,7 +248,7 @@ async fn answer(query: Query, locate_key: Arc<str>, shared: Arc<Shared>, _permit
     // One query is one session, already admitted: Zenoh's own access control guards the
     // network, not the token.
     let mut session = Session { format: config.default_format, authed: true };
-    let outcome = exchange::answer(parsed, &mut session, &shared).await;
+    let mut outcome = exchange::answer(parsed, &mut session, &shared).await;
     let reply = outcome.line(Mode::Json, session.format);
     let request = match &bytes {
         Ok(bytes) => outcome.shown_request(bytes, config.max_line, config.token.as_deref()),
@@ -263,7 +263,8 @@ async fn answer(query: Query, locate_key: Arc<str>, shared: Arc<Shared>, _permit
         format: session.format,
         latency_ms: started.elapsed().as_secs_f64() * 1000.0,
     };
-    exchange::record(&shared, &outcome, sent).await;
+    let written = exchange::record(&shared, &outcome, sent).await;
+    let reply = if !written && outcome.withhold_pose() { outcome.line(Mode::Json, session.format) } else { reply };
     // A querier that has gone away needs no answer.
     let _ = match outcome.reply {
         Reply::Error { .. } => query.reply_err(reply).encoding(Encoding::APPLICATION_JSON).await,

@@ -76,3 +76,19 @@ async fn a_finished_sources_last_frame_is_answered_at_any_age() {
     assert!(reply.starts_with("1 OK LOCATE labware 2"), "{reply}");
     server.shutdown().await.expect("clean shutdown");
 }
+
+#[cfg(target_os = "linux")]
+#[tokio::test]
+async fn no_pose_leaves_without_its_audit_record() {
+    let config = sightline_server::ServerConfig { audit: Some("/dev/full".into()), ..config() };
+    let server = start(config, Box::new(StillFrame::new(tiny_frame(2, true))), FakeLocator::new(Duration::ZERO)).await;
+    let mut client = Client::connect(server.tcp_addr()).await;
+    wait_for_frame(&mut client).await;
+    let reply = client.ask("1 GRASP 3").await;
+    assert!(reply.starts_with("1 ERR AUDIT") && reply.contains("withheld"), "{reply}");
+    let reply = client.ask(r#"{"seq":2,"cmd":"locate","kind":"labware","id":1}"#).await;
+    assert!(reply.contains(r#""code":"AUDIT""#) && !reply.contains("targets"), "{reply}");
+    // Replies without a pose still go out.
+    assert_eq!(client.ask("3 PING").await, "3 OK PONG");
+    server.shutdown().await.expect("clean shutdown");
+}
