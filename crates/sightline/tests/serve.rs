@@ -16,6 +16,24 @@ impl Drop for Running {
     }
 }
 
+/// Starts `sightline serve ARGS` on free loopback ports; the server and its first line (which
+/// ends with the TCP address).
+fn serve(args: &[&str]) -> (Running, String) {
+    let mut server = Running(
+        Command::new(env!("CARGO_BIN_EXE_sightline"))
+            .arg("serve")
+            .args(args)
+            .args(["--port", "0", "--http-port", "0"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap(),
+    );
+    let mut lines = BufReader::new(server.0.stdout.take().unwrap()).lines();
+    let first = lines.next().expect("a first line").unwrap();
+    (server, first)
+}
+
 #[test]
 fn the_sheet_application_is_served_from_a_replayed_scene() {
     let dir = tempfile::tempdir().unwrap();
@@ -29,17 +47,7 @@ fn the_sheet_application_is_served_from_a_replayed_scene() {
         .output()
         .unwrap();
     assert!(written.status.success(), "{}", String::from_utf8_lossy(&written.stderr));
-    let mut server = Running(
-        Command::new(env!("CARGO_BIN_EXE_sightline"))
-            .args(["serve", "--app", "sheet", "--scene", scene, "--port", "0", "--http-port", "0"])
-            .args(["--period-s", "0.05"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .unwrap(),
-    );
-    let mut lines = BufReader::new(server.0.stdout.take().unwrap()).lines();
-    let first = lines.next().expect("a first line").unwrap();
+    let (_server, first) = serve(&["--app", "sheet", "--scene", scene, "--period-s", "0.05"]);
     let addr = first.rsplit(' ').next().unwrap().to_string();
     assert!(first.contains("sheet") && addr.starts_with("127.0.0.1:"), "{first}");
     let stream = TcpStream::connect(&addr).unwrap();
@@ -70,17 +78,8 @@ fn the_sheet_application_is_served_from_a_replayed_scene() {
 fn sigterm_ends_the_service_with_its_stop_record() {
     let dir = tempfile::tempdir().unwrap();
     let audit = dir.path().join("audit.jsonl");
-    let mut server = Running(
-        Command::new(env!("CARGO_BIN_EXE_sightline"))
-            .args(["serve", "--watch", dir.path().join("none").to_str().unwrap(), "--port", "0", "--http-port", "0"])
-            .args(["--audit", audit.to_str().unwrap()])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .unwrap(),
-    );
-    let mut lines = BufReader::new(server.0.stdout.take().unwrap()).lines();
-    let first = lines.next().expect("a first line").unwrap();
+    let watched = dir.path().join("none");
+    let (mut server, first) = serve(&["--watch", watched.to_str().unwrap(), "--audit", audit.to_str().unwrap()]);
     let addr = first.rsplit(' ').next().unwrap().to_string();
     let mut client = TcpStream::connect(&addr).unwrap();
     client.write_all(b"1 PING\n").unwrap();
