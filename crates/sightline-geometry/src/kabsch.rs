@@ -18,6 +18,25 @@ pub struct KabschFit {
     pub rms_m: f64,
     /// Per-pair residual distances, metres.
     pub residuals_m: Vec<f64>,
+    /// RMS distance of the first set from its centroid along its principal axes, largest
+    /// first, metres: how far the points spread along a line, across it, and out of their plane.
+    pub spread_m: [f64; 3],
+}
+
+impl KabschFit {
+    /// How far off the rotation can be, radians: the residual RMS over the spread across the
+    /// set's main axis, over √n. Points nearly on one line leave the rotation about that line
+    /// to the noise, however small the RMS.
+    pub fn rotation_uncertainty_rad(&self) -> f64 {
+        self.rms_m / (self.spread_m[1] * (self.residuals_m.len() as f64).sqrt())
+    }
+
+    /// The error a point `distance_m` from the pairs' centroid can have under the fit: the
+    /// rotation's uncertainty swung over that distance, plus the translation's (RMS over √n).
+    pub fn predicted_error_m(&self, distance_m: f64) -> f64 {
+        let n = (self.residuals_m.len() as f64).sqrt();
+        self.rotation_uncertainty_rad() * distance_m + self.rms_m / n
+    }
 }
 
 /// Fits `b_from_a` with `points_in_b[i] ≈ b_from_a * points_in_a[i]`.
@@ -68,5 +87,6 @@ pub fn kabsch(points_in_a: &[Point3], points_in_b: &[Point3]) -> Result<KabschFi
     let residuals_m: Vec<f64> =
         points_in_a.iter().zip(points_in_b).map(|(a, b)| (b_from_a.transform_point(a) - b).norm()).collect();
     let rms_m = (residuals_m.iter().map(|r| r * r).sum::<f64>() / n).sqrt();
-    Ok(KabschFit { b_from_a, rms_m, residuals_m })
+    let spread_m = [sorted[2], sorted[1], sorted[0]].map(|e| (e.max(0.0) / n).sqrt());
+    Ok(KabschFit { b_from_a, rms_m, residuals_m, spread_m })
 }

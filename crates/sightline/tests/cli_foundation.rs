@@ -62,6 +62,38 @@ fn calibrate_refuses_and_names_bad_input() {
     assert!(message.contains("at least 3"), "{message}");
 }
 
+/// Five pairs on a 0.4 m line, one 2 mm off it, with ±0.5 mm of noise: a small RMS, but the
+/// rotation about the line rests on the noise. The calibration is refused and no cell file is
+/// written; a tolerance that is not a positive number is refused too.
+#[test]
+fn calibrate_refuses_pairs_nearly_on_a_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let pairs = dir.path().join("line.csv");
+    let noise = [[0.4, -0.3, 0.5], [-0.5, 0.2, -0.1], [0.1, 0.5, -0.4], [-0.2, -0.5, 0.3], [0.3, 0.1, -0.5]];
+    let mut csv = String::from("camera_x,camera_y,camera_z,base_x,base_y,base_z\n");
+    for (i, n) in noise.iter().enumerate() {
+        let (x, y, z) = (0.1 * i as f64, if i == 2 { 0.002 } else { 0.0 }, 1.0);
+        // base = a quarter turn about z, then 0.5 m along x, measured with the noise (mm).
+        let base = [0.5 - y + n[0] * 1e-3, x + n[1] * 1e-3, z + n[2] * 1e-3];
+        csv.push_str(&format!("{x},{y},{z},{},{},{}\n", base[0], base[1], base[2]));
+    }
+    std::fs::write(&pairs, csv).unwrap();
+    let cell = dir.path().join("cell.toml");
+    let output = sightline(&["calibrate", "--pairs", pairs.to_str().unwrap(), "--out", cell.to_str().unwrap()]);
+    let message = stderr(&output);
+    assert_eq!(output.status.code(), Some(1), "{message}");
+    assert!(message.contains("calibration refused") && message.contains("nearly on a line"), "{message}");
+    assert!(!cell.exists(), "no cell file from a refused calibration");
+    let output = sightline(&["calibrate", "--pairs", pairs.to_str().unwrap(), "--max-rms-mm", "nan"]);
+    assert!(stderr(&output).contains("--max-rms-mm NaN must be a positive number"), "{}", stderr(&output));
+    // The shipped pairs spread in 3D: their rotation is certain to well under the tolerance.
+    let shipped = repo().join("examples/calibration/pairs.csv");
+    let output = sightline(&["calibrate", "--pairs", shipped.to_str().unwrap(), "--json"]);
+    let fit: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let uncertainty = fit["rotation_uncertainty_deg"].as_f64().unwrap();
+    assert!(uncertainty > 0.0 && uncertainty < 0.2, "{fit}");
+}
+
 #[test]
 fn missing_scene_is_one_clear_line() {
     let output = sightline(&["info", "/nonexistent/scene"]);

@@ -21,6 +21,10 @@ pub struct Args {
     /// Largest acceptable RMS residual, millimetres.
     #[arg(long, default_value_t = 5.0)]
     max_rms_mm: f64,
+    /// Largest acceptable rotation uncertainty, degrees: the residual RMS over the pairs'
+    /// spread across their main axis (pairs nearly on a line leave the rotation to the noise).
+    #[arg(long, default_value_t = 1.0)]
+    max_rotation_deg: f64,
     /// Print `{"rotation": [9, row-major], "translation": [3], "rms_m": …}` instead of the table.
     #[arg(long)]
     json: bool,
@@ -61,14 +65,31 @@ pub fn read_pairs(path: &Path) -> Result<(Vec<Point3>, Vec<Point3>)> {
 }
 
 pub fn run(args: Args) -> Result<()> {
+    for (flag, value) in [("--max-rms-mm", args.max_rms_mm), ("--max-rotation-deg", args.max_rotation_deg)] {
+        if !(value.is_finite() && value > 0.0) {
+            bail!("{flag} {value} must be a positive number");
+        }
+    }
     let (camera, base) = read_pairs(&args.pairs)?;
     let fit = kabsch(&camera, &base).with_context(|| format!("{}: Kabsch", args.pairs.display()))?;
     let rms_mm = fit.rms_m * 1e3;
+    let rotation_deg = fit.rotation_uncertainty_rad().to_degrees();
+    // The working volume as the pairs span it: the farthest pair from their centroid.
+    let centre = camera.iter().fold(nalgebra::Vector3::zeros(), |acc, p| acc + p.coords) / camera.len() as f64;
+    let reach_m = camera.iter().map(|p| (p.coords - centre).norm()).fold(0.0, f64::max);
+    let predicted_mm = fit.predicted_error_m(reach_m) * 1e3;
     if args.json {
         let r = fit.b_from_a.rotation_matrix();
         let t = fit.b_from_a.translation();
         let rotation: Vec<f64> = (0..3).flat_map(|row| (0..3).map(move |col| r[(row, col)])).collect();
-        println!("{}", serde_json::json!({ "rotation": rotation, "translation": [t.x, t.y, t.z], "rms_m": fit.rms_m }));
+        let json = serde_json::json!({
+            "rotation": rotation,
+            "translation": [t.x, t.y, t.z],
+            "rms_m": fit.rms_m,
+            "rotation_uncertainty_deg": rotation_deg,
+            "predicted_error_mm": predicted_mm,
+        });
+        println!("{json}");
     } else {
         println!("pair  camera (m)                    base (m)                      residual (mm)");
         for (i, ((c, b), r)) in camera.iter().zip(&base).zip(&fit.residuals_m).enumerate() {
@@ -96,6 +117,13 @@ pub fn run(args: Args) -> Result<()> {
             yaw.to_degrees()
         );
         println!("RMS residual {rms_mm:.3} mm over {} pairs (tolerance {:.3} mm)", camera.len(), args.max_rms_mm);
+        println!(
+            "rotation uncertain by {rotation_deg:.3}° (tolerance {:.3}°; spread across the pairs' main axis {:.1} mm); \
+             predicted error {predicted_mm:.2} mm at {:.0} mm from their centroid",
+            args.max_rotation_deg,
+            fit.spread_m[1] * 1e3,
+            reach_m * 1e3
+        );
     }
     if rms_mm > args.max_rms_mm {
         let (worst, worst_m) = fit
@@ -110,6 +138,16 @@ pub fn run(args: Args) -> Result<()> {
             args.pairs.display(),
             args.max_rms_mm,
             worst_m * 1e3
+        );
+    }
+    if rotation_deg > args.max_rotation_deg {
+        bail!(
+            "{}: calibration refused: the rotation is uncertain by {rotation_deg:.2}° (tolerance {:.2}°): the \
+             pairs spread only {:.1} mm across their main axis (nearly on a line), so the rotation about it \
+             rests on the noise; add pairs away from that line",
+            args.pairs.display(),
+            args.max_rotation_deg,
+            fit.spread_m[1] * 1e3
         );
     }
     if let Some(out) = &args.out {
