@@ -49,3 +49,13 @@ fn unknown_extension_and_missing_file_are_named() {
     let err = Layout::load("job.step").unwrap_err().to_string();
     assert!(err.contains("job.step") && err.contains(".dxf"), "{err}");
 }
+
+#[test]
+fn json_with_an_unknown_key_is_refused_naming_it() {
+    let typo = r#"[{"id": 1, "x_m": 0.1, "y_m": 0.1, "shape": "rect", "width_m": 0.1, "height_m": 0.1, "widht_m": 2}]"#;
+    let err = Layout::from_json_str(typo, "job.json").unwrap_err().to_string();
+    assert!(err.contains("job.json") && err.contains("widht_m"), "{err}");
+    let extra = r#"{"parts": [], "units": "mm"}"#;
+    let err = Layout::from_json_str(extra, "job.json").unwrap_err().to_string();
+    assert!(err.contains("units"), "{err}");
+}

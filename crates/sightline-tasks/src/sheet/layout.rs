@@ -60,6 +60,7 @@ impl PartShape {
 
 /// One part of the cutting job.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Part {
     /// Part id (unique in the layout).
     pub id: u32,
@@ -251,8 +252,11 @@ impl Layout {
             serde_json::from_str(text).map_err(|e| bad(source, format!("not valid JSON: {e}")))?;
         let array = match &value {
             serde_json::Value::Array(items) => items,
-            serde_json::Value::Object(map) => match map.get("parts") {
-                Some(serde_json::Value::Array(items)) => items,
+            serde_json::Value::Object(map) => match (map.get("parts"), map.keys().find(|k| *k != "parts")) {
+                (_, Some(key)) => {
+                    return Err(bad(source, format!("unknown key {key:?}: the object holds only \"parts\"")));
+                }
+                (Some(serde_json::Value::Array(items)), None) => items,
                 _ => return Err(bad(source, "expected an array of parts or an object with a \"parts\" array")),
             },
             _ => return Err(bad(source, "expected an array of parts or an object with a \"parts\" array")),
