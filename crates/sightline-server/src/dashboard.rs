@@ -20,6 +20,7 @@ use axum::routing::get;
 use futures_util::Stream;
 use serde_json::json;
 use std::convert::Infallible;
+use std::net::SocketAddr;
 use std::sync::{Arc, Mutex, PoisonError};
 use tokio::sync::broadcast::error::RecvError;
 
@@ -127,11 +128,14 @@ struct Dash {
     picture: Mutex<Option<(String, Arc<Vec<u8>>)>>,
     /// Required as `?token=` when the dashboard is not on loopback and a token is set.
     token: Option<String>,
+    /// The address it listens on: requests must name it as their `Host`.
+    addr: Option<SocketAddr>,
 }
 
 pub(crate) async fn serve(listener: tokio::net::TcpListener, shared: Arc<Shared>) -> Result<(), crate::ServerError> {
     let token = shared.config.token.clone().filter(|_| !shared.config.http_bind.is_loopback());
-    let dash = Arc::new(Dash { shared: shared.clone(), picture: Mutex::new(None), token });
+    let addr = listener.local_addr().ok();
+    let dash = Arc::new(Dash { shared: shared.clone(), picture: Mutex::new(None), token, addr });
     let app = Router::new()
         .route("/", get(|| async { Html(PAGE) }))
         .route("/api/state", get(state))
@@ -148,7 +152,26 @@ pub(crate) async fn serve(listener: tokio::net::TcpListener, shared: Arc<Shared>
         .map_err(crate::ServerError::Http)
 }
 
+/// True when `host`, a request's `Host` header, names the address the dashboard listens on:
+/// that IP literal (any of this machine's when it listens on all of them) or, on loopback,
+/// `localhost`, with its port. A page served under any other name (a DNS-rebinding site in a
+/// browser on the cell PC) gets nothing.
+fn host_allowed(host: &str, bound: SocketAddr) -> bool {
+    let any = bound.ip().is_unspecified();
+    match host.parse::<SocketAddr>() {
+        Ok(named) => named.port() == bound.port() && (any || named.ip() == bound.ip()),
+        Err(_) => host == format!("localhost:{}", bound.port()) && (any || bound.ip().is_loopback()),
+    }
+}
+
 async fn guard(State(dash): State<Arc<Dash>>, request: Request, next: Next) -> Response {
+    let host = request.headers().get(header::HOST).and_then(|h| h.to_str().ok());
+    if let Some(bound) = dash.addr
+        && !host.is_some_and(|h| host_allowed(h, bound))
+    {
+        let message = format!("this dashboard answers only as http://{bound}/\n");
+        return (StatusCode::MISDIRECTED_REQUEST, message).into_response();
+    }
     if let Some(token) = &dash.token {
         let wanted = format!("token={token}");
         if !request.uri().query().is_some_and(|q| q.split('&').any(|pair| pair == wanted)) {

@@ -384,6 +384,35 @@ async fn http_get(addr: std::net::SocketAddr, path: &str) -> (String, Vec<u8>) {
     (String::from_utf8_lossy(&bytes[..split]).into_owned(), bytes[split + 4..].to_vec())
 }
 
+/// DNS rebinding: a page under another name must not reach the dashboard from a browser on
+/// the cell PC.
+#[tokio::test]
+async fn the_dashboard_answers_only_under_its_own_address() {
+    let config = ServerConfig { http_port: Some(0), ..config() };
+    let server = start(config, Box::new(NoFrames), FakeLocator::new(Duration::ZERO)).await;
+    let http = server.http_addr().expect("dashboard");
+    let status = |host: String| async move {
+        let mut stream = tokio::net::TcpStream::connect(http).await.expect("connect");
+        let request = format!("GET /api/state HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n");
+        stream.write_all(request.as_bytes()).await.expect("send");
+        let mut bytes = Vec::new();
+        tokio::time::timeout(Duration::from_secs(10), stream.read_to_end(&mut bytes))
+            .await
+            .expect("in time")
+            .expect("read");
+        String::from_utf8_lossy(&bytes).lines().next().unwrap_or_default().to_string()
+    };
+    assert!(status(http.to_string()).await.contains(" 200 "));
+    assert!(status(format!("localhost:{}", http.port())).await.contains(" 200 "));
+    for host in
+        [format!("evil.example:{}", http.port()), "127.0.0.1:1".to_string(), format!("10.1.2.3:{}", http.port())]
+    {
+        let line = status(host.clone()).await;
+        assert!(line.contains(" 421 "), "Host {host}: {line}");
+    }
+    server.shutdown().await.expect("clean shutdown");
+}
+
 #[tokio::test]
 async fn the_dashboard_serves_page_state_and_picture() {
     let server =
