@@ -94,6 +94,39 @@ fn calibrate_refuses_pairs_nearly_on_a_line() {
     assert!(uncertainty > 0.0 && uncertainty < 0.2, "{fit}");
 }
 
+/// Teaching an id the catalog has already is refused unless asked to replace it.
+#[test]
+fn teach_refuses_to_replace_a_mark_silently() {
+    let dir = tempfile::tempdir().unwrap();
+    let image = dir.path().join("lid3.png");
+    let catalog = dir.path().join("catalog");
+    let output = sightline(&[
+        "teach",
+        "render",
+        "--kind",
+        "lid",
+        "--id",
+        "3",
+        "--px-per-mm",
+        "4",
+        "--out",
+        image.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let teach = |extra: &[&str]| {
+        let mut args = vec!["teach", "mark", "--id", "3", "--kind", "labware", "--size-mm", "90x60"];
+        args.extend(["--image", image.to_str().unwrap(), "--out", catalog.to_str().unwrap()]);
+        args.extend(extra);
+        sightline(&args)
+    };
+    assert!(teach(&[]).status.success());
+    let again = teach(&[]);
+    assert_eq!(again.status.code(), Some(1));
+    assert!(stderr(&again).contains("labware 3 already") && stderr(&again).contains("--replace"), "{}", stderr(&again));
+    let replaced = teach(&["--replace"]);
+    assert!(replaced.status.success(), "{}", stderr(&replaced));
+}
+
 #[test]
 fn missing_scene_is_one_clear_line() {
     let output = sightline(&["info", "/nonexistent/scene"]);

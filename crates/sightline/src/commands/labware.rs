@@ -49,6 +49,9 @@ enum TeachWhat {
         /// Labware config (TOML) whose preprocessing the mark is taught with.
         #[arg(long)]
         config: Option<PathBuf>,
+        /// Replace the mark if the catalog has it already (refused otherwise).
+        #[arg(long)]
+        replace: bool,
     },
     /// Teach the project's own mark designs (lids 1–24, holders 1–8) into a catalog folder.
     Defaults {
@@ -104,13 +107,16 @@ fn parse_mark_kind(text: &str) -> Result<MarkKind> {
 
 pub fn teach(args: TeachArgs) -> Result<()> {
     match args.what {
-        TeachWhat::Mark { id, kind, image, size_mm, out, config } => {
+        TeachWhat::Mark { id, kind, image, size_mm, out, config, replace } => {
             let config = load_config(config.as_deref())?;
             let class =
                 MarkClass::parse(&kind).with_context(|| format!("--kind {kind:?}: expected labware or holder"))?;
             let size_mm = parse_size_mm(&size_mm)?;
             let reference = sightline_scene::read_rgb(&image)?;
             let mut catalog = if out.join("catalog.json").is_file() { Catalog::load(&out)? } else { Catalog::new() };
+            if catalog.get(class, id).is_some() && !replace {
+                bail!("{}: the catalog has {class} {id} already; give --replace to teach it anew", out.display());
+            }
             catalog.teach(class, id, &reference, size_mm, &config.preprocess, &config.teach)?;
             catalog.save(&out)?;
             let mark = catalog.get(class, id).context("taught mark vanished")?;
