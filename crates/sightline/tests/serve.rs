@@ -1,9 +1,9 @@
 //! `sightline serve --app sheet` as a user runs it: a simulated sheet written to a folder,
 //! replayed to the sheet application, asked over TCP on loopback.
 
-use std::io::{BufRead, BufReader, Write};
+use std::io::{BufRead, BufReader, Lines, Write};
 use std::net::TcpStream;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// Kills the server when the test ends, however it ends.
@@ -16,9 +16,10 @@ impl Drop for Running {
     }
 }
 
-/// Starts `sightline serve ARGS` on free loopback ports; the server and its first line (which
-/// ends with the TCP address).
-fn serve(args: &[&str]) -> (Running, String) {
+/// Starts `sightline serve ARGS` on free loopback ports: the server, its first line (which ends
+/// with the TCP address) and the rest of its standard output, which must stay open while it runs
+/// (it prints more lines, and a closed pipe would end it).
+fn serve(args: &[&str]) -> (Running, String, Lines<BufReader<ChildStdout>>) {
     let mut server = Running(
         Command::new(env!("CARGO_BIN_EXE_sightline"))
             .arg("serve")
@@ -31,7 +32,7 @@ fn serve(args: &[&str]) -> (Running, String) {
     );
     let mut lines = BufReader::new(server.0.stdout.take().unwrap()).lines();
     let first = lines.next().expect("a first line").unwrap();
-    (server, first)
+    (server, first, lines)
 }
 
 #[test]
@@ -47,7 +48,7 @@ fn the_sheet_application_is_served_from_a_replayed_scene() {
         .output()
         .unwrap();
     assert!(written.status.success(), "{}", String::from_utf8_lossy(&written.stderr));
-    let (_server, first) = serve(&["--app", "sheet", "--scene", scene, "--period-s", "0.05"]);
+    let (_server, first, _stdout) = serve(&["--app", "sheet", "--scene", scene, "--period-s", "0.05"]);
     let addr = first.rsplit(' ').next().unwrap().to_string();
     assert!(first.contains("sheet") && addr.starts_with("127.0.0.1:"), "{first}");
     let stream = TcpStream::connect(&addr).unwrap();
@@ -79,7 +80,8 @@ fn sigterm_ends_the_service_with_its_stop_record() {
     let dir = tempfile::tempdir().unwrap();
     let audit = dir.path().join("audit.jsonl");
     let watched = dir.path().join("none");
-    let (mut server, first) = serve(&["--watch", watched.to_str().unwrap(), "--audit", audit.to_str().unwrap()]);
+    let (mut server, first, _stdout) =
+        serve(&["--watch", watched.to_str().unwrap(), "--audit", audit.to_str().unwrap()]);
     let addr = first.rsplit(' ').next().unwrap().to_string();
     let mut client = TcpStream::connect(&addr).unwrap();
     client.write_all(b"1 PING\n").unwrap();
