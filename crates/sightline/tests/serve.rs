@@ -104,3 +104,39 @@ fn sigterm_ends_the_service_with_its_stop_record() {
     assert!(last.contains(r#""stop""#), "the last record is the stop: {log}");
     assert!(log.contains(r#""disconnect""#), "the client's disconnect is recorded: {log}");
 }
+
+/// A service whose standard output is closed before it writes a byte (a service manager that
+/// does not read it) serves all the same: the closed pipe loses its banner, not the service.
+#[test]
+fn the_service_outlives_its_standard_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let watched = dir.path().join("none");
+    let port = std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).unwrap().port();
+    let mut server = Running(
+        Command::new(env!("CARGO_BIN_EXE_sightline"))
+            .args(["serve", "--watch", watched.to_str().unwrap(), "--http-port", "0"])
+            .args(["--port", &port.to_string()])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap(),
+    );
+    drop(server.0.stdout.take());
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let client = loop {
+        match TcpStream::connect(("127.0.0.1", port)) {
+            Ok(client) => break client,
+            Err(e) => {
+                assert!(server.0.try_wait().unwrap().is_none(), "the service ended: {e}");
+                assert!(Instant::now() < deadline, "no service on port {port} within 30 s: {e}");
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
+    };
+    client.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    (&client).write_all(b"1 PING\n").unwrap();
+    let mut reply = String::new();
+    BufReader::new(&client).read_line(&mut reply).unwrap();
+    assert_eq!(reply, "1 OK PONG\n");
+    assert!(server.0.try_wait().unwrap().is_none(), "still serving");
+}

@@ -181,6 +181,13 @@ fn application(args: &Args) -> Result<(Arc<dyn Locator>, AnnotateFn)> {
 }
 
 pub fn run(args: Args) -> Result<()> {
+    // A service must not die when its standard output goes away (`main` restores SIGPIPE's
+    // default for the pipeline commands): writes to a closed pipe then fail, and are ignored.
+    #[cfg(unix)]
+    // SAFETY: setting a signal's disposition to ignore, before the runtime's threads start.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_IGN);
+    }
     let (locator, annotate_fn) = application(&args)?;
     let grasp = locator.roles().grasp.unwrap_or_else(|| "KIND".to_string());
     let app = locator.name().to_string();
@@ -200,13 +207,16 @@ pub fn run(args: Args) -> Result<()> {
     let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
     runtime.block_on(async move {
         let server = Server::start(server_config, source, locator, Some(annotate_fn)).await?;
-        println!("sightline serve: the {app} application, TCP line protocol on {}", server.tcp_addr());
+        use std::fmt::Write as _;
+        let mut banner =
+            format!("sightline serve: the {app} application, TCP line protocol on {}\n", server.tcp_addr());
         if let Some(http) = server.http_addr() {
-            println!("dashboard: http://{http}/");
+            let _ = writeln!(banner, "dashboard: http://{http}/");
         }
         #[cfg(feature = "zenoh")]
         if let Some(zenoh) = zenoh_config(&args) {
-            println!(
+            let _ = writeln!(
+                banner,
                 "zenoh: listening on {}, queryable {} (e.g. {}?kind={};id=1), detections on {}",
                 zenoh.listen.join(", "),
                 zenoh.locate_key(),
@@ -215,12 +225,18 @@ pub fn run(args: Args) -> Result<()> {
                 zenoh.detections_key()
             );
         }
-        println!(
+        let _ = writeln!(
+            banner,
             "try: printf '1 PING\\n2 LOCATE {} 1\\n' | nc {} {}",
             grasp,
             server.tcp_addr().ip(),
             server.tcp_addr().port()
         );
+        // The service outlives whoever reads its standard output: a closed pipe loses the banner,
+        // never the service.
+        let mut stdout = std::io::stdout();
+        let _ =
+            std::io::Write::write_all(&mut stdout, banner.as_bytes()).and_then(|()| std::io::Write::flush(&mut stdout));
         server.run_until(stop_signal()).await?;
         anyhow::Ok(())
     })
