@@ -207,6 +207,7 @@ pub fn run(args: Args) -> Result<()> {
     let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
     runtime.block_on(async move {
         let server = Server::start(server_config, source, locator, Some(annotate_fn)).await?;
+        let stop = stop_signal();
         use std::fmt::Write as _;
         let mut banner =
             format!("sightline serve: the {app} application, TCP line protocol on {}\n", server.tcp_addr());
@@ -237,24 +238,26 @@ pub fn run(args: Args) -> Result<()> {
         let mut stdout = std::io::stdout();
         let _ =
             std::io::Write::write_all(&mut stdout, banner.as_bytes()).and_then(|()| std::io::Write::flush(&mut stdout));
-        server.run_until(stop_signal()).await?;
+        server.run_until(stop).await?;
         anyhow::Ok(())
     })
 }
 
 /// Resolves on Ctrl-C, or on SIGTERM (a service manager stopping the service): either ends the
-/// service the same way, its `stop` and `disconnect` records written.
-async fn stop_signal() {
+/// service the same way, its `stop` and `disconnect` records written. The SIGTERM handler is in
+/// place when this returns (call it before announcing the service), not only once polled.
+fn stop_signal() -> impl std::future::Future<Output = ()> {
     #[cfg(unix)]
-    {
-        use tokio::signal::unix::{SignalKind, signal};
-        if let Ok(mut term) = signal(SignalKind::terminate()) {
+    let term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
+    async move {
+        #[cfg(unix)]
+        if let Some(mut term) = term {
             tokio::select! {
                 _ = tokio::signal::ctrl_c() => {}
                 _ = term.recv() => {}
             }
             return;
         }
+        let _ = tokio::signal::ctrl_c().await;
     }
-    let _ = tokio::signal::ctrl_c().await;
 }
