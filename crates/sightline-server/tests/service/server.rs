@@ -372,8 +372,13 @@ async fn the_audit_log_has_every_request_and_reply() {
 }
 
 async fn http_get(addr: std::net::SocketAddr, path: &str) -> (String, Vec<u8>) {
+    http_get_as(addr, path, &addr.to_string()).await
+}
+
+/// GET `path` naming `host` as the `Host`: the response's headers and body.
+async fn http_get_as(addr: std::net::SocketAddr, path: &str, host: &str) -> (String, Vec<u8>) {
     let mut stream = tokio::net::TcpStream::connect(addr).await.expect("connect");
-    let request = format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n");
+    let request = format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n");
     stream.write_all(request.as_bytes()).await.expect("send");
     let mut bytes = Vec::new();
     tokio::time::timeout(Duration::from_secs(10), stream.read_to_end(&mut bytes))
@@ -392,15 +397,7 @@ async fn the_dashboard_answers_only_under_its_own_address() {
     let server = start(config, Box::new(NoFrames), FakeLocator::new(Duration::ZERO)).await;
     let http = server.http_addr().expect("dashboard");
     let status = |host: String| async move {
-        let mut stream = tokio::net::TcpStream::connect(http).await.expect("connect");
-        let request = format!("GET /api/state HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n");
-        stream.write_all(request.as_bytes()).await.expect("send");
-        let mut bytes = Vec::new();
-        tokio::time::timeout(Duration::from_secs(10), stream.read_to_end(&mut bytes))
-            .await
-            .expect("in time")
-            .expect("read");
-        String::from_utf8_lossy(&bytes).lines().next().unwrap_or_default().to_string()
+        http_get_as(http, "/api/state", &host).await.0.lines().next().unwrap_or_default().to_string()
     };
     assert!(status(http.to_string()).await.contains(" 200 "));
     assert!(status(format!("localhost:{}", http.port())).await.contains(" 200 "));
