@@ -8,15 +8,17 @@ use crate::{Frame, GtObject, Scene, SceneError, TumSequence};
 use sightline_geometry::{Distortion, PinholeCamera};
 use std::path::Path;
 
-/// The published intrinsics of the TUM RGB-D cameras (color, OpenCV distortion order), by the
-/// name in their sequences' folders.
+/// The published colour intrinsics of the TUM RGB-D cameras, by the name in their sequences'
+/// folders. Without their lens distortion: a sequence's depth is registered to its colour
+/// image by the camera's driver, pixel for pixel, and back-projected without undistortion (the
+/// dataset's own tools do the same).
 const TUM_CAMERAS: [(&str, PinholeCamera); 3] = [
-    ("freiburg1", tum_camera(517.3, 516.5, 318.6, 255.3, [0.2624, -0.9531, -0.0054, 0.0026, 1.1633])),
-    ("freiburg2", tum_camera(520.9, 521.0, 325.1, 249.7, [0.2312, -0.7849, -0.0033, -0.0001, 0.9172])),
-    ("freiburg3", tum_camera(535.4, 539.2, 320.1, 247.6, [0.0; 5])),
+    ("freiburg1", tum_camera(517.3, 516.5, 318.6, 255.3)),
+    ("freiburg2", tum_camera(520.9, 521.0, 325.1, 249.7)),
+    ("freiburg3", tum_camera(535.4, 539.2, 320.1, 247.6)),
 ];
 
-const fn tum_camera(fx: f64, fy: f64, cx: f64, cy: f64, d: [f64; 5]) -> PinholeCamera {
+const fn tum_camera(fx: f64, fy: f64, cx: f64, cy: f64) -> PinholeCamera {
     PinholeCamera {
         width: 640,
         height: 480,
@@ -24,7 +26,7 @@ const fn tum_camera(fx: f64, fy: f64, cx: f64, cy: f64, d: [f64; 5]) -> PinholeC
         fy,
         cx,
         cy,
-        distortion: Distortion { k1: d[0], k2: d[1], p1: d[2], p2: d[3], k3: d[4] },
+        distortion: Distortion { k1: 0.0, k2: 0.0, p1: 0.0, p2: 0.0, k3: 0.0 },
     }
 }
 

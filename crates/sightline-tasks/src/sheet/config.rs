@@ -9,8 +9,9 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use sightline_geometry::DepthNoiseModel;
 
-/// The narrowest noise band ([`SheetConfig::noise_band_m`]), metres: below it a band would
-/// cut into a 3 mm plate's own flatness and the sheet's.
+/// The narrowest noise band ([`SheetConfig::noise_band_m`]), metres. It is the floor the sheet
+/// application's RANSAC threshold has had from its first version; no measurement here derives it
+/// (the Kinect v1 band reaches it only nearer than about 0.8 m).
 pub const MIN_NOISE_BAND_M: f64 = 0.004;
 
 /// Tunables of the sheet application; defaults follow seed 003.

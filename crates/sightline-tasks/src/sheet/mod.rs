@@ -214,16 +214,15 @@ fn second_look_needs(analyzer: &SheetAnalyzer, first: &SheetReport, have: usize)
 
 /// The looks a window of the latest frames allows: [`analyze_with`] on the newest
 /// `config.frames`, and when that report wants a second look and the window holds more frames,
-/// once more on the newest `second_look_frames` (the service keeps that many). The looks'
-/// reports in order (one or two): the last holds the verdicts.
-pub fn analyze_window(analyzer: &SheetAnalyzer, window: &FrameWindow<'_>) -> Result<Vec<SheetReport>, TaskError> {
+/// once more on the newest `second_look_frames` (the service keeps that many). The report that
+/// holds the verdicts: the second look's when there was one.
+pub fn analyze_window(analyzer: &SheetAnalyzer, window: &FrameWindow<'_>) -> Result<SheetReport, TaskError> {
     let first_frames = analyzer.config().frames.min(window.count());
     let first = analyze_with(analyzer, &window.latest(first_frames))?;
     if second_look_needs(analyzer, &first, first_frames) == 0 || window.count() <= first_frames {
-        return Ok(vec![first]);
+        return Ok(first);
     }
-    let second = analyze_with(analyzer, &window.latest(analyzer.config().second_look_frames))?;
-    Ok(vec![first, second])
+    analyze_with(analyzer, &window.latest(analyzer.config().second_look_frames))
 }
 
 /// [`analyze_with`] on `frames`, and when that report wants a second look, once more after
@@ -448,11 +447,7 @@ impl Locator for SheetLocator {
                 &prepared.insert((camera, pose, SheetAnalyzer::new(&camera, pose, &self.layout, &self.config)?)).2
             }
         };
-        let looks = analyze_window(analyzer, window)?;
-        let verdicts = looks
-            .last()
-            .ok_or_else(|| TaskError::BadInput { source_name: "sheet".into(), message: "no look was made".into() })?;
-        let mut report = verdicts.to_report();
+        let mut report = analyze_window(analyzer, window)?.to_report();
         if let Some(id) = wanted {
             report.targets.retain(|t| t.id == id);
         }
