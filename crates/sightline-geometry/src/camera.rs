@@ -69,6 +69,13 @@ impl Distortion {
     }
 }
 
+/// Narrowest field of view [`PinholeCamera::validate`] accepts, degrees (a 0.01° telescope).
+pub const MIN_FOV_DEG: f64 = 0.01;
+/// Widest field of view [`PinholeCamera::validate`] accepts, degrees (a pinhole model ends at 180°).
+pub const MAX_FOV_DEG: f64 = 179.0;
+/// Largest factor by which a lens's distortion may scale a corner's radius, either way.
+pub const MAX_DISTORTION_SCALE: f64 = 4.0;
+
 /// A pinhole camera: image size, intrinsics and distortion.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -110,17 +117,64 @@ impl PinholeCamera {
         self
     }
 
-    /// Checks that the parameters are usable.
+    /// Checks that the parameters describe a real lens on this image: size non-zero, a field of
+    /// view between [`MIN_FOV_DEG`] and [`MAX_FOV_DEG`] on each axis, the principal point within
+    /// one image size of the image, and a distortion that neither folds the image over (the
+    /// distorted radius grows with the true one out to the image corners) nor scales a corner by
+    /// more than [`MAX_DISTORTION_SCALE`] either way. Each bound is far outside any calibrated
+    /// camera, so only a typing or unit error trips it; the message names the value.
     pub fn validate(&self) -> Result<(), GeometryError> {
-        let finite = [self.fx, self.fy, self.cx, self.cy].iter().all(|v| v.is_finite());
+        let invalid = |what: String| Err(GeometryError::InvalidCamera(what));
         if self.width == 0 || self.height == 0 {
-            return Err(GeometryError::InvalidCamera(format!("size {}x{}", self.width, self.height)));
+            return invalid(format!("size {}x{}", self.width, self.height));
         }
-        if !finite || self.fx <= 0.0 || self.fy <= 0.0 {
-            return Err(GeometryError::InvalidCamera(format!(
-                "fx={} fy={} cx={} cy={}",
-                self.fx, self.fy, self.cx, self.cy
-            )));
+        for (name, focal, size) in [("fx", self.fx, self.width), ("fy", self.fy, self.height)] {
+            let fov_deg = 2.0 * (0.5 * size as f64 / focal).atan().to_degrees();
+            if !(focal.is_finite() && focal > 0.0 && (MIN_FOV_DEG..=MAX_FOV_DEG).contains(&fov_deg)) {
+                return invalid(format!(
+                    "{name} = {focal} px gives a {fov_deg:.3}° field of view over {size} px \
+                     (a lens has {MIN_FOV_DEG}–{MAX_FOV_DEG}°)"
+                ));
+            }
+        }
+        for (name, centre, size) in [("cx", self.cx, self.width), ("cy", self.cy, self.height)] {
+            let size = size as f64;
+            if !(centre.is_finite() && (-size..=2.0 * size).contains(&centre)) {
+                return invalid(format!("{name} = {centre} px is more than one image size ({size} px) off the image"));
+            }
+        }
+        self.check_distortion()
+    }
+
+    /// The distortion check of [`PinholeCamera::validate`], along the rays to the four corners.
+    fn check_distortion(&self) -> Result<(), GeometryError> {
+        let d = &self.distortion;
+        let coefficients = [("k1", d.k1), ("k2", d.k2), ("k3", d.k3), ("p1", d.p1), ("p2", d.p2)];
+        if let Some((name, value)) = coefficients.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(GeometryError::InvalidCamera(format!("distortion {name} = {value}")));
+        }
+        if d.is_zero() {
+            return Ok(());
+        }
+        let corners = [(0.0, 0.0), (self.width as f64 - 1.0, 0.0), (0.0, self.height as f64 - 1.0)];
+        let corners = corners.into_iter().chain([(self.width as f64 - 1.0, self.height as f64 - 1.0)]);
+        for (u, v) in corners {
+            let (x, y) = ((u - self.cx) / self.fx, (v - self.cy) / self.fy);
+            let mut previous = 0.0;
+            for step in 1..=64 {
+                let t = step as f64 / 64.0;
+                let (xd, yd) = d.distort(t * x, t * y);
+                let radius = xd.hypot(yd);
+                let scale = radius / (t * x.hypot(y));
+                if !(radius > previous && (1.0 / MAX_DISTORTION_SCALE..=MAX_DISTORTION_SCALE).contains(&scale)) {
+                    return Err(GeometryError::InvalidCamera(format!(
+                        "distortion k1={} k2={} k3={} p1={} p2={} folds or scales the image by {scale:.3} \
+                         towards pixel ({u}, {v}) (at most {MAX_DISTORTION_SCALE}× either way)",
+                        d.k1, d.k2, d.k3, d.p1, d.p2
+                    )));
+                }
+                previous = radius;
+            }
         }
         Ok(())
     }

@@ -41,6 +41,19 @@ impl DepthEncoding {
     /// TUM RGB-D: 5000 counts per metre.
     pub const TUM: Self = Self::Scaled { metres_per_unit: 1.0 / 5000.0 };
 
+    /// Checks the encoding's figure: a scaled encoding needs a finite, positive count between a
+    /// micrometre and a metre (TUM uses 0.2 mm, Kinect v2 1 mm).
+    pub fn validate(&self) -> Result<(), GeometryError> {
+        match *self {
+            Self::Scaled { metres_per_unit } if !(1e-6..=1.0).contains(&metres_per_unit) => {
+                Err(GeometryError::InvalidDepth(format!(
+                    "metres_per_unit = {metres_per_unit} (a depth count is 1e-6 to 1 m)"
+                )))
+            }
+            _ => Ok(()),
+        }
+    }
+
     /// Distance in metres for a raw value, `None` when the value means "no reading".
     pub fn decode(&self, raw: u16) -> Option<f64> {
         if raw == 0 {
@@ -106,6 +119,18 @@ impl DepthRange {
     pub const KINECT_V2: Self = Self { min_m: 0.5, max_m: 4.5 };
     /// Any positive distance.
     pub const ANY: Self = Self { min_m: f64::MIN_POSITIVE, max_m: f64::MAX };
+
+    /// Checks the range: not NaN, `0 ≤ min_m < max_m`.
+    pub fn validate(&self) -> Result<(), GeometryError> {
+        if self.min_m >= 0.0 && self.max_m > self.min_m {
+            Ok(())
+        } else {
+            Err(GeometryError::InvalidDepth(format!(
+                "depth_range min_m = {} max_m = {} (needs 0 ≤ min_m < max_m)",
+                self.min_m, self.max_m
+            )))
+        }
+    }
 
     /// True when `metres` lies inside the range.
     pub fn contains(&self, metres: f64) -> bool {

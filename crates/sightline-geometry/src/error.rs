@@ -47,6 +47,9 @@ pub enum GeometryError {
     /// A camera parameter that is not usable (zero focal length, zero size).
     #[error("invalid camera: {0}")]
     InvalidCamera(String),
+    /// A depth encoding or range that cannot be right (a non-positive scale, min above max).
+    #[error("invalid depth: {0}")]
+    InvalidDepth(String),
     /// A depth noise model figure that is negative or not finite.
     #[error("invalid depth noise model: {field} = {value}")]
     InvalidDepthNoise {

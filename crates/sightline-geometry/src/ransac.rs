@@ -46,6 +46,24 @@ pub struct RansacConfig {
     pub seed: u64,
 }
 
+impl RansacConfig {
+    /// Checks the settings: a finite positive threshold, at least one hypothesis, a confidence
+    /// strictly between 0 and 1.
+    pub fn validate(&self) -> Result<(), RansacError> {
+        let invalid = |name, value, expected| Err(RansacError::InvalidConfig { name, value, expected });
+        if !(self.inlier_threshold.is_finite() && self.inlier_threshold > 0.0) {
+            return invalid("inlier_threshold", self.inlier_threshold, "needs a finite distance > 0");
+        }
+        if self.max_iterations == 0 {
+            return invalid("max_iterations", 0.0, "needs at least one hypothesis");
+        }
+        if !(self.confidence > 0.0 && self.confidence < 1.0) {
+            return invalid("confidence", self.confidence, "needs a probability strictly between 0 and 1");
+        }
+        Ok(())
+    }
+}
+
 impl Default for RansacConfig {
     fn default() -> Self {
         Self { inlier_threshold: 0.005, max_iterations: 1000, confidence: 0.999, seed: 0 }
@@ -73,6 +91,16 @@ pub enum RansacError {
         found: usize,
         /// Minimal sample size.
         needed: usize,
+    },
+    /// A setting that cannot give a model (no hypotheses, a threshold that is not a distance).
+    #[error("RANSAC setting {name} = {value}: {expected}")]
+    InvalidConfig {
+        /// Which setting.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What it must be.
+        expected: &'static str,
     },
     /// No hypothesis gathered the minimal number of inliers.
     #[error("RANSAC found no model with at least {needed} inliers (best had {found})")]
@@ -133,6 +161,7 @@ pub fn ransac<E: Estimator>(
     config: &RansacConfig,
     min_inliers: usize,
 ) -> Result<RansacFit<E::Model>, RansacError> {
+    config.validate()?;
     let needed = min_inliers.max(E::MIN_SAMPLES);
     if data.len() < E::MIN_SAMPLES {
         return Err(RansacError::TooFewData { found: data.len(), needed: E::MIN_SAMPLES });

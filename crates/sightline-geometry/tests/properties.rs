@@ -208,3 +208,58 @@ fn look_at_keeps_the_image_upright() {
     assert!(right.x > 319.5 && (right.y - 239.5).abs() < 1e-9, "{right:?}");
     assert!((world_from_camera.rotation_matrix().determinant() - 1.0).abs() < 1e-12);
 }
+
+#[test]
+fn ransac_refuses_settings_that_cannot_give_a_model() {
+    let (_, points) = noisy_plane_cloud(3, 1.0);
+    let good = RansacConfig { inlier_threshold: 0.01, max_iterations: 100, confidence: 0.99, seed: 1 };
+    assert!(ransac(&PlaneEstimator, &points, &good, 3).is_ok());
+    for (config, name) in [
+        (RansacConfig { max_iterations: 0, ..good }, "max_iterations"),
+        (RansacConfig { inlier_threshold: f64::INFINITY, ..good }, "inlier_threshold"),
+        (RansacConfig { inlier_threshold: 0.0, ..good }, "inlier_threshold"),
+        (RansacConfig { inlier_threshold: f64::NAN, ..good }, "inlier_threshold"),
+        (RansacConfig { confidence: 1.0, ..good }, "confidence"),
+    ] {
+        let error = ransac(&PlaneEstimator, &points, &config, 3).unwrap_err();
+        assert!(
+            matches!(error, sightline_geometry::RansacError::InvalidConfig { name: n, .. } if n == name),
+            "{error}"
+        );
+    }
+}
+
+#[test]
+fn cameras_and_depth_figures_that_no_sensor_has_are_refused() {
+    use sightline_geometry::depth::DepthRange;
+    use sightline_geometry::{DepthEncoding, Distortion};
+    let kinect = PinholeCamera::new(640, 480, 525.0, 525.0, 319.5, 239.5);
+    assert!(kinect.validate().is_ok());
+    // A real barrel lens (an OpenCV calibration of a wide camera) passes.
+    let wide = kinect.with_distortion(Distortion { k1: -0.28, k2: 0.08, p1: 0.001, p2: -0.0005, k3: 0.0 });
+    assert!(wide.validate().is_ok());
+    let refused = [
+        (PinholeCamera { fx: 1e-300, ..kinect }, "fx"),
+        (PinholeCamera { fy: 1e12, ..kinect }, "fy"),
+        (PinholeCamera { cx: f64::NAN, ..kinect }, "cx"),
+        (PinholeCamera { cy: 1e6, ..kinect }, "cy"),
+        (kinect.with_distortion(Distortion { k1: 1000.0, ..Distortion::default() }), "distortion"),
+        // Strong barrel distortion folds the image over before its corners.
+        (kinect.with_distortion(Distortion { k1: -2.0, ..Distortion::default() }), "distortion"),
+        (kinect.with_distortion(Distortion { p1: f64::INFINITY, ..Distortion::default() }), "p1"),
+    ];
+    for (camera, name) in refused {
+        let error = camera.validate().unwrap_err().to_string();
+        assert!(error.contains(name), "{name}: {error}");
+    }
+    for scale in [0.0, -0.001, f64::NAN, 5.0] {
+        let error = DepthEncoding::Scaled { metres_per_unit: scale }.validate().unwrap_err().to_string();
+        assert!(error.contains("metres_per_unit"), "{error}");
+    }
+    assert!(DepthEncoding::TUM.validate().is_ok());
+    assert!(DepthRange::KINECT_V1.validate().is_ok() && DepthRange::ANY.validate().is_ok());
+    for (min_m, max_m) in [(2.0, 1.0), (f64::NAN, 1.0), (-1.0, 1.0), (1.0, 1.0)] {
+        let error = DepthRange { min_m, max_m }.validate().unwrap_err().to_string();
+        assert!(error.contains("depth_range"), "{error}");
+    }
+}

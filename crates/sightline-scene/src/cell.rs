@@ -34,7 +34,12 @@ impl Cell {
     pub fn load(path: impl AsRef<Path>) -> Result<Self, SceneError> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|e| SceneError::io(path, e))?;
-        toml::from_str(&text).map_err(|e| SceneError::parse(path, e))
+        let cell: Self = toml::from_str(&text).map_err(|e| SceneError::parse(path, e))?;
+        cell.rig.as_ref().map_or(Ok(()), CameraRig::validate).map_err(|e| SceneError::parse(path, e))?;
+        if let Some(rms) = cell.calibration_rms_m.filter(|rms| !(rms.is_finite() && *rms >= 0.0)) {
+            return Err(SceneError::parse(path, format!("calibration_rms_m = {rms} (needs a finite figure ≥ 0)")));
+        }
+        Ok(cell)
     }
 
     /// Writes the cell file.

@@ -17,6 +17,16 @@ pub struct CameraRig {
 }
 
 impl CameraRig {
+    /// Checks both cameras ([`PinholeCamera::validate`]); the message names `rig.color` or
+    /// `rig.depth`.
+    pub fn validate(&self) -> Result<(), String> {
+        let cameras = [("rig.color", Some(&self.color)), ("rig.depth", self.depth.as_ref())];
+        for (name, camera) in cameras.into_iter().filter_map(|(name, camera)| Some((name, camera?))) {
+            camera.validate().map_err(|error| format!("{name}: {error}"))?;
+        }
+        Ok(())
+    }
+
     /// A registered RGB-D camera (depth pixels coincide with color pixels).
     pub fn registered(camera: PinholeCamera) -> Self {
         Self { color: camera, depth: Some(camera), color_from_depth: RigidTransform::identity() }

@@ -49,7 +49,10 @@ impl Recording {
         }
         if dir.join("rgb.txt").is_file() {
             let camera = match tum_camera {
-                Some(camera) => camera,
+                Some(camera) => {
+                    camera.validate().map_err(|e| SceneError::parse(dir, format!("the given intrinsics: {e}")))?;
+                    camera
+                }
                 None => tum_intrinsics(dir)?,
             };
             return Ok(Self::Tum(TumSequence::open(dir, camera)?));
@@ -106,7 +109,9 @@ pub fn tum_intrinsics(dir: &Path) -> Result<PinholeCamera, SceneError> {
     let file = dir.join("camera.json");
     if file.is_file() {
         let text = std::fs::read_to_string(&file).map_err(|e| SceneError::io(&file, e))?;
-        return serde_json::from_str(&text).map_err(|e| SceneError::parse(&file, e.to_string()));
+        let camera: PinholeCamera = serde_json::from_str(&text).map_err(|e| SceneError::parse(&file, e.to_string()))?;
+        camera.validate().map_err(|e| SceneError::parse(&file, e.to_string()))?;
+        return Ok(camera);
     }
     let name = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
     let name = name.file_name().map(|n| n.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();

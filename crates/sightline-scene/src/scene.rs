@@ -59,10 +59,11 @@ impl FrameCamera {
         if self.cam_k.iter().zip(expected).any(|(a, b)| (a - b).abs() > 1e-9 * (1.0 + b.abs())) {
             return Err(SceneError::parse(path, format!("frame {key}: cam_k disagrees with rig.color")));
         }
-        let cameras = std::iter::once(&self.rig.color).chain(self.rig.depth.as_ref());
-        for camera in cameras {
-            camera.validate().map_err(|source| SceneError::Geometry { path: path.to_path_buf(), source })?;
-        }
+        let in_frame =
+            |error: sightline_geometry::GeometryError| SceneError::parse(path, format!("frame {key}: {error}"));
+        self.rig.validate().map_err(|error| SceneError::parse(path, format!("frame {key}: {error}")))?;
+        self.depth_encoding.as_ref().map_or(Ok(()), DepthEncoding::validate).map_err(in_frame)?;
+        self.depth_range.validate().map_err(in_frame)?;
         if self.depth_encoding.is_some() && self.rig.depth.is_none() {
             return Err(SceneError::parse(path, format!("frame {key}: depth_encoding given but rig.depth missing")));
         }
@@ -192,7 +193,8 @@ impl Scene {
 
 fn read_color(dir: &Path, id: u32, width: u32, height: u32) -> Result<image::RgbImage, SceneError> {
     let png = dir.join(format!("{id:06}.png"));
-    let path = if png.is_file() { png } else { dir.join(format!("{id:06}.jpg")) };
+    // A PNG entry of any kind (a folder, a broken link) is the file meant: the error names it.
+    let path = if png.symlink_metadata().is_ok() { png } else { dir.join(format!("{id:06}.jpg")) };
     let color = read_rgb(&path)?;
     if color.dimensions() != (width, height) {
         return Err(SceneError::BadImage {
@@ -203,13 +205,42 @@ fn read_color(dir: &Path, id: u32, width: u32, height: u32) -> Result<image::Rgb
     Ok(color)
 }
 
-/// Reads an 8-bit color image (PNG or JPEG).
+/// Checks that `path` is a regular file (after links), with an error that says what it is instead:
+/// missing, a folder, or what the system said (a link loop, no permission).
+pub(crate) fn regular_file(path: &Path) -> Result<(), SceneError> {
+    use std::io::ErrorKind::{InvalidInput, NotFound};
+    let (kind, what) = match std::fs::metadata(path) {
+        Ok(meta) if meta.is_file() => return Ok(()),
+        Ok(meta) if meta.is_dir() => (InvalidInput, "a folder, not a file"),
+        Ok(_) => (InvalidInput, "not a regular file"),
+        Err(error) if error.kind() == NotFound => (NotFound, "missing"),
+        Err(error) => return Err(SceneError::io(path, error)),
+    };
+    Err(SceneError::io(path, std::io::Error::new(kind, what)))
+}
+
+/// Largest image [`read_rgb`] decodes, pixels: a 50-megapixel photograph. It bounds the memory a
+/// decode and its RGB conversion take (about 0.4 GB at the bound) whatever file is given.
+pub const MAX_IMAGE_PIXELS: u64 = 50_000_000;
+
+/// Reads an 8-bit color image (PNG or JPEG) of at most [`MAX_IMAGE_PIXELS`].
 pub fn read_rgb(path: &Path) -> Result<image::RgbImage, SceneError> {
-    if !path.is_file() {
-        return Err(SceneError::io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "missing")));
+    regular_file(path)?;
+    let image_error = |source| SceneError::Image { path: path.to_path_buf(), source };
+    let reader = || -> Result<_, SceneError> {
+        image::ImageReader::open(path)
+            .map_err(|e| SceneError::io(path, e))?
+            .with_guessed_format()
+            .map_err(|e| SceneError::io(path, e))
+    };
+    let (width, height) = reader()?.into_dimensions().map_err(image_error)?;
+    if u64::from(width) * u64::from(height) > MAX_IMAGE_PIXELS {
+        return Err(SceneError::BadImage {
+            path: path.to_path_buf(),
+            message: format!("{width}x{height} is larger than the {MAX_IMAGE_PIXELS} pixels an image may have"),
+        });
     }
-    let image = image::open(path).map_err(|source| SceneError::Image { path: path.to_path_buf(), source })?;
-    Ok(image.into_rgb8())
+    Ok(reader()?.decode().map_err(image_error)?.into_rgb8())
 }
 
 /// Reads a 16-bit single-channel depth PNG and decodes it; `expected` checks the size.
@@ -219,9 +250,7 @@ pub fn read_depth_png(
     range: DepthRange,
     expected: Option<(u32, u32)>,
 ) -> Result<DepthImage, SceneError> {
-    if !path.is_file() {
-        return Err(SceneError::io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "missing")));
-    }
+    regular_file(path)?;
     let image = image::open(path).map_err(|source| SceneError::Image { path: path.to_path_buf(), source })?;
     let image::DynamicImage::ImageLuma16(raw) = image else {
         return Err(SceneError::BadImage {

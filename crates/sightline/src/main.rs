@@ -69,7 +69,39 @@ fn main() {
         Command::Locate(args) => commands::labware::locate(args),
     };
     if let Err(error) = result {
-        eprintln!("error: {error:#}");
+        eprintln!("error: {}", one_line(&error));
         std::process::exit(1);
+    }
+}
+
+/// The error and its causes on one line, each said once: a library error that already quotes its
+/// source (`rgb/000000.png: missing`) is not followed by the same words again.
+fn one_line(error: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in error.chain() {
+        let text = cause.to_string();
+        if line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
+}
+
+#[cfg(test)]
+mod tests {
+    use super::one_line;
+
+    #[test]
+    fn a_cause_already_quoted_is_not_repeated() {
+        let source = std::io::Error::new(std::io::ErrorKind::NotFound, "missing");
+        let quoting = sightline_scene::SceneError::Io { path: "rgb/000000.png".into(), source };
+        let error = anyhow::Error::new(quoting).context("reading frame 0");
+        assert_eq!(one_line(&error), "reading frame 0: rgb/000000.png: missing");
+        let plain = anyhow::anyhow!("unexpected end of file").context("layout.csv");
+        assert_eq!(one_line(&plain), "layout.csv: unexpected end of file");
     }
 }

@@ -199,3 +199,70 @@ fn plane_cloud_and_info_on_a_written_scene() {
     let output = sightline(&["plane", scene, "--frame", "3"]);
     assert!(stderr(&output).contains("no frame 3"), "{}", stderr(&output));
 }
+
+/// The error line of a run that must fail.
+fn refusal(args: &[&str]) -> String {
+    let output = sightline(args);
+    assert!(!output.status.success(), "{args:?} succeeded");
+    let text = stderr(&output);
+    assert_eq!(text.lines().count(), 1, "{text}");
+    text
+}
+
+#[test]
+fn settings_and_files_that_cannot_work_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("floor");
+    floor_scene(&scene);
+    let scene_arg = scene.to_str().unwrap();
+    for (flag, value, named) in
+        [("--max-iterations", "0", "max_iterations"), ("--threshold", "inf", "inlier_threshold")]
+    {
+        let error = refusal(&["plane", scene_arg, flag, value]);
+        assert!(error.contains(named), "{error}");
+    }
+    #[cfg(target_os = "linux")]
+    {
+        let error = refusal(&["cloud", scene_arg, "--out", "/dev/full"]);
+        assert!(error.contains("/dev/full"), "{error}");
+    }
+    let png = dir.path().join("mark.png");
+    let error = refusal(&[
+        "teach",
+        "render",
+        "--kind",
+        "lid",
+        "--id",
+        "3",
+        "--px-per-mm",
+        "1000",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(error.contains("--px-per-mm 1000") && !png.exists(), "{error}");
+
+    // A folder where the colour image should be is named as such, once.
+    let color = scene.join("rgb/000000.png");
+    std::fs::remove_file(&color).unwrap();
+    std::fs::create_dir(&color).unwrap();
+    let error = refusal(&["cloud", scene_arg, "--out", dir.path().join("x.ply").to_str().unwrap()]);
+    assert!(error.contains("rgb/000000.png") && error.contains("a folder, not a file"), "{error}");
+    std::fs::remove_dir(&color).unwrap();
+    let error = refusal(&["plane", scene_arg]);
+    assert!(error.contains("rgb/000000.jpg: missing") && error.matches("missing").count() == 1, "{error}");
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::symlink(&color, &color).unwrap();
+        let error = refusal(&["plane", scene_arg]);
+        assert!(error.contains("rgb/000000.png") && !error.contains(".jpg"), "{error}");
+    }
+
+    // Numbers no sensor has, in the scene file, are named with their frame.
+    let camera_json = scene.join("scene_camera.json");
+    let text = std::fs::read_to_string(&camera_json).unwrap();
+    let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    json["000000"]["depth_range"] = serde_json::json!({"min_m": 3.0, "max_m": 1.0});
+    std::fs::write(&camera_json, json.to_string()).unwrap();
+    let error = refusal(&["info", scene_arg]);
+    assert!(error.contains("frame 000000") && error.contains("depth_range"), "{error}");
+}

@@ -82,6 +82,9 @@ enum TeachWhat {
     },
 }
 
+/// Longest side `teach render` draws, pixels: a print at 1200 dpi of a 340 mm mark.
+const MAX_RENDER_SIDE_PX: f64 = 16_384.0;
+
 fn parse_size_mm(text: &str) -> Result<[f64; 2]> {
     let normalized = text.replace(['×', 'X'], "x");
     let (w, h) = normalized.split_once('x').with_context(|| format!("--size-mm {text:?}: expected W×H"))?;
@@ -137,9 +140,18 @@ pub fn teach(args: TeachArgs) -> Result<()> {
         }
         TeachWhat::Render { kind, id, px_per_mm, out } => {
             let kind = parse_mark_kind(&kind)?;
+            let size = kind.size();
+            let longest_px = size.width_m.max(size.height_m) * 1e3 * px_per_mm;
+            if !(px_per_mm.is_finite() && px_per_mm > 0.0 && longest_px <= MAX_RENDER_SIDE_PX) {
+                bail!(
+                    "--px-per-mm {px_per_mm}: needs a positive resolution that keeps the {:.0} mm mark within \
+                     {MAX_RENDER_SIDE_PX} px (at most {:.0} px/mm)",
+                    size.width_m.max(size.height_m) * 1e3,
+                    MAX_RENDER_SIDE_PX / (size.width_m.max(size.height_m) * 1e3)
+                );
+            }
             let image = sightline_marks::mark_image(kind, id, px_per_mm);
             image.save(&out).with_context(|| format!("writing {}", out.display()))?;
-            let size = kind.size();
             println!(
                 "wrote {} ({}×{} px, print at {:.0}×{:.0} mm)",
                 out.display(),
