@@ -1,0 +1,54 @@
+//! One evaluation of a fuzzy system with a reused scratch: the door rule file on four typical
+//! parts, and, when `SIGHTLINE_DATA` is set, the oracle's system on its 50 vectors (scikit-fuzzy
+//! 0.5: 34.8 ms per evaluation on this machine). Run with
+//! `SIGHTLINE_DATA=../shared/data cargo bench -p sightline-fuzzy --bench fuzzy`.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use sightline_fuzzy::{Engine, door_rules};
+use std::hint::black_box;
+
+#[path = "../tests/common/oracle.rs"]
+#[allow(dead_code)]
+mod oracle;
+
+/// Evaluates `vectors` in turn, one per iteration.
+fn bench_vectors(c: &mut Criterion, name: &str, engine: &Engine, vectors: &[Vec<f64>]) {
+    let mut scratch = engine.scratch();
+    let mut next = vectors.iter().cycle();
+    c.bench_function(name, |b| {
+        b.iter(|| {
+            let inputs = next.next().map_or(&[][..], |v| v.as_slice());
+            black_box(engine.evaluate(black_box(inputs), &mut scratch).map(|s| s[0]).ok())
+        })
+    });
+}
+
+fn benches(c: &mut Criterion) {
+    if let Ok(door) = door_rules() {
+        // position, height, shape, size: a handle, a lock cover, a door plate, a switch.
+        let typical =
+            [[0.25, 1.05, 0.45, 0.155], [0.14, 0.95, 0.95, 0.089], [1.0, 1.55, 0.97, 0.16], [0.0, 1.05, 0.97, 0.115]];
+        bench_vectors(c, "door_rules_evaluate", &door, &typical.map(|v| v.to_vec()));
+    }
+    let Some(path) = oracle::path() else { return };
+    let data = oracle::load(&path);
+    let Ok(engine) = Engine::new(oracle::system(&data)) else { return };
+    let vectors: Vec<Vec<f64>> = data["vectors"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|case| {
+            let mut inputs = vec![0.0; engine.inputs().count()];
+            for (name, value) in case["input"].as_object().into_iter().flatten() {
+                if let (Some(i), Some(v)) = (engine.input_index(name), value.as_f64()) {
+                    inputs[i] = v;
+                }
+            }
+            inputs
+        })
+        .collect();
+    bench_vectors(c, "oracle_system_evaluate", &engine, &vectors);
+}
+
+criterion_group!(fuzzy, benches);
+criterion_main!(fuzzy);

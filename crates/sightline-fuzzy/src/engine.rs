@@ -1,0 +1,420 @@
+//! The Mamdani engine: a [`SystemSpec`] (read from TOML) checked and compiled into an
+//! [`Engine`] whose membership functions are sampled once, evaluated with a reusable
+//! [`Scratch`] so that an evaluation allocates nothing once the scratch has grown to size.
+//!
+//! One evaluation follows the paper's Sec. III-B and scikit-fuzzy 0.5's `ControlSystem`:
+//! 1. each input is clipped to its universe and fuzzified by linear interpolation of each term's
+//!    samples (`interp_membership`);
+//! 2. each rule's condition is evaluated (`and` = min, `or` = max, `not` = 1 - x) and cuts its
+//!    consequent term (min implication); several rules on one term keep the largest cut;
+//! 3. per output, the universe is upsampled at the points where each cut term crosses its cut
+//!    (`_interp_universe_fast`), the clipped terms are combined by max (aggregation), and the
+//!    result, joined by straight lines, is defuzzified ([`Defuzzification`]).
+//!
+//! Terms no rule concludes on take no part in step 3; terms whose rules all fired with
+//! strength 0 take part with a cut of 0, as in scikit-fuzzy.
+
+use crate::defuzz::Defuzzification;
+use crate::error::{ConfigError, EvalError, Role};
+use crate::membership::{Shape, Universe};
+use crate::rule::{self, Op};
+use serde::Deserialize;
+
+/// A fuzzy system as written in its TOML file (see the crate documentation for the format).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SystemSpec {
+    /// The threshold below which an output's score is not reported as a label (`S_low`).
+    pub s_low: f64,
+    /// How every output is defuzzified; the paper's bisector when absent.
+    #[serde(default)]
+    pub defuzzification: Defuzzification,
+    /// The measured variables, in the order [`Engine::evaluate`] takes them.
+    #[serde(rename = "input", default)]
+    pub inputs: Vec<VariableSpec>,
+    /// The class scores, in the order [`Engine::evaluate`] returns them.
+    #[serde(rename = "output", default)]
+    pub outputs: Vec<VariableSpec>,
+    /// The rules, numbered from 1 in errors.
+    #[serde(rename = "rule", default)]
+    pub rules: Vec<RuleSpec>,
+}
+
+/// One variable: its universe and its terms.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VariableSpec {
+    /// The name rules use.
+    pub name: String,
+    /// The smallest value of the universe.
+    pub min: f64,
+    /// The largest value of the universe.
+    pub max: f64,
+    /// The number of samples from `min` to `max` inclusive (give this or `step`).
+    #[serde(default)]
+    pub points: Option<usize>,
+    /// The distance between samples (give this or `points`).
+    #[serde(default)]
+    pub step: Option<f64>,
+    /// The linguistic terms.
+    #[serde(rename = "term", default)]
+    pub terms: Vec<TermSpec>,
+}
+
+/// One term: a name and its membership function.
+#[derive(Clone, Debug, Deserialize)]
+pub struct TermSpec {
+    /// The name rules use.
+    pub name: String,
+    /// The membership function (`triangle`, `trapezoid`, `gaussian` or `union`).
+    #[serde(flatten)]
+    pub shape: Shape,
+}
+
+/// One rule: `if` a condition `then` an output term.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RuleSpec {
+    /// The condition, e.g. `position is Edge and (height is Low or height is Center)`.
+    #[serde(rename = "if")]
+    pub condition: String,
+    /// The consequent, e.g. `lock is High`.
+    pub then: String,
+}
+
+#[derive(Clone, Debug)]
+struct Term {
+    name: String,
+    samples: Vec<f64>,
+}
+
+#[derive(Clone, Debug)]
+struct Variable {
+    name: String,
+    universe: Universe,
+    terms: Vec<Term>,
+    /// The index of this variable's first term in the flat table of its kind.
+    offset: usize,
+}
+
+#[derive(Clone, Debug)]
+struct Rule {
+    program: Vec<Op>,
+    /// The flat index of the consequent's output term.
+    consequent: usize,
+}
+
+/// A compiled fuzzy system, ready to evaluate.
+#[derive(Clone, Debug)]
+pub struct Engine {
+    inputs: Vec<Variable>,
+    outputs: Vec<Variable>,
+    rules: Vec<Rule>,
+    defuzzification: Defuzzification,
+    s_low: f64,
+}
+
+/// One reported class: an output whose score reached `S_low`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Label<'a> {
+    /// The output's name (e.g. `lock`).
+    pub class: &'a str,
+    /// Its defuzzified score.
+    pub membership: f64,
+}
+
+/// Buffers an evaluation works in; make one with [`Engine::scratch`] (or `default()`) and reuse
+/// it. It grows to the engine's sizes on first use and never shrinks.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    memberships: Vec<f64>,
+    stack: Vec<f64>,
+    cuts: Vec<Option<f64>>,
+    active: Vec<(f64, usize)>,
+    crossings: Vec<f64>,
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    scores: Vec<f64>,
+}
+
+impl std::str::FromStr for Engine {
+    type Err = ConfigError;
+
+    fn from_str(text: &str) -> Result<Self, ConfigError> {
+        Engine::from_toml(text)
+    }
+}
+
+impl Engine {
+    /// Reads and compiles a system from TOML text.
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        Self::new(toml::from_str(text)?)
+    }
+
+    /// Checks and compiles a system description.
+    pub fn new(spec: SystemSpec) -> Result<Self, ConfigError> {
+        if !spec.s_low.is_finite() {
+            return Err(ConfigError::NonFinite { item: "s_low".into(), value: spec.s_low });
+        }
+        if !(0.0..=1.0).contains(&spec.s_low) {
+            return Err(ConfigError::SLowOutOfRange { s_low: spec.s_low });
+        }
+        for (list, what) in [(&spec.inputs, "inputs"), (&spec.outputs, "outputs")] {
+            if list.is_empty() {
+                return Err(ConfigError::Missing { what });
+            }
+        }
+        if spec.rules.is_empty() {
+            return Err(ConfigError::Missing { what: "rules" });
+        }
+        let mut names: Vec<&str> = Vec::new();
+        for variable in spec.inputs.iter().chain(&spec.outputs) {
+            if names.contains(&variable.name.as_str()) {
+                return Err(ConfigError::DuplicateVariable { name: variable.name.clone() });
+            }
+            names.push(&variable.name);
+        }
+        let inputs = compile_variables(&spec.inputs)?;
+        let outputs = compile_variables(&spec.outputs)?;
+        let rules = spec
+            .rules
+            .iter()
+            .enumerate()
+            .map(|(i, r)| compile_rule(i + 1, r, &inputs, &outputs))
+            .collect::<Result<Vec<_>, _>>()?;
+        for output in &outputs {
+            let range = output.offset..output.offset + output.terms.len();
+            if !rules.iter().any(|r| range.contains(&r.consequent)) {
+                return Err(ConfigError::UnusedOutput { output: output.name.clone() });
+            }
+        }
+        Ok(Self { inputs, outputs, rules, defuzzification: spec.defuzzification, s_low: spec.s_low })
+    }
+
+    /// A scratch sized for this engine.
+    pub fn scratch(&self) -> Scratch {
+        let mut scratch = Scratch::default();
+        scratch.fit(self);
+        scratch
+    }
+
+    /// The input names, in evaluation order.
+    pub fn inputs(&self) -> impl Iterator<Item = &str> {
+        self.inputs.iter().map(|v| v.name.as_str())
+    }
+
+    /// The output names, in the order of the scores.
+    pub fn outputs(&self) -> impl Iterator<Item = &str> {
+        self.outputs.iter().map(|v| v.name.as_str())
+    }
+
+    /// The position of input `name` in the inputs.
+    pub fn input_index(&self, name: &str) -> Option<usize> {
+        self.inputs.iter().position(|v| v.name == name)
+    }
+
+    /// The position of output `name` in the scores.
+    pub fn output_index(&self, name: &str) -> Option<usize> {
+        self.outputs.iter().position(|v| v.name == name)
+    }
+
+    /// The label threshold `S_low`.
+    pub fn s_low(&self) -> f64 {
+        self.s_low
+    }
+
+    /// Evaluates the system on one input vector (in [`Engine::inputs`] order) and returns one
+    /// score per output (in [`Engine::outputs`] order). Inputs outside their universe are
+    /// clipped to it; NaN or infinite inputs are errors.
+    pub fn evaluate<'s>(&self, inputs: &[f64], scratch: &'s mut Scratch) -> Result<&'s [f64], EvalError> {
+        if inputs.len() != self.inputs.len() {
+            let names: Vec<&str> = self.inputs().collect();
+            return Err(EvalError::InputCount {
+                expected: self.inputs.len(),
+                found: inputs.len(),
+                names: names.join(", "),
+            });
+        }
+        scratch.fit(self);
+        for (variable, &value) in self.inputs.iter().zip(inputs) {
+            if !value.is_finite() {
+                return Err(EvalError::NonFiniteInput { input: variable.name.clone(), value });
+            }
+            let universe = &variable.universe;
+            let x = value.clamp(universe.min(), universe.max());
+            let j = universe.locate(x);
+            for (k, term) in variable.terms.iter().enumerate() {
+                scratch.memberships[variable.offset + k] = universe.interpolate(&term.samples, x, j);
+            }
+        }
+        scratch.cuts.fill(None);
+        for rule in &self.rules {
+            let strength = rule::run(&rule.program, &scratch.memberships, &mut scratch.stack);
+            let cut = &mut scratch.cuts[rule.consequent];
+            *cut = Some(cut.map_or(strength, |c| c.max(strength)));
+        }
+        for (o, output) in self.outputs.iter().enumerate() {
+            scratch.active.clear();
+            let cuts = &scratch.cuts[output.offset..output.offset + output.terms.len()];
+            scratch.active.extend(cuts.iter().enumerate().filter_map(|(t, cut)| cut.map(|c| (c, t))));
+            output.aggregate(&scratch.active, &mut scratch.crossings, &mut scratch.xs, &mut scratch.ys);
+            scratch.scores[o] = self
+                .defuzzification
+                .apply(&scratch.xs, &scratch.ys)
+                .ok_or_else(|| EvalError::NoActivation { output: output.name.clone() })?;
+        }
+        Ok(&scratch.scores)
+    }
+
+    /// The outputs whose score in `scores` (from [`Engine::evaluate`]) is at least `S_low`,
+    /// in output order. None means the segment is `unknown` (the paper, Sec. III-B).
+    pub fn labels<'a>(&'a self, scores: &'a [f64]) -> impl Iterator<Item = Label<'a>> + 'a {
+        self.outputs
+            .iter()
+            .zip(scores)
+            .filter(|&(_, &score)| score >= self.s_low)
+            .map(|(v, &membership)| Label { class: &v.name, membership })
+    }
+
+    /// The cut of output term `output.term` in the last evaluation that used `scratch`:
+    /// `None` if the names are unknown or no rule concludes on the term.
+    pub fn cut(&self, scratch: &Scratch, output: &str, term: &str) -> Option<f64> {
+        let variable = self.outputs.iter().find(|v| v.name == output)?;
+        let t = variable.terms.iter().position(|t| t.name == term)?;
+        scratch.cuts.get(variable.offset + t).copied().flatten()
+    }
+}
+
+impl Scratch {
+    /// Sizes the buffers for `engine` (allocating only when they are too small).
+    fn fit(&mut self, engine: &Engine) {
+        let terms = |vars: &[Variable]| vars.iter().map(|v| v.terms.len()).sum::<usize>();
+        self.memberships.resize(terms(&engine.inputs), 0.0);
+        self.cuts.resize(terms(&engine.outputs), None);
+        self.scores.resize(engine.outputs.len(), 0.0);
+        let depth = engine.rules.iter().map(|r| rule::stack_depth(&r.program)).max().unwrap_or(0);
+        self.stack.reserve(depth);
+        let widest = engine.outputs.iter().map(|v| v.universe.samples().len() + 4 * v.terms.len()).max().unwrap_or(0);
+        self.xs.reserve(widest);
+        self.ys.reserve(widest);
+        self.active.reserve(engine.outputs.iter().map(|v| v.terms.len()).max().unwrap_or(0));
+    }
+}
+
+impl Variable {
+    /// The aggregated membership of this output under the `active` `(cut, term)` pairs, as
+    /// samples `(xs, ys)`: the universe plus the points where a term crosses its cut.
+    fn aggregate(&self, active: &[(f64, usize)], crossings: &mut Vec<f64>, xs: &mut Vec<f64>, ys: &mut Vec<f64>) {
+        let grid = self.universe.samples();
+        crossings.clear();
+        for &(cut, t) in active {
+            self.terms[t].crossings(grid, cut, crossings);
+        }
+        crossings.sort_unstable_by(f64::total_cmp);
+        xs.clear();
+        ys.clear();
+        let clipped_at = |x: f64| {
+            let j = self.universe.locate(x);
+            active
+                .iter()
+                .fold(0.0, |m: f64, &(cut, t)| m.max(cut.min(self.universe.interpolate(&self.terms[t].samples, x, j))))
+        };
+        let mut pending = crossings.iter().copied().peekable();
+        for (i, &g) in grid.iter().enumerate() {
+            while let Some(c) = pending.next_if(|&c| c < g) {
+                if xs.last() != Some(&c) {
+                    xs.push(c);
+                    ys.push(clipped_at(c));
+                }
+            }
+            while pending.next_if_eq(&g).is_some() {}
+            xs.push(g);
+            ys.push(active.iter().fold(0.0, |m: f64, &(cut, t)| m.max(cut.min(self.terms[t].samples[i]))));
+        }
+        // Rounding can put a crossing of the last cell a hair beyond the maximum.
+        for c in pending {
+            if xs.last().is_some_and(|&last| c > last) {
+                xs.push(c);
+                ys.push(clipped_at(c));
+            }
+        }
+    }
+}
+
+impl Term {
+    /// Appends where the sampled membership crosses `cut`, by linear interpolation in each
+    /// cell where it passes from below to at-or-above the cut or back (above 0 for a cut of
+    /// 0), with scikit-fuzzy's `_interp_universe_fast` arithmetic.
+    fn crossings(&self, grid: &[f64], cut: f64, out: &mut Vec<f64>) {
+        let above = |m: f64| if cut == 0.0 { m > cut } else { m >= cut };
+        for (i, pair) in self.samples.windows(2).enumerate() {
+            let (m0, m1) = (pair[0], pair[1]);
+            if above(m0) != above(m1) {
+                out.push(grid[i] + (cut - m0) * (grid[i + 1] - grid[i]) / (m1 - m0));
+            }
+        }
+    }
+}
+
+fn compile_variables(specs: &[VariableSpec]) -> Result<Vec<Variable>, ConfigError> {
+    let mut offset = 0;
+    let mut variables = Vec::with_capacity(specs.len());
+    for spec in specs {
+        let name = spec.name.as_str();
+        let universe = match (spec.points, spec.step) {
+            (Some(points), None) => Universe::new(name, spec.min, spec.max, points)?,
+            (None, Some(step)) => Universe::with_step(name, spec.min, spec.max, step)?,
+            _ => return Err(ConfigError::UniverseSampling { variable: name.to_owned() }),
+        };
+        if spec.terms.is_empty() {
+            return Err(ConfigError::NoTerms { variable: name.to_owned() });
+        }
+        let mut terms: Vec<Term> = Vec::with_capacity(spec.terms.len());
+        for term in &spec.terms {
+            if terms.iter().any(|t| t.name == term.name) {
+                return Err(ConfigError::DuplicateTerm { variable: name.to_owned(), term: term.name.clone() });
+            }
+            term.shape.validate(name, &term.name)?;
+            let samples = universe.sample(&term.shape);
+            if samples.iter().all(|&m| m == 0.0) {
+                return Err(ConfigError::TermOutsideUniverse {
+                    variable: name.to_owned(),
+                    term: term.name.clone(),
+                    min: universe.min(),
+                    max: universe.max(),
+                });
+            }
+            terms.push(Term { name: term.name.clone(), samples });
+        }
+        let count = terms.len();
+        variables.push(Variable { name: name.to_owned(), universe, terms, offset });
+        offset += count;
+    }
+    Ok(variables)
+}
+
+/// The flat index of `variable.term` among `variables`' terms, or the error naming what is
+/// missing (a variable of the other kind is reported as not being of this `role`).
+fn resolve(rule: usize, variables: &[Variable], role: Role, variable: &str, term: &str) -> Result<usize, ConfigError> {
+    let Some(v) = variables.iter().find(|v| v.name == variable) else {
+        return Err(ConfigError::UnknownVariable { rule, variable: variable.to_owned(), role });
+    };
+    match v.terms.iter().position(|t| t.name == term) {
+        Some(t) => Ok(v.offset + t),
+        None => Err(ConfigError::UnknownTerm { rule, variable: variable.to_owned(), term: term.to_owned() }),
+    }
+}
+
+fn compile_rule(
+    number: usize,
+    spec: &RuleSpec,
+    inputs: &[Variable],
+    outputs: &[Variable],
+) -> Result<Rule, ConfigError> {
+    let condition = rule::parse_condition(number, &spec.condition)?;
+    let mut program = Vec::new();
+    condition.compile(&mut program, &mut |v: &str, t: &str| resolve(number, inputs, Role::Input, v, t))?;
+    let (output, term) = rule::parse_consequent(number, &spec.then)?;
+    let consequent = resolve(number, outputs, Role::Output, &output, &term)?;
+    Ok(Rule { program, consequent })
+}
