@@ -37,21 +37,11 @@ impl Defuzzification {
     }
 }
 
-/// The area under the segment from `(x1, y1)` to `(x2, y2)`, with scikit-fuzzy's case split
-/// (rectangle, left or right triangle, trapezoid), or `None` for a segment of zero height or
-/// width.
-fn segment_area(x1: f64, x2: f64, y1: f64, y2: f64) -> Option<f64> {
-    if (y1 == 0.0 && y2 == 0.0) || x1 == x2 {
-        None
-    } else if y1 == y2 {
-        Some((x2 - x1) * y1)
-    } else if y1 == 0.0 {
-        Some(0.5 * (x2 - x1) * y2)
-    } else if y2 == 0.0 {
-        Some(0.5 * (x2 - x1) * y1)
-    } else {
-        Some(0.5 * (x2 - x1) * (y1 + y2))
-    }
+/// The area under the segment from `(x1, y1)` to `(x2, y2)`. One formula for every segment;
+/// it gives the same floating-point value as scikit-fuzzy's rectangle and triangle cases
+/// (the factors 0.5 and 2 are exact).
+fn segment_area(x1: f64, x2: f64, y1: f64, y2: f64) -> f64 {
+    0.5 * (x2 - x1) * (y1 + y2)
 }
 
 /// The centre of gravity of the area under `(xs, ys)`.
@@ -60,7 +50,10 @@ pub fn centroid(xs: &[f64], ys: &[f64]) -> Option<f64> {
     let mut moment_sum = 0.0;
     for (x, y) in xs.windows(2).zip(ys.windows(2)) {
         let (x1, x2, y1, y2) = (x[0], x[1], y[0], y[1]);
-        let Some(area) = segment_area(x1, x2, y1, y2) else { continue };
+        let area = segment_area(x1, x2, y1, y2);
+        if area <= 0.0 {
+            continue;
+        }
         let moment = if y1 == y2 {
             0.5 * (x1 + x2)
         } else if y1 == 0.0 {
@@ -78,7 +71,7 @@ pub fn centroid(xs: &[f64], ys: &[f64]) -> Option<f64> {
 
 /// The abscissa splitting the area under `(xs, ys)` into two equal halves.
 pub fn bisector(xs: &[f64], ys: &[f64]) -> Option<f64> {
-    let total: f64 = xs.windows(2).zip(ys.windows(2)).filter_map(|(x, y)| segment_area(x[0], x[1], y[0], y[1])).sum();
+    let total: f64 = xs.windows(2).zip(ys.windows(2)).map(|(x, y)| segment_area(x[0], x[1], y[0], y[1])).sum();
     if total <= 0.0 {
         return None;
     }
@@ -86,8 +79,8 @@ pub fn bisector(xs: &[f64], ys: &[f64]) -> Option<f64> {
     let mut before = 0.0;
     for (x, y) in xs.windows(2).zip(ys.windows(2)) {
         let (x1, x2, y1, y2) = (x[0], x[1], y[0], y[1]);
-        let Some(area) = segment_area(x1, x2, y1, y2) else { continue };
-        if before + area < half {
+        let area = segment_area(x1, x2, y1, y2);
+        if area <= 0.0 || before + area < half {
             before += area;
             continue;
         }

@@ -11,8 +11,10 @@
 //!    (`_interp_universe_fast`), the clipped terms are combined by max (aggregation), and the
 //!    result, joined by straight lines, is defuzzified ([`Defuzzification`]).
 //!
-//! Terms no rule concludes on take no part in step 3; terms whose rules all fired with
-//! strength 0 take part with a cut of 0, as in scikit-fuzzy.
+//! Terms no rule concludes on, or cut at 0, take no part in step 3 (scikit-fuzzy includes the
+//! latter, to the same effect), and step 3 works only over the samples where an active term is
+//! above 0 and the cells next to them: elsewhere the membership is 0 and adds nothing to any
+//! defuzzification. Cut crossings are found by binary search in each term's monotone runs.
 
 use crate::defuzz::Defuzzification;
 use crate::error::{ConfigError, EvalError, Role};
@@ -86,6 +88,9 @@ pub struct RuleSpec {
 struct Term {
     name: String,
     samples: Vec<f64>,
+    /// The first and last sample index where the membership is above 0.
+    support: (usize, usize),
+    runs: Vec<MonotoneRun>,
 }
 
 #[derive(Clone, Debug)]
@@ -112,6 +117,8 @@ pub struct Engine {
     rules: Vec<Rule>,
     defuzzification: Defuzzification,
     s_low: f64,
+    /// The deepest stack a rule's condition needs.
+    stack_depth: usize,
 }
 
 /// One reported class: an output whose score reached `S_low`.
@@ -131,9 +138,7 @@ pub struct Scratch {
     stack: Vec<f64>,
     cuts: Vec<Option<f64>>,
     active: Vec<(f64, usize)>,
-    crossings: Vec<f64>,
-    xs: Vec<f64>,
-    ys: Vec<f64>,
+    aggregate: AggregateBuffers,
     scores: Vec<f64>,
 }
 
@@ -188,7 +193,8 @@ impl Engine {
                 return Err(ConfigError::UnusedOutput { output: output.name.clone() });
             }
         }
-        Ok(Self { inputs, outputs, rules, defuzzification: spec.defuzzification, s_low: spec.s_low })
+        let stack_depth = rules.iter().map(|r| rule::stack_depth(&r.program)).max().unwrap_or(0);
+        Ok(Self { inputs, outputs, rules, defuzzification: spec.defuzzification, s_low: spec.s_low, stack_depth })
     }
 
     /// A scratch sized for this engine.
@@ -256,11 +262,14 @@ impl Engine {
         for (o, output) in self.outputs.iter().enumerate() {
             scratch.active.clear();
             let cuts = &scratch.cuts[output.offset..output.offset + output.terms.len()];
-            scratch.active.extend(cuts.iter().enumerate().filter_map(|(t, cut)| cut.map(|c| (c, t))));
-            output.aggregate(&scratch.active, &mut scratch.crossings, &mut scratch.xs, &mut scratch.ys);
+            // A term cut at 0 adds nothing (scikit-fuzzy includes it, to the same effect).
+            scratch
+                .active
+                .extend(cuts.iter().enumerate().filter_map(|(t, cut)| cut.filter(|&c| c > 0.0).map(|c| (c, t))));
+            output.aggregate(&scratch.active, &mut scratch.aggregate);
             scratch.scores[o] = self
                 .defuzzification
-                .apply(&scratch.xs, &scratch.ys)
+                .apply(&scratch.aggregate.xs, &scratch.aggregate.ys)
                 .ok_or_else(|| EvalError::NoActivation { output: output.name.clone() })?;
         }
         Ok(&scratch.scores)
@@ -292,66 +301,131 @@ impl Scratch {
         self.memberships.resize(terms(&engine.inputs), 0.0);
         self.cuts.resize(terms(&engine.outputs), None);
         self.scores.resize(engine.outputs.len(), 0.0);
-        let depth = engine.rules.iter().map(|r| rule::stack_depth(&r.program)).max().unwrap_or(0);
-        self.stack.reserve(depth);
-        let widest = engine.outputs.iter().map(|v| v.universe.samples().len() + 4 * v.terms.len()).max().unwrap_or(0);
-        self.xs.reserve(widest);
-        self.ys.reserve(widest);
+        self.stack.reserve(engine.stack_depth);
+        let widest = engine.outputs.iter().map(|v| v.universe.samples().len()).max().unwrap_or(0);
+        let most_runs = engine.outputs.iter().map(|v| v.terms.iter().map(|t| t.runs.len()).sum::<usize>()).max();
+        let buffers = &mut self.aggregate;
+        buffers.crossings.reserve(most_runs.unwrap_or(0));
+        buffers.xs.reserve(widest + most_runs.unwrap_or(0));
+        buffers.ys.reserve(widest + most_runs.unwrap_or(0));
+        buffers.at_samples.reserve(widest);
         self.active.reserve(engine.outputs.iter().map(|v| v.terms.len()).max().unwrap_or(0));
     }
 }
 
+/// Buffers of one output's aggregation.
+#[derive(Clone, Debug, Default)]
+struct AggregateBuffers {
+    /// The clipped maximum at each universe sample (valid over the active range only).
+    at_samples: Vec<f64>,
+    crossings: Vec<f64>,
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+}
+
 impl Variable {
-    /// The aggregated membership of this output under the `active` `(cut, term)` pairs, as
-    /// samples `(xs, ys)`: the universe plus the points where a term crosses its cut.
-    fn aggregate(&self, active: &[(f64, usize)], crossings: &mut Vec<f64>, xs: &mut Vec<f64>, ys: &mut Vec<f64>) {
+    /// The aggregated membership of this output under the `active` `(cut, term)` pairs (cuts
+    /// above 0), as samples `(buffers.xs, buffers.ys)`: the universe samples from just before
+    /// the first active term's support to just after the last one's (outside, the membership
+    /// is 0 and adds nothing to any defuzzification), plus the points where a term crosses its
+    /// cut.
+    fn aggregate(&self, active: &[(f64, usize)], buffers: &mut AggregateBuffers) {
         let grid = self.universe.samples();
-        crossings.clear();
-        for &(cut, t) in active {
-            self.terms[t].crossings(grid, cut, crossings);
-        }
-        crossings.sort_unstable_by(f64::total_cmp);
+        let AggregateBuffers { at_samples, crossings, xs, ys } = buffers;
         xs.clear();
         ys.clear();
-        let clipped_at = |x: f64| {
-            let j = self.universe.locate(x);
+        crossings.clear();
+        let Some(first) = active.iter().map(|&(_, t)| self.terms[t].support.0).min() else { return };
+        let last = active.iter().map(|&(_, t)| self.terms[t].support.1).max().unwrap_or(first);
+        let (from, to) = (first.saturating_sub(1), (last + 1).min(grid.len() - 1));
+        at_samples.resize(grid.len(), 0.0);
+        at_samples[from..=to].fill(0.0);
+        for &(cut, t) in active {
+            let term = &self.terms[t];
+            let (lo, hi) = term.support;
+            for (m, &s) in at_samples[lo..=hi].iter_mut().zip(&term.samples[lo..=hi]) {
+                *m = m.max(cut.min(s));
+            }
+            term.crossings(grid, cut, crossings);
+        }
+        crossings.sort_unstable_by(f64::total_cmp);
+        let clipped_at = |x: f64, j: usize| {
             active
                 .iter()
                 .fold(0.0, |m: f64, &(cut, t)| m.max(cut.min(self.universe.interpolate(&self.terms[t].samples, x, j))))
         };
-        let mut pending = crossings.iter().copied().peekable();
-        for (i, &g) in grid.iter().enumerate() {
-            while let Some(c) = pending.next_if(|&c| c < g) {
-                if xs.last() != Some(&c) {
-                    xs.push(c);
-                    ys.push(clipped_at(c));
-                }
+        let mut next = from;
+        for &c in crossings.iter() {
+            let j = self.universe.locate(c).clamp(from, to);
+            if j >= next {
+                xs.extend_from_slice(&grid[next..=j]);
+                ys.extend_from_slice(&at_samples[next..=j]);
+                next = j + 1;
             }
-            while pending.next_if_eq(&g).is_some() {}
-            xs.push(g);
-            ys.push(active.iter().fold(0.0, |m: f64, &(cut, t)| m.max(cut.min(self.terms[t].samples[i]))));
-        }
-        // Rounding can put a crossing of the last cell a hair beyond the maximum.
-        for c in pending {
-            if xs.last().is_some_and(|&last| c > last) {
+            if xs.last().is_some_and(|&x| c > x) {
                 xs.push(c);
-                ys.push(clipped_at(c));
+                ys.push(clipped_at(c, j));
             }
+        }
+        if next <= to {
+            xs.extend_from_slice(&grid[next..=to]);
+            ys.extend_from_slice(&at_samples[next..=to]);
         }
     }
 }
 
-impl Term {
-    /// Appends where the sampled membership crosses `cut`, by linear interpolation in each
-    /// cell where it passes from below to at-or-above the cut or back (above 0 for a cut of
-    /// 0), with scikit-fuzzy's `_interp_universe_fast` arithmetic.
-    fn crossings(&self, grid: &[f64], cut: f64, out: &mut Vec<f64>) {
-        let above = |m: f64| if cut == 0.0 { m > cut } else { m >= cut };
-        for (i, pair) in self.samples.windows(2).enumerate() {
-            let (m0, m1) = (pair[0], pair[1]);
-            if above(m0) != above(m1) {
-                out.push(grid[i] + (cut - m0) * (grid[i + 1] - grid[i]) / (m1 - m0));
+/// Samples `start..=end` of a term over which its membership never falls (`rising`) or never
+/// rises: the cut is crossed at most once in it.
+#[derive(Clone, Copy, Debug)]
+struct MonotoneRun {
+    start: usize,
+    end: usize,
+    rising: bool,
+}
+
+/// Splits `samples` into monotone runs sharing their end samples, so that every cell
+/// `(i, i + 1)` lies in exactly one run.
+fn monotone_runs(samples: &[f64]) -> Vec<MonotoneRun> {
+    let mut runs = Vec::new();
+    let mut start = 0;
+    let mut direction: Option<bool> = None;
+    for i in 1..samples.len() {
+        let step = samples[i] - samples[i - 1];
+        let rising = match step {
+            d if d > 0.0 => true,
+            d if d < 0.0 => false,
+            _ => continue,
+        };
+        match direction {
+            None => direction = Some(rising),
+            Some(d) if d != rising => {
+                runs.push(MonotoneRun { start, end: i - 1, rising: d });
+                start = i - 1;
+                direction = Some(rising);
             }
+            Some(_) => {}
+        }
+    }
+    runs.push(MonotoneRun { start, end: samples.len() - 1, rising: direction.unwrap_or(true) });
+    runs
+}
+
+impl Term {
+    /// Appends where the sampled membership crosses `cut` (> 0): in each cell where it passes
+    /// from below the cut to at-or-above it or back, by linear interpolation with
+    /// scikit-fuzzy's `_interp_universe_fast` arithmetic. Each monotone run is binary-searched.
+    fn crossings(&self, grid: &[f64], cut: f64, out: &mut Vec<f64>) {
+        for run in &self.runs {
+            let values = &self.samples[run.start..=run.end];
+            // The first sample of the run on the other side of the cut from the run's start.
+            let k =
+                if run.rising { values.partition_point(|&m| m < cut) } else { values.partition_point(|&m| m >= cut) };
+            if k == 0 || k == values.len() {
+                continue;
+            }
+            let i = run.start + k - 1;
+            let (m0, m1) = (self.samples[i], self.samples[i + 1]);
+            out.push(grid[i] + (cut - m0) * (grid[i + 1] - grid[i]) / (m1 - m0));
         }
     }
 }
@@ -376,15 +450,17 @@ fn compile_variables(specs: &[VariableSpec]) -> Result<Vec<Variable>, ConfigErro
             }
             term.shape.validate(name, &term.name)?;
             let samples = universe.sample(&term.shape);
-            if samples.iter().all(|&m| m == 0.0) {
+            let (Some(lo), Some(hi)) = (samples.iter().position(|&m| m > 0.0), samples.iter().rposition(|&m| m > 0.0))
+            else {
                 return Err(ConfigError::TermOutsideUniverse {
                     variable: name.to_owned(),
                     term: term.name.clone(),
                     min: universe.min(),
                     max: universe.max(),
                 });
-            }
-            terms.push(Term { name: term.name.clone(), samples });
+            };
+            let runs = monotone_runs(&samples);
+            terms.push(Term { name: term.name.clone(), samples, support: (lo, hi), runs });
         }
         let count = terms.len();
         variables.push(Variable { name: name.to_owned(), universe, terms, offset });
