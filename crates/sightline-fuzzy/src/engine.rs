@@ -494,3 +494,34 @@ fn compile_rule(
     let consequent = resolve(number, outputs, Role::Output, &output, &term)?;
     Ok(Rule { program, consequent })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::membership::tests::any_shape;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The binary search in monotone runs finds the same crossings as scanning every cell
+        /// (scikit-fuzzy's `_interp_universe_fast`), and the runs cover every cell once.
+        #[test]
+        fn crossings_match_a_full_scan(shape in any_shape(), cut in 0.001f64..=1.0, points in 2usize..400) {
+            let universe = Universe::new("x", -2.0, 3.0, points).unwrap();
+            let samples = universe.sample(&shape);
+            let runs = monotone_runs(&samples);
+            prop_assert_eq!(runs[0].start, 0);
+            prop_assert_eq!(runs[runs.len() - 1].end, points - 1);
+            prop_assert!(runs.windows(2).all(|w| w[0].end == w[1].start && w[0].start < w[0].end));
+            let term = Term { name: "t".into(), samples: samples.clone(), support: (0, points - 1), runs };
+            let mut found = Vec::new();
+            term.crossings(universe.samples(), cut, &mut found);
+            found.sort_by(f64::total_cmp);
+            let grid = universe.samples();
+            let scanned: Vec<f64> = (0..points - 1)
+                .filter(|&i| (samples[i] >= cut) != (samples[i + 1] >= cut))
+                .map(|i| grid[i] + (cut - samples[i]) * (grid[i + 1] - grid[i]) / (samples[i + 1] - samples[i]))
+                .collect();
+            prop_assert_eq!(found, scanned);
+        }
+    }
+}

@@ -209,7 +209,7 @@ impl Universe {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use proptest::prelude::*;
 
@@ -297,7 +297,8 @@ mod tests {
         assert!(matches!(Universe::new("h", 0.0, f64::INFINITY, 10), Err(ConfigError::NonFinite { .. })));
     }
 
-    fn any_shape() -> impl Strategy<Value = Shape> {
+    /// Valid shapes on about [-2, 3], unions nested up to twice.
+    pub(crate) fn any_shape() -> impl Strategy<Value = Shape> {
         let corners = |n: usize| {
             proptest::collection::vec(-2.0f64..3.0, n).prop_map(|mut v| {
                 v.sort_by(f64::total_cmp);
