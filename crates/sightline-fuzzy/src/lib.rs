@@ -5,9 +5,13 @@
 //! The semantics are the paper's (min/max for AND/OR, min implication, max aggregation, a
 //! bisection defuzzifier) with scikit-fuzzy 0.5's conventions, which the oracle
 //! `oracles/fuzzy_oracle.json` was produced with and which this crate reproduces on its 50
-//! vectors to 1e-6 (`tests/oracle.rs`): inputs clipped to their universe, memberships read by
-//! linear interpolation of their samples, the output universe upsampled where each term crosses
-//! its cut. Modules: [`membership`] (shapes and universes), [`defuzz`] (centroid, bisector, mean
+//! vectors (`tests/oracle.rs`: largest error 1.1e-15, every rule cut within 1e-12): inputs
+//! clipped to their universe, memberships read by linear interpolation of their samples, the
+//! output universe upsampled where each term crosses its cut.
+//!
+//! Membership functions are sampled once at load; an evaluation reuses a [`Scratch`] and does
+//! not allocate (`tests/no_alloc.rs`). One evaluation of the oracle's system takes about 17 µs
+//! (`cargo bench -p sightline-fuzzy --bench fuzzy`; scikit-fuzzy: 34.8 ms). Modules: [`membership`] (shapes and universes), [`defuzz`] (centroid, bisector, mean
 //! of maximum), `engine` ([`Engine`], [`Scratch`]), `rule` (the expression language).
 //!
 //! # The rule file

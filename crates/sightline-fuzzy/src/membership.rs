@@ -146,14 +146,8 @@ impl Universe {
         if !intervals.is_finite() || ((max - min) / step - intervals).abs() > 1e-9 {
             return Err(uneven());
         }
-        if intervals + 1.0 > MAX_SAMPLES as f64 {
-            return Err(ConfigError::UniverseTooLarge {
-                variable: variable.to_owned(),
-                points: usize::MAX,
-                limit: MAX_SAMPLES,
-            });
-        }
-        Self::new(variable, min, max, intervals as usize + 1)
+        // The cast saturates; `new` refuses more than MAX_SAMPLES before allocating.
+        Self::new(variable, min, max, (intervals as usize).saturating_add(1))
     }
 
     /// The sample values, ascending.
@@ -292,6 +286,7 @@ pub(crate) mod tests {
         let stepped = Universe::with_step("h", 0.0, 2.2, 0.001).unwrap();
         assert_eq!(stepped.samples().len(), 2201);
         assert!(matches!(Universe::with_step("h", 0.0, 1.0, 0.3), Err(ConfigError::UnevenStep { .. })));
+        assert!(matches!(Universe::with_step("h", 0.0, 1.0, 1e-7), Err(ConfigError::UniverseTooLarge { .. })));
         assert!(matches!(Universe::new("h", 1.0, 1.0, 10), Err(ConfigError::EmptyUniverse { .. })));
         assert!(matches!(Universe::new("h", 0.0, 1.0, 1), Err(ConfigError::EmptyUniverse { .. })));
         assert!(matches!(Universe::new("h", 0.0, f64::INFINITY, 10), Err(ConfigError::NonFinite { .. })));
