@@ -29,8 +29,14 @@ impl Defuzzification {
     /// Defuzzifies `(xs, ys)` (`xs` ascending, same length); `None` when the area is zero
     /// (for the mean of maximum: when every `ys` is zero).
     pub fn apply(self, xs: &[f64], ys: &[f64]) -> Option<f64> {
+        self.apply_with(xs, ys, &mut Vec::new())
+    }
+
+    /// [`Defuzzification::apply`] with a reusable work buffer (no allocation once it has grown
+    /// to `xs.len()`).
+    pub fn apply_with(self, xs: &[f64], ys: &[f64], buffer: &mut Vec<f64>) -> Option<f64> {
         match self {
-            Defuzzification::Bisector => bisector(xs, ys),
+            Defuzzification::Bisector => bisector_with(xs, ys, buffer),
             Defuzzification::Centroid => centroid(xs, ys),
             Defuzzification::MeanOfMaximum => mean_of_maximum(xs, ys),
         }
@@ -71,35 +77,40 @@ pub fn centroid(xs: &[f64], ys: &[f64]) -> Option<f64> {
 
 /// The abscissa splitting the area under `(xs, ys)` into two equal halves.
 pub fn bisector(xs: &[f64], ys: &[f64]) -> Option<f64> {
-    let total: f64 = xs.windows(2).zip(ys.windows(2)).map(|(x, y)| segment_area(x[0], x[1], y[0], y[1])).sum();
+    bisector_with(xs, ys, &mut Vec::new())
+}
+
+/// [`bisector`] with a reusable buffer for the cumulative areas: one pass sums the segments
+/// left to right (scikit-fuzzy's `accum_area`, carried across zero-area segments), a binary
+/// search finds the segment where the sum reaches half the total.
+pub fn bisector_with(xs: &[f64], ys: &[f64], cumulative: &mut Vec<f64>) -> Option<f64> {
+    cumulative.clear();
+    let mut total = 0.0;
+    for (x, y) in xs.windows(2).zip(ys.windows(2)) {
+        total += segment_area(x[0], x[1], y[0], y[1]);
+        cumulative.push(total);
+    }
     if total <= 0.0 {
         return None;
     }
     let half = total / 2.0;
-    let mut before = 0.0;
-    for (x, y) in xs.windows(2).zip(ys.windows(2)) {
-        let (x1, x2, y1, y2) = (x[0], x[1], y[0], y[1]);
-        let area = segment_area(x1, x2, y1, y2);
-        if area <= 0.0 || before + area < half {
-            before += area;
-            continue;
-        }
-        // Solve for u in [x1, x2] with the area from x1 to u equal to what is still missing.
-        let missing = half - before;
-        let width = x2 - x1;
-        return Some(if y1 == y2 {
-            missing / y1 + x1
-        } else if y1 == 0.0 {
-            x1 + (2.0 * missing * width / y2).max(0.0).sqrt()
-        } else if y2 == 0.0 {
-            x2 - (width * width - 2.0 * missing * width / y1).max(0.0).sqrt()
-        } else {
-            let slope = (y2 - y1) / width;
-            x1 - (y1 - (y1 * y1 + 2.0 * slope * missing).max(0.0).sqrt()) / slope
-        });
-    }
-    // Rounding left `before` a hair below `half` after the last segment.
-    xs.last().copied()
+    // The first segment whose cumulative area reaches half has a positive area of its own.
+    let i = cumulative.partition_point(|&c| c < half);
+    let before = if i == 0 { 0.0 } else { cumulative[i - 1] };
+    let (x1, x2, y1, y2) = (xs[i], xs[i + 1], ys[i], ys[i + 1]);
+    // Solve for u in [x1, x2] with the area from x1 to u equal to what is still missing.
+    let missing = half - before;
+    let width = x2 - x1;
+    Some(if y1 == y2 {
+        missing / y1 + x1
+    } else if y1 == 0.0 {
+        x1 + (2.0 * missing * width / y2).max(0.0).sqrt()
+    } else if y2 == 0.0 {
+        x2 - (width * width - 2.0 * missing * width / y1).max(0.0).sqrt()
+    } else {
+        let slope = (y2 - y1) / width;
+        x1 - (y1 - (y1 * y1 + 2.0 * slope * missing).max(0.0).sqrt()) / slope
+    })
 }
 
 /// The mean of the sample positions where `ys` is largest (scikit-fuzzy's `mom`: on the

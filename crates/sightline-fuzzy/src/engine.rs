@@ -269,7 +269,7 @@ impl Engine {
             output.aggregate(&scratch.active, &mut scratch.aggregate);
             scratch.scores[o] = self
                 .defuzzification
-                .apply(&scratch.aggregate.xs, &scratch.aggregate.ys)
+                .apply_with(&scratch.aggregate.xs, &scratch.aggregate.ys, &mut scratch.aggregate.work)
                 .ok_or_else(|| EvalError::NoActivation { output: output.name.clone() })?;
         }
         Ok(&scratch.scores)
@@ -309,6 +309,7 @@ impl Scratch {
         buffers.xs.reserve(widest + most_runs.unwrap_or(0));
         buffers.ys.reserve(widest + most_runs.unwrap_or(0));
         buffers.at_samples.reserve(widest);
+        buffers.work.reserve(widest + most_runs.unwrap_or(0));
         self.active.reserve(engine.outputs.iter().map(|v| v.terms.len()).max().unwrap_or(0));
     }
 }
@@ -321,6 +322,8 @@ struct AggregateBuffers {
     crossings: Vec<f64>,
     xs: Vec<f64>,
     ys: Vec<f64>,
+    /// The defuzzifier's buffer.
+    work: Vec<f64>,
 }
 
 impl Variable {
@@ -331,7 +334,7 @@ impl Variable {
     /// cut.
     fn aggregate(&self, active: &[(f64, usize)], buffers: &mut AggregateBuffers) {
         let grid = self.universe.samples();
-        let AggregateBuffers { at_samples, crossings, xs, ys } = buffers;
+        let AggregateBuffers { at_samples, crossings, xs, ys, .. } = buffers;
         xs.clear();
         ys.clear();
         crossings.clear();
