@@ -6,19 +6,41 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use sightline_fuzzy::{Engine, door_rules};
 use std::hint::black_box;
+use std::time::Duration;
 
 #[path = "../tests/common/oracle.rs"]
 #[allow(dead_code)]
 mod oracle;
 
-/// Evaluates `vectors` in turn, one per iteration.
+/// This thread's CPU time. The bench machine is shared (2 cores, often a load of 15), so wall
+/// time includes other processes' turns; the `_cpu` benches count only this thread's.
+fn thread_cpu_time() -> Duration {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `ts` is a valid, writable timespec for the duration of the call.
+    let status = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if status != 0 {
+        return Duration::ZERO;
+    }
+    Duration::new(u64::try_from(ts.tv_sec).unwrap_or(0), u32::try_from(ts.tv_nsec).unwrap_or(0))
+}
+
+/// Evaluates `vectors` in turn, one per iteration, timed by the wall clock and by this
+/// thread's CPU time.
 fn bench_vectors(c: &mut Criterion, name: &str, engine: &Engine, vectors: &[Vec<f64>]) {
     let mut scratch = engine.scratch();
     let mut next = vectors.iter().cycle();
-    c.bench_function(name, |b| {
-        b.iter(|| {
-            let inputs = next.next().map_or(&[][..], |v| v.as_slice());
-            black_box(engine.evaluate(black_box(inputs), &mut scratch).map(|s| s[0]).ok())
+    let mut evaluate = move || {
+        let inputs = next.next().map_or(&[][..], |v| v.as_slice());
+        black_box(engine.evaluate(black_box(inputs), &mut scratch).map(|s| s[0]).ok());
+    };
+    c.bench_function(name, |b| b.iter(&mut evaluate));
+    c.bench_function(&format!("{name}_cpu"), |b| {
+        b.iter_custom(|iterations| {
+            let start = thread_cpu_time();
+            for _ in 0..iterations {
+                evaluate();
+            }
+            thread_cpu_time().saturating_sub(start)
         })
     });
 }
