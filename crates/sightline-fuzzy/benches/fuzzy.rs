@@ -2,6 +2,8 @@
 //! parts, and, when `SIGHTLINE_DATA` is set, the oracle's system on its 50 vectors (scikit-fuzzy
 //! 0.5: 34.8 ms per evaluation on this machine). Run with
 //! `SIGHTLINE_DATA=../shared/data cargo bench -p sightline-fuzzy --bench fuzzy`.
+//! Measured (December 2026, 2 shared cores, load 15): door rules 3.3 µs CPU / 14.8 µs wall,
+//! oracle system 4.2 µs CPU / 16.5 µs wall per evaluation.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use sightline_fuzzy::{Engine, door_rules};

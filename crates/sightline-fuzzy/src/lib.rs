@@ -10,9 +10,12 @@
 //! output universe upsampled where each term crosses its cut.
 //!
 //! Membership functions are sampled once at load; an evaluation reuses a [`Scratch`] and does
-//! not allocate (`tests/no_alloc.rs`). One evaluation of the oracle's system takes about 17 µs
-//! (`cargo bench -p sightline-fuzzy --bench fuzzy`; scikit-fuzzy: 34.8 ms). Modules: [`membership`] (shapes and universes), [`defuzz`] (centroid, bisector, mean
-//! of maximum), `engine` ([`Engine`], [`Scratch`]), `rule` (the expression language).
+//! not allocate (`tests/no_alloc.rs`). One evaluation of the oracle's system takes 4.2 µs of
+//! CPU time, 16.5 µs of wall time on the shared 2-core bench machine at a load of 15
+//! (`cargo bench -p sightline-fuzzy --bench fuzzy`; scikit-fuzzy: 34.8 ms).
+//!
+//! Modules: [`membership`] (shapes and universes), [`defuzz`] (centroid, bisector, mean of
+//! maximum), `engine` ([`Engine`], [`Scratch`]), `rule` (the expression language).
 //!
 //! # The rule file
 //!
@@ -77,9 +80,10 @@
 //!   leaf divided by half the leaf's width (0 on an edge, 1 on the centre line), because the
 //!   head scan finds both frame lines but not which side the hinges are on. The oracle's
 //!   position runs across the whole leaf with Edge at both ends; folding it gives Edge =
-//!   trapezoid (0, 0, 0.3, 0.7) and Center = (0.5, 0.8, 1, 1) unchanged in metres. Handles and
-//!   lock covers sit at the backset from the latch edge (55–65 mm, DIN 18251-1 mortice locks;
-//!   a 120–140 mm lever on a 50 mm rosette puts the handle's centre about 0.11 m in): 0.15–0.3
+//!   trapezoid (0, 0, 0.3, 0.7) and Center = (0.5, 0.8, 1, 1), the same distances from the
+//!   edge. Handles and lock covers sit at the backset from the latch edge (55–65 mm,
+//!   DIN 18251-1 mortice locks; a 120–140 mm lever on a 50 mm rosette puts the handle's centre
+//!   about 0.11 m in): 0.15–0.3
 //!   on a 0.76–1.0 m leaf, fully Edge. A switch beside the frame lies outside the leaf, clipped
 //!   to 0, Edge (the paper's inside/outside filter then separates it from handles and locks).
 //! * **height** (metres above the floor): lever handles at 1.05 m (DIN 18101) within the

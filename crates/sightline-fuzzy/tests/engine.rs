@@ -1,7 +1,8 @@
 //! The engine on a small system computed by hand, its errors for bad rule files and bad
 //! inputs, and an evaluation that does not allocate.
 
-use sightline_fuzzy::{ConfigError, Defuzzification, Engine, EvalError, Role};
+use proptest::prelude::*;
+use sightline_fuzzy::{ConfigError, DOOR_RULES, Defuzzification, Engine, EvalError, Role};
 
 /// One input `x` on [0, 1] (11 samples) with falling `Low` and rising `High`; one output `y` on
 /// [0, 1] (11 samples) with the oracle's Low and High terms.
@@ -177,4 +178,23 @@ fn gaussian_and_union_terms_load() {
     let y = engine.evaluate(&[1.0], &mut scratch).unwrap()[0];
     assert!(y > 0.8 && y < (0.1 * (0.6 + 0.2 * 2.0 / 3.0) + 0.2 * 0.9) / 0.3, "{y}");
     assert_eq!(Defuzzification::default(), Defuzzification::Bisector);
+}
+
+proptest! {
+    /// Any finite input vector gives the door rules a score in the output universe [0, 1]
+    /// for each output, with every defuzzifier (the `not (...) -> Low` rules always fire).
+    #[test]
+    fn door_scores_lie_in_the_output_universe(
+        features in proptest::array::uniform4(-1.0f64..3.0),
+        method in prop_oneof![Just("bisector"), Just("centroid"), Just("mean_of_maximum")],
+    ) {
+        let text = DOOR_RULES.replace("defuzzification = \"bisector\"", &format!("defuzzification = \"{method}\""));
+        let engine = Engine::from_toml(&text).unwrap();
+        let mut scratch = engine.scratch();
+        let scores = engine.evaluate(&features, &mut scratch).unwrap();
+        prop_assert_eq!(scores.len(), 4);
+        for &score in scores {
+            prop_assert!((0.0..=1.0).contains(&score), "{method} on {features:?}: {score}");
+        }
+    }
 }
