@@ -72,7 +72,7 @@ pub enum ConfigError {
     #[error("term `{variable}.{term}` is zero at every sample of [{min}, {max}]")]
     TermOutsideUniverse { variable: String, term: String, min: f64, max: f64 },
     /// A rule expression that does not parse.
-    #[error("rule {rule} (`{text}`): {message} at character {position}")]
+    #[error("rule {rule} (`{text}`): {message} at byte {position}")]
     RuleSyntax { rule: usize, text: String, position: usize, message: String },
     /// A rule naming a variable that is not an input (in `if`) or not an output (in `then`).
     #[error("rule {rule}: no {role} variable `{variable}`")]

@@ -300,4 +300,29 @@ mod tests {
         assert_eq!(parse_consequent(1, "lock is High").unwrap(), ("lock".into(), "High".into()));
         assert!(matches!(parse_consequent(2, "lock is High and x is Y"), Err(ConfigError::RuleSyntax { .. })));
     }
+
+    proptest::proptest! {
+        /// Any text, including words of the language in any order, parses or is refused
+        /// without panicking.
+        #[test]
+        fn any_text_parses_or_is_refused(
+            words in proptest::collection::vec(
+                proptest::prop_oneof![
+                    proptest::strategy::Just("is".to_owned()),
+                    proptest::strategy::Just("not".to_owned()),
+                    proptest::strategy::Just("and".to_owned()),
+                    proptest::strategy::Just("or".to_owned()),
+                    proptest::strategy::Just("(".to_owned()),
+                    proptest::strategy::Just(")".to_owned()),
+                    "[a-zA-Z_][a-zA-Z0-9_]{0,3}",
+                    "\\PC{0,3}",
+                ],
+                0..12,
+            )
+        ) {
+            let text = words.join(" ");
+            let _ = parse_condition(1, &text);
+            let _ = parse_consequent(1, &text);
+        }
+    }
 }
