@@ -5,8 +5,8 @@
 use super::config::SheetConfig;
 use super::landing::LandingGrid;
 use super::layout::Part;
+use super::raster::{Grid, bounding_box, cells_at_least};
 use nalgebra::Point3;
-use sightline_geometry::polygon::signed_edge_distance;
 use sightline_geometry::{PinholeCamera, Pixel, RigidTransform};
 
 /// A part's measuring circle mapped into the depth image (step 1 of [`super::analyzer`]).
@@ -75,12 +75,8 @@ pub(super) fn part_mask(
     };
     mask.centre_px = Some([centre_px.x, centre_px.y]);
     mask.radius_px = Some(radius_m * camera.fx / centre_cam.z);
-    let sheet = Footprint {
-        outline: &outline,
-        plane_z: cfg.sheet_z_m,
-        inset_m: cfg.edge_margin_m,
-        within: Some(([part.x_m, part.y_m], reach_m)),
-    };
+    let sheet =
+        Footprint { region: &mask.inset, plane_z: cfg.sheet_z_m, within: Some(([part.x_m, part.y_m], reach_m)) };
     match sheet.pixels(camera, base_from_camera, camera_from_base) {
         Some((pixels, _, outside)) => (mask.pixels, mask.outside) = (pixels, outside),
         None => {
@@ -92,10 +88,10 @@ pub(super) fn part_mask(
     mask.landing = LandingGrid::new(part, &outline, cfg.fall_slide_m);
     let e = mask.landing.half_side_m();
     let square = [[-e, -e], [e, -e], [e, e], [-e, e]].map(|[x, y]| [part.x_m + x, part.y_m + y]);
+    let landing_region = InsetRaster::new(&square, 0.0);
     let landing = Footprint {
-        outline: &square,
+        region: &landing_region,
         plane_z: cfg.sheet_z_m - cfg.floor_depth_m + cfg.thickness_m,
-        inset_m: 0.0,
         within: None,
     };
     if let Some((pixels, hits, _)) = landing.pixels(camera, base_from_camera, camera_from_base) {
@@ -110,59 +106,55 @@ pub(super) fn part_mask(
     mask
 }
 
-/// A polygon's inside less a margin on a 2 mm grid (sheet frame): one lookup per point where
-/// [`signed_edge_distance`] walks every edge, for the whole-part refit that tests a few thousand
-/// pixels per part and frame.
+/// A polygon's inside less a margin on a grid of `CELL_M` cells (sheet frame; coarser for parts
+/// over 8 m so that the grid stays within `MAX_CELLS`): one lookup per point where
+/// [`signed_edge_distance`](sightline_geometry::polygon::signed_edge_distance) walks every edge,
+/// for the footprint's pixels and the whole-part refit. Built by a scanline fill
+/// ([`cells_at_least`]), in time linear in the outline's vertices.
 #[derive(Debug, Clone)]
 pub(super) struct InsetRaster {
-    origin: [f64; 2],
-    cols: usize,
-    rows: usize,
+    grid: Grid,
     inside: Vec<bool>,
 }
 
 impl InsetRaster {
+    /// Cell side, metres: under a depth pixel's footprint on the sheet (≈ 2.8 mm at 1.7 m for the
+    /// Kinect v1's 580 px focal length), so the region's edge moves by less than a pixel.
     const CELL_M: f64 = 0.002;
+    /// Most cells of one raster (16 M: 16 MB).
+    const MAX_CELLS: f64 = 16.0e6;
 
-    fn new(outline: &[[f64; 2]], margin_m: f64) -> Self {
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for q in outline {
-            for k in 0..2 {
-                lo[k] = lo[k].min(q[k]);
-                hi[k] = hi[k].max(q[k]);
-            }
+    pub(super) fn new(outline: &[[f64; 2]], margin_m: f64) -> Self {
+        let (lo, hi) = bounding_box(outline);
+        if !(lo[0].is_finite() && hi[0].is_finite() && lo[1].is_finite() && hi[1].is_finite()) {
+            return Self { grid: Grid { origin: [0.0; 2], cell: Self::CELL_M, cols: 0, rows: 0 }, inside: Vec::new() };
         }
-        if !(lo[0].is_finite() && hi[0].is_finite()) {
-            return Self { origin: [0.0; 2], cols: 0, rows: 0, inside: Vec::new() };
-        }
-        let cols = ((hi[0] - lo[0]) / Self::CELL_M).ceil() as usize + 1;
-        let rows = ((hi[1] - lo[1]) / Self::CELL_M).ceil() as usize + 1;
-        let inside = (0..rows)
-            .flat_map(|j| (0..cols).map(move |i| (i, j)))
-            .map(|(i, j)| {
-                let p = [lo[0] + (i as f64 + 0.5) * Self::CELL_M, lo[1] + (j as f64 + 0.5) * Self::CELL_M];
-                signed_edge_distance(outline, p) >= margin_m
-            })
-            .collect();
-        Self { origin: lo, cols, rows, inside }
+        // Grown by an outside margin, so that the cells around the outline are on the grid.
+        let grow = (-margin_m).max(0.0);
+        let (lo, hi) = ([lo[0] - grow, lo[1] - grow], [hi[0] + grow, hi[1] + grow]);
+        let area = (hi[0] - lo[0] + Self::CELL_M) * (hi[1] - lo[1] + Self::CELL_M);
+        let cell = Self::CELL_M.max((area / Self::MAX_CELLS).sqrt());
+        let grid = Grid::covering(lo, hi, cell);
+        Self { inside: cells_at_least(outline, &grid, margin_m), grid }
+    }
+
+    /// The grid's box in the sheet frame, `([x_min, y_min], [x_max, y_max])`.
+    fn bounds(&self) -> ([f64; 2], [f64; 2]) {
+        let g = &self.grid;
+        (g.origin, [g.origin[0] + g.cols as f64 * g.cell, g.origin[1] + g.rows as f64 * g.cell])
     }
 
     #[inline]
     pub(super) fn contains(&self, x: f64, y: f64) -> bool {
-        let (i, j) = ((x - self.origin[0]) / Self::CELL_M, (y - self.origin[1]) / Self::CELL_M);
-        i >= 0.0 && j >= 0.0 && (i as usize) < self.cols && (j as usize) < self.rows && {
-            self.inside[j as usize * self.cols + i as usize]
-        }
+        self.grid.cell_of(x, y).is_some_and(|(i, j)| self.inside[j * self.grid.cols + i])
     }
 }
 
-/// A region of a horizontal plane: the points at least `inset_m` inside `outline` (negative: up to
-/// `−inset_m` outside it) at height `plane_z`, and within the disc `within` (centre, radius) when
-/// given.
+/// A region of a horizontal plane: the points of `region` (an outline less a margin) at height
+/// `plane_z`, and within the disc `within` (centre, radius) when given.
 struct Footprint<'a> {
-    outline: &'a [[f64; 2]],
+    region: &'a InsetRaster,
     plane_z: f64,
-    inset_m: f64,
     within: Option<([f64; 2], f64)>,
 }
 
@@ -176,15 +168,8 @@ impl Footprint<'_> {
         base_from_camera: &RigidTransform,
         camera_from_base: &RigidTransform,
     ) -> Option<(Vec<u32>, Vec<[f64; 2]>, usize)> {
-        // Image bounding box: the corners of the (grown) outline's box.
-        let grow = (-self.inset_m).max(0.0);
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for q in self.outline {
-            for k in 0..2 {
-                lo[k] = lo[k].min(q[k] - grow);
-                hi[k] = hi[k].max(q[k] + grow);
-            }
-        }
+        // Image bounding box: the corners of the region's box.
+        let (lo, hi) = self.region.bounds();
         let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
         for (x, y) in [(lo[0], lo[1]), (hi[0], lo[1]), (hi[0], hi[1]), (lo[0], hi[1])] {
             let px = camera.project(&camera_from_base.transform_point(&Point3::new(x, y, self.plane_z)))?;
@@ -213,9 +198,7 @@ impl Footprint<'_> {
                 }
                 let qx = o.x + s * (r[(0, 0)] * rx + r[(0, 1)] * ry + r[(0, 2)]);
                 let qy = o.y + s * (r[(1, 0)] * rx + r[(1, 1)] * ry + r[(1, 2)]);
-                if self.within.is_some_and(|(c, r)| (qx - c[0]).hypot(qy - c[1]) > r)
-                    || signed_edge_distance(self.outline, [qx, qy]) < self.inset_m
-                {
+                if self.within.is_some_and(|(c, r)| (qx - c[0]).hypot(qy - c[1]) > r) || !self.region.contains(qx, qy) {
                     continue;
                 }
                 if u >= 0 && v >= 0 && u < w && v < h {

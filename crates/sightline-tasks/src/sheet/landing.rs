@@ -29,8 +29,8 @@
 //! cells with a custom score, which no image-processing crate offers in this form.
 
 use super::layout::{Part, PartShape};
+use super::raster::{Grid, cells_at_least};
 use sightline_geometry::DepthNoiseModel;
-use sightline_geometry::polygon::signed_edge_distance;
 
 /// Grid cell, metres.
 pub const CELL_M: f64 = 0.005;
@@ -125,22 +125,26 @@ impl LandingGrid {
             _ => 360.0,
         };
         let steps = if period == 0.0 { 1 } else { (period / TURN_STEP_DEG).round() as usize };
+        // Cell (col, row) of the grid, both in −half..=half, is centred on (col, row)·CELL_M.
+        let grid = Grid { origin: [-(half as f64 + 0.5) * CELL_M; 2], cell: CELL_M, cols: side, rows: side };
         let turns: Vec<(f64, Vec<Run>)> = (0..steps)
             .map(|k| {
                 let turn = k as f64 * TURN_STEP_DEG;
+                // A cell lies on the turned footprint when its centre turned back lies on the
+                // footprint: the footprint turned forward, filled on the grid.
                 let (s, c) = turn.to_radians().sin_cos();
+                let turned: Vec<[f64; 2]> =
+                    relative.iter().map(|q| [c * q[0] - s * q[1], s * q[0] + c * q[1]]).collect();
+                let on_part = cells_at_least(&turned, &grid, 0.0);
                 let mut runs = Vec::new();
-                for row in -half..=half {
-                    let mut open: Option<i32> = None;
-                    for col in -half..=half + 1 {
-                        // The cell centre turned back into the part's own frame.
-                        let (x, y) = (col as f64 * CELL_M, row as f64 * CELL_M);
-                        let inside =
-                            col <= half && signed_edge_distance(&relative, [c * x + s * y, -s * x + c * y]) >= 0.0;
+                for (r, row) in on_part.chunks(side).enumerate() {
+                    let mut open: Option<usize> = None;
+                    for (col, &inside) in row.iter().chain([&false]).enumerate() {
                         match (inside, open) {
                             (true, None) => open = Some(col),
                             (false, Some(first)) => {
-                                runs.push(Run { row, first, end: col });
+                                let at = |index: usize| index as i32 - half;
+                                runs.push(Run { row: at(r), first: at(first), end: at(col) });
                                 open = None;
                             }
                             _ => {}
@@ -150,12 +154,7 @@ impl LandingGrid {
                 (turn, runs)
             })
             .collect();
-        let in_zone: Vec<bool> = (0..side * side)
-            .map(|i| {
-                let (col, row) = ((i % side) as i32 - half, (i / side) as i32 - half);
-                signed_edge_distance(&relative, [col as f64 * CELL_M, row as f64 * CELL_M]) >= -slide_m
-            })
-            .collect();
+        let in_zone = cells_at_least(&relative, &grid, -slide_m);
         // The cells some place covers: the union of the turned footprints, dilated by the slide
         // along rows, then along columns.
         let mut covered = vec![false; side * side];
@@ -316,6 +315,7 @@ impl LandingGrid {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+    use sightline_geometry::polygon::signed_edge_distance;
 
     fn part(shape: PartShape) -> Part {
         Part { id: 1, x_m: 0.4, y_m: 0.3, shape, width_m: 0.12, height_m: 0.08, outline_m: Vec::new() }

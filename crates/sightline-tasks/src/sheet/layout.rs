@@ -7,27 +7,36 @@
 //! * JSON, either an array of parts or `{"parts": [...]}`, each with the same fields;
 //! * DXF (the nesting drawing): every closed `LWPOLYLINE`/`POLYLINE`, every `CIRCLE` and every
 //!   chain of `LINE`/`ARC` entities whose endpoints meet within `CHAIN_TOLERANCE_M` (10 µm) and close
-//!   into a loop is a contour; contours inside another contour are holes of that part and are
-//!   skipped; when one contour encloses all the others it is the sheet outline and is skipped
-//!   too. A part's centre is its contour's area centroid, its size the contour's bounding box,
-//!   ids are 1, 2, … in file order (polylines and circles, then the chains). Lengths are
-//!   converted with the header's `$INSUNITS` (millimetres when unset, as cutting jobs are). An
-//!   open polyline is an error, and so is a `LINE`/`ARC` chain that does not close (the error
-//!   names its first entity and the loose end); polyline bulges and `ARC`s are approximated by
-//!   chords (an arc by chords of at most `ARC_CHORD_DEG`, 5°); zero-length lines are skipped.
-//!   DXF needs the crate's `dxf` feature.
+//!   into a loop is a contour (chained through a hash of the endpoints, `O(n)`). The sheet
+//!   outline is skipped: the one contour on a layer whose name holds `SHEET_LAYER_WORDS`
+//!   (`sheet`, `stock`), which must then hold every other contour; without such a layer, the
+//!   contour that encloses all others when it encloses at least two, or exactly one and is an
+//!   axis-aligned rectangle (one contour in a rectangle is the sheet and a part; in any other
+//!   shape it is a part and its hole). Contours inside a part are its holes and are skipped. A
+//!   part's centre is its contour's area centroid, its size the contour's bounding box, ids are
+//!   1, 2, … in file order (polylines and circles, then the chains). Lengths are converted with
+//!   the header's `$INSUNITS`, every unit it names (millimetres when unset or 0, as cutting jobs
+//!   are); a sheet outline (else a drawing) over [`MAX_SHEET_SIDE_M`] on a side, or a part larger
+//!   than the sheet outline, is refused with a hint about `$INSUNITS`. An open polyline is an
+//!   error, and so is a `LINE`/`ARC` chain that does not close (the error names its first entity
+//!   and the loose end); polyline bulges and `ARC`s are approximated by chords (an arc by chords
+//!   of at most `ARC_CHORD_DEG`, 5°); zero-length lines are skipped. DXF needs the crate's `dxf`
+//!   feature.
 //!
-//! Every error names the file and, for tables, the row (1-based, counting the header as row 1).
+//! Every layout, whatever its source, is refused when its parts span more than
+//! [`MAX_SHEET_SIDE_M`] or two parts overlap (by more than [`OVERLAP_TOLERANCE_M`]; the error
+//! names both). Every error names the file and, for tables, the row (1-based, counting the
+//! header as row 1).
 
+use super::raster::{Grid, bounding_box, cells_at_least, pole_of_inaccessibility};
 use crate::TaskError;
 use serde::{Deserialize, Serialize};
-use sightline_geometry::polygon::signed_edge_distance;
 use std::path::Path;
 
 #[cfg(feature = "dxf")]
 mod dxf;
 #[cfg(feature = "dxf")]
-pub use dxf::{ARC_CHORD_DEG, CHAIN_TOLERANCE_M};
+pub use dxf::{ARC_CHORD_DEG, CHAIN_TOLERANCE_M, SHEET_LAYER_WORDS};
 
 /// Outline kind of a part.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -78,6 +87,15 @@ pub struct Part {
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub outline_m: Vec<[f64; 2]>,
 }
+
+/// The largest side of a sheet, metres: laser-cutting beds and the stock they take stay well
+/// under it (the largest standard sheets are 6 × 2 m); a layout wider is in the wrong units.
+pub const MAX_SHEET_SIDE_M: f64 = 10.0;
+
+/// Two parts overlap when some point lies deeper than this inside both, metres: parts that share
+/// a cut (common-line cutting) touch along it without overlapping; 0.5 mm is above a laser kerf
+/// (0.1–0.3 mm) and well under any part.
+pub const OVERLAP_TOLERANCE_M: f64 = 5e-4;
 
 /// Arm width of an [`PartShape::L`] part as a fraction of its bounding box's smaller side.
 pub const L_ARM_FRACTION: f64 = 0.45;
@@ -278,7 +296,8 @@ impl Layout {
         Ok(layout)
     }
 
-    /// Checks unique ids, finite positions and positive sizes.
+    /// Checks unique ids, finite positions, positive sizes, the span (at most
+    /// [`MAX_SHEET_SIDE_M`]) and that no two parts overlap.
     pub fn validate(&self) -> Result<(), TaskError> {
         if self.parts.is_empty() {
             return Err(bad(&self.source, "the layout has no parts"));
@@ -297,6 +316,59 @@ impl Layout {
                     &self.source,
                     format!("part {}: size {} × {} m is not positive", p.id, p.width_m, p.height_m),
                 ));
+            }
+        }
+        let (lo, hi) = self.bounds();
+        let (w, h) = (hi[0] - lo[0], hi[1] - lo[1]);
+        if w > MAX_SHEET_SIDE_M || h > MAX_SHEET_SIDE_M {
+            return Err(bad(
+                &self.source,
+                format!(
+                    "the parts span {w:.3} × {h:.3} m, more than any sheet ({MAX_SHEET_SIDE_M} m): positions and sizes \
+                     are metres"
+                ),
+            ));
+        }
+        self.check_overlaps()
+    }
+
+    /// Refuses two parts that overlap (by more than [`OVERLAP_TOLERANCE_M`]): both would be
+    /// measured on the same pixels and could both be picked. Pairs whose boxes overlap (a sweep
+    /// along x) are filled on a common grid of the boxes' intersection (at most 256 cells a side,
+    /// at least 0.25 mm a cell) and overlap when a cell centre lies deep enough inside both.
+    fn check_overlaps(&self) -> Result<(), TaskError> {
+        let outlines: Vec<Vec<[f64; 2]>> = self.parts.iter().map(Part::outline).collect();
+        let boxes: Vec<([f64; 2], [f64; 2])> = outlines.iter().map(|o| bounding_box(o)).collect();
+        let mut order: Vec<usize> = (0..self.parts.len()).collect();
+        order.sort_by(|&a, &b| boxes[a].0[0].total_cmp(&boxes[b].0[0]));
+        for (k, &a) in order.iter().enumerate() {
+            for &b in &order[k + 1..] {
+                if boxes[b].0[0] >= boxes[a].1[0] {
+                    break;
+                }
+                let lo = [boxes[a].0[0].max(boxes[b].0[0]), boxes[a].0[1].max(boxes[b].0[1])];
+                let hi = [boxes[a].1[0].min(boxes[b].1[0]), boxes[a].1[1].min(boxes[b].1[1])];
+                if hi[1] <= lo[1] {
+                    continue;
+                }
+                let cell = ((hi[0] - lo[0]).max(hi[1] - lo[1]) / 256.0).max(2.5e-4);
+                let grid = Grid::covering(lo, hi, cell);
+                let in_a = cells_at_least(&outlines[a], &grid, OVERLAP_TOLERANCE_M);
+                let in_b = cells_at_least(&outlines[b], &grid, OVERLAP_TOLERANCE_M);
+                if let Some(index) = (0..in_a.len()).find(|&i| in_a[i] && in_b[i]) {
+                    let at = grid.centre(index % grid.cols, index / grid.cols);
+                    let (p, q) = (&self.parts[a], &self.parts[b]);
+                    let (first, second) = if p.id < q.id { (p.id, q.id) } else { (q.id, p.id) };
+                    return Err(bad(
+                        &self.source,
+                        format!(
+                            "parts {first} and {second} overlap (both cover ({:.1}, {:.1}) mm): two parts cannot lie at \
+                             the same place",
+                            1e3 * at[0],
+                            1e3 * at[1]
+                        ),
+                    ));
+                }
             }
         }
         Ok(())
@@ -334,48 +406,6 @@ impl Layout {
         }
         out
     }
-}
-
-/// Centre and radius of the largest circle inside a simple polygon: the inside point farthest
-/// from every edge, on a 24 × 24 grid over the bounding box, refined three times on a finer grid
-/// around the best point. `None` for fewer than 3 vertices.
-fn pole_of_inaccessibility(polygon: &[[f64; 2]]) -> Option<([f64; 2], f64)> {
-    if polygon.len() < 3 {
-        return None;
-    }
-    let mut lo = [f64::INFINITY; 2];
-    let mut hi = [f64::NEG_INFINITY; 2];
-    for p in polygon {
-        for k in 0..2 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    const N: usize = 24;
-    let mut best: Option<([f64; 2], f64)> = None;
-    let (mut centre, mut half) =
-        ([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])], [0.5 * (hi[0] - lo[0]), 0.5 * (hi[1] - lo[1])]);
-    for _ in 0..4 {
-        for j in 0..=N {
-            for i in 0..=N {
-                let p = [
-                    centre[0] - half[0] + 2.0 * half[0] * i as f64 / N as f64,
-                    centre[1] - half[1] + 2.0 * half[1] * j as f64 / N as f64,
-                ];
-                let d = signed_edge_distance(polygon, p);
-                if d <= 0.0 {
-                    continue;
-                }
-                if best.is_none_or(|(_, r)| d > r) {
-                    best = Some((p, d));
-                }
-            }
-        }
-        let (p, _) = best?;
-        centre = p;
-        half = [2.0 * half[0] / N as f64, 2.0 * half[1] / N as f64];
-    }
-    best
 }
 
 const COLUMNS: [&str; 6] = ["id", "x_m", "y_m", "shape", "width_m", "height_m"];

@@ -26,6 +26,7 @@ pub mod landing;
 pub mod layout;
 pub mod plane;
 pub mod preprocess;
+mod raster;
 pub mod verdict;
 
 pub use analyzer::{SheetAnalyzer, empty_cloud};
