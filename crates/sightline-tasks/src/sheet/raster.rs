@@ -39,7 +39,8 @@ impl Grid {
     /// The cell holding `(x, y)`, if on the grid.
     pub(super) fn cell_of(&self, x: f64, y: f64) -> Option<(usize, usize)> {
         let (i, j) = ((x - self.origin[0]) / self.cell, (y - self.origin[1]) / self.cell);
-        (i >= 0.0 && j >= 0.0 && (i as usize) < self.cols && (j as usize) < self.rows).then(|| (i as usize, j as usize))
+        (i >= 0.0 && j >= 0.0 && (i as usize) < self.cols && (j as usize) < self.rows)
+            .then_some((i as usize, j as usize))
     }
 
     /// Row index range `[first, end)` of the cell centres with `lo ≤ y ≤ hi`, widened by one row
@@ -270,8 +271,9 @@ mod tests {
     /// `signed_edge_distance` has them.
     #[test]
     fn centres_on_an_edge_are_at_distance_zero() {
-        let square = [[0.0, 0.0], [0.02, 0.0], [0.02, 0.02], [0.0, 0.02]];
-        let grid = Grid { origin: [-0.0025, -0.0025], cell: 0.005, cols: 6, rows: 6 };
+        // Cell centres on whole numbers, exactly.
+        let square = [[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0]];
+        let grid = Grid { origin: [-0.5, -0.5], cell: 1.0, cols: 6, rows: 6 };
         let cells = cells_at_least(&square, &grid, 0.0);
         for j in 0..6 {
             for i in 0..6 {
