@@ -59,3 +59,26 @@ fn json_with_an_unknown_key_is_refused_naming_it() {
     let err = Layout::from_json_str(extra, "job.json").unwrap_err().to_string();
     assert!(err.contains("units"), "{err}");
 }
+
+/// Issue #23, item 3: two parts at the same place were both actionable; the error names both.
+/// A part nested in an L's notch, or sharing a cut with its neighbour, does not overlap.
+#[test]
+fn overlapping_parts_are_refused_naming_both() {
+    let text = "id,x_m,y_m,shape,width_m,height_m\n4,0.1,0.1,rect,0.05,0.05\n7,0.3,0.1,disc,0.06,0.06\n9,0.1,0.1,rect,0.05,0.05\n";
+    let err = Layout::from_csv_str(text, "parts.csv").unwrap_err().to_string();
+    assert!(err.contains("parts.csv") && err.contains("parts 4 and 9 overlap"), "{err}");
+    let shifted = r#"[{"id": 1, "x_m": 0.1, "y_m": 0.1, "shape": "disc", "width_m": 0.1, "height_m": 0.1},
+                      {"id": 2, "x_m": 0.17, "y_m": 0.1, "shape": "rect", "width_m": 0.05, "height_m": 0.05}]"#;
+    let err = Layout::from_json_str(shifted, "job.json").unwrap_err().to_string();
+    assert!(err.contains("parts 1 and 2 overlap"), "{err}");
+    let nested = "id,x_m,y_m,shape,width_m,height_m\n1,0.5,0.5,l,0.2,0.2\n2,0.55,0.55,rect,0.08,0.08\n3,0.65,0.45,rect,0.1,0.1\n";
+    assert_eq!(Layout::from_csv_str(nested, "nested.csv").unwrap().parts.len(), 3);
+}
+
+/// Issue #23, item 3: a layout wider than any sheet is in the wrong units.
+#[test]
+fn a_layout_larger_than_any_sheet_is_refused() {
+    let mm = "id,x_m,y_m,shape,width_m,height_m\n1,100,100,rect,50,50\n2,2900,1400,rect,50,50\n";
+    let err = Layout::from_csv_str(mm, "mm.csv").unwrap_err().to_string();
+    assert!(err.contains("mm.csv") && err.contains("metres") && err.contains("10 m"), "{err}");
+}
