@@ -1,6 +1,8 @@
 //! A part's region mapped into the depth image (step 1 of [`super::analyzer`]): the pixels whose
 //! ray (Eq. 2 inverted, then Eq. 3 `base_from_camera`) meets the sheet plane inside the part's
-//! inset outline, and those meeting the top of a part lying on the floor below its cut-out.
+//! inset outline, and those meeting the top of a part lying on the floor below its cut-out. The
+//! regions are looked up on rasters of the sheet plane ([`InsetRaster`], 2 mm cells) filled in
+//! time linear in the outline's vertices (module `raster`).
 
 use super::config::SheetConfig;
 use super::landing::LandingGrid;

@@ -5,8 +5,9 @@
 //! The inside comes from a scanline fill: an edge table gives each row's crossings of its centre
 //! line (the even–odd rule of `inside_even_odd`, with its half-open vertex rule and its crossing
 //! formula, so the two agree bit for bit), and a walk along the sorted crossings fills the row.
-//! The margin then changes only the cells within `|margin|` of some edge, found edge by edge from
-//! the rows its slab of width `2·|margin|` crosses. Cost: `O(n + cells + crossings·log)` plus,
+//! The margin then changes only the cells within `|margin|` of some edge, found run by run of
+//! consecutive edges within one cell (each edge alone when longer) from the rows their slab of
+//! width `2·|margin|` crosses. Cost: `O(n + cells + crossings·log)` plus,
 //! per edge, the cells of its margin band, where the walk of every edge for every cell
 //! (`signed_edge_distance` per cell) cost `O(n · cells)`: a 200 000-vertex contour took over
 //! 240 s to map into the depth image (issue #23).
@@ -72,36 +73,95 @@ pub(super) fn cells_at_least(polygon: &[[f64; 2]], grid: &Grid, margin: f64) -> 
     }
     // margin > 0: inside cells nearer an edge than the margin drop out; margin ≤ 0: outside
     // cells no farther than −margin from an edge come in (on an edge counts as distance 0).
-    let reach = margin.abs();
-    let (candidate, flips) =
-        if margin > 0.0 { (true, f64::lt as fn(&f64, &f64) -> bool) } else { (false, f64::le as _) };
-    for (k, &a) in polygon.iter().enumerate() {
-        let b = polygon[(k + 1) % polygon.len()];
-        for j in grid.rows_between(a[1].min(b[1]) - reach, a[1].max(b[1]) + reach) {
+    let band = Band { reach: margin.abs(), candidate: margin > 0.0 };
+    // Runs of consecutive edges whose box stays within one cell: a fine contour's edges share
+    // their band's cells, which are then visited once per run instead of once per edge.
+    let n = polygon.len();
+    let edge_box = |k: usize| bounding_box(&[polygon[k], polygon[(k + 1) % n]]);
+    let mut start = 0;
+    while start < n {
+        let (mut lo, mut hi) = edge_box(start);
+        let mut end = start + 1;
+        while end < n {
+            let (elo, ehi) = edge_box(end);
+            let (ulo, uhi) = ([lo[0].min(elo[0]), lo[1].min(elo[1])], [hi[0].max(ehi[0]), hi[1].max(ehi[1])]);
+            if (uhi[0] - ulo[0]).max(uhi[1] - ulo[1]) > grid.cell {
+                break;
+            }
+            (lo, hi) = (ulo, uhi);
+            end += 1;
+        }
+        band.mark(polygon, start..end, (lo, hi), grid, &mut cells);
+        start = end;
+    }
+    cells
+}
+
+/// The cells within `reach` of some edge that may change: inside ones (`candidate` true, a
+/// positive margin) or outside ones.
+struct Band {
+    reach: f64,
+    candidate: bool,
+}
+
+impl Band {
+    /// True when a candidate cell at `distance` from an edge changes.
+    fn flips(&self, distance: f64) -> bool {
+        if self.candidate { distance < self.reach } else { distance <= self.reach }
+    }
+
+    /// Changes the candidate cells near the edges `edges` (edge `k` runs from vertex `k` to the
+    /// next), whose box is `(lo, hi)`.
+    fn mark(
+        &self,
+        polygon: &[[f64; 2]],
+        edges: std::ops::Range<usize>,
+        (lo, hi): ([f64; 2], [f64; 2]),
+        grid: &Grid,
+        cells: &mut [bool],
+    ) {
+        let reach = self.reach;
+        let edge = |k: usize| (polygon[k], polygon[(k + 1) % polygon.len()]);
+        for j in grid.rows_between(lo[1] - reach, hi[1] + reach) {
             let y = grid.centre(0, j)[1];
-            // The part of the edge within the row's slab |y' − y| ≤ reach, then its x extent.
-            let (mut t0, mut t1) = (0.0f64, 1.0f64);
-            let dy = b[1] - a[1];
-            if dy != 0.0 {
-                let (s0, s1) = ((y - reach - a[1]) / dy, (y + reach - a[1]) / dy);
-                t0 = t0.max(s0.min(s1));
-                t1 = t1.min(s0.max(s1));
-            } else if (a[1] - y).abs() > reach {
+            // The x extent of the edges' parts within the row's slab |y' − y| ≤ reach.
+            let (mut x_lo, mut x_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for (a, b) in edges.clone().map(edge) {
+                let (mut t0, mut t1) = (0.0f64, 1.0f64);
+                let dy = b[1] - a[1];
+                if dy != 0.0 {
+                    let (s0, s1) = ((y - reach - a[1]) / dy, (y + reach - a[1]) / dy);
+                    t0 = t0.max(s0.min(s1));
+                    t1 = t1.min(s0.max(s1));
+                } else if (a[1] - y).abs() > reach {
+                    continue;
+                }
+                if t0 <= t1 {
+                    let (x0, x1) = (a[0] + t0 * (b[0] - a[0]), a[0] + t1 * (b[0] - a[0]));
+                    x_lo = x_lo.min(x0.min(x1));
+                    x_hi = x_hi.max(x0.max(x1));
+                }
+            }
+            if x_lo > x_hi {
                 continue;
             }
-            if t0 > t1 {
-                continue;
-            }
-            let (x0, x1) = (a[0] + t0 * (b[0] - a[0]), a[0] + t1 * (b[0] - a[0]));
-            for i in grid.cols_between(x0.min(x1) - reach, x0.max(x1) + reach) {
+            for i in grid.cols_between(x_lo - reach, x_hi + reach) {
                 let index = j * grid.cols + i;
-                if cells[index] == candidate && flips(&segment_distance(grid.centre(i, j), a, b), &reach) {
-                    cells[index] = !candidate;
+                if cells[index] != self.candidate {
+                    continue;
+                }
+                let p = grid.centre(i, j);
+                // No edge is nearer than the run's box (less a rounding allowance).
+                let to_box = (lo[0] - p[0]).max(p[0] - hi[0]).max(0.0).hypot((lo[1] - p[1]).max(p[1] - hi[1]).max(0.0));
+                if !self.flips(to_box * (1.0 - 1e-9)) {
+                    continue;
+                }
+                if edges.clone().map(edge).any(|(a, b)| self.flips(segment_distance(p, a, b))) {
+                    cells[index] = !self.candidate;
                 }
             }
         }
     }
-    cells
 }
 
 /// The even–odd inside of every cell centre by a scanline fill.
