@@ -82,3 +82,15 @@ fn a_layout_larger_than_any_sheet_is_refused() {
     let err = Layout::from_csv_str(mm, "mm.csv").unwrap_err().to_string();
     assert!(err.contains("mm.csv") && err.contains("metres") && err.contains("10 m"), "{err}");
 }
+
+/// The simulator's layouts (its built-in grid, small and large) pass the new checks: no overlap,
+/// within a sheet.
+#[test]
+fn the_simulators_layouts_are_accepted() {
+    for (cols, rows) in [(4, 3), (10, 10)] {
+        let config = sightline_sim::SheetConfig { grid_cols: cols, grid_rows: rows, ..Default::default() };
+        let csv = config.layout_csv().unwrap();
+        let layout = Layout::from_csv_str(&csv, "layout.csv").unwrap();
+        assert_eq!(layout.parts.len(), (cols * rows) as usize);
+    }
+}
