@@ -107,6 +107,19 @@ pub enum VisionError {
         /// Correspondences used.
         points: usize,
     },
+    /// A point to be read lies outside the image (or within one pixel of its right or bottom
+    /// edge, where a bilinear read has no neighbour).
+    #[error("point ({x}, {y}) is outside the {width}x{height} image")]
+    PointOutsideImage {
+        /// Column of the point, px.
+        x: f64,
+        /// Row of the point, px.
+        y: f64,
+        /// Width of the image.
+        width: u32,
+        /// Height of the image.
+        height: u32,
+    },
     /// The robust estimator found no acceptable model.
     #[error(transparent)]
     Ransac(#[from] RansacError),

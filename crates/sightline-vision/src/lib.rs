@@ -14,6 +14,10 @@
 //! [`similarity`] stands in for the homography of a target seen straight on, and
 //! [`photometric`] checks and refines the alignment on the pixels themselves.
 //!
+//! Objects on a belt (seed paper 002) go through [`blobs`]: body segmentation, connected
+//! components with their moments (scikit-image's and MATLAB's `regionprops` conventions), the
+//! contrast profile along the major axis (Eq. 3.1) and the split of touching objects.
+//!
 //! # SIMD kernels
 //!
 //! The Hamming scan, the pyramid resize, FAST, steered BRIEF and the grey remap have
@@ -46,6 +50,7 @@
 #![deny(unsafe_code)]
 #![deny(unsafe_op_in_unsafe_fn)]
 
+pub mod blobs;
 mod error;
 pub mod features;
 pub mod homography;

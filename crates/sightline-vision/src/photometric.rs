@@ -478,7 +478,7 @@ fn smoothed(image: &GrayImage, x: f64, y: f64) -> Option<f64> {
 
 /// Bilinear sample at pixel-centre coordinates; `None` outside the image.
 #[inline]
-fn bilinear(image: &GrayImage, x: f64, y: f64) -> Option<f64> {
+pub(crate) fn bilinear(image: &GrayImage, x: f64, y: f64) -> Option<f64> {
     let (w, h) = image.dimensions();
     if w < 2 || h < 2 || !(x >= 0.0 && y >= 0.0 && x < f64::from(w - 1) && y < f64::from(h - 1)) {
         return None;
