@@ -37,7 +37,9 @@ fn benches(c: &mut Criterion) {
     }
     if let Ok((_, blobs)) = detect_blobs(&frame, &config) {
         c.bench_function("contrast_profiles_120_k16", |b| {
-            b.iter(|| blobs.iter().map(|blob| contrast_profile(black_box(&frame), blob, 16)).count())
+            b.iter(|| {
+                blobs.iter().filter_map(|blob| contrast_profile(black_box(&frame), blob, 16).ok()).collect::<Vec<_>>()
+            })
         });
     }
 }

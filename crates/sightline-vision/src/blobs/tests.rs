@@ -208,7 +208,7 @@ fn belt_frame_blobs_match_the_rendered_ellipses() {
             })
             .unwrap();
         // Digitisation error (and the closing's) of a filled ellipse against its exact centre and
-        // angle: at most 0.13 px and 0.8° measured on these 40 ellipses (semi-minor 5 to 24 px).
+        // angle: at most 0.13 px and 0.8° measured on these 40 ellipses (semi-axes 18–32 px by 5–26 px).
         assert!((blob.centroid_x - e.centre[0]).hypot(blob.centroid_y - e.centre[1]) < 0.2, "{blob:?} vs {e:?}");
         assert!((blob.major_axis_length - 2.0 * e.a).abs() < 1.0, "{blob:?} vs {e:?}");
         assert!((blob.minor_axis_length - 2.0 * e.b).abs() < 1.0, "{blob:?} vs {e:?}");
