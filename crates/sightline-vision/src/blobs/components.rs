@@ -109,14 +109,22 @@ impl Labelling {
     }
 }
 
+/// Column of the first byte of `row` at or after `from` for which `stop` holds, skipping
+/// eight bytes at a time while none of them does (long background and object runs).
+fn scan(row: &[u8], from: usize, stop: impl Fn(u8) -> bool + Copy) -> Option<usize> {
+    let skipped = row[from..].chunks_exact(8).take_while(|c| !c.iter().any(|&v| stop(v))).count() * 8;
+    let start = from + skipped;
+    row[start..].iter().position(|&v| stop(v)).map(|i| i + start)
+}
+
 /// Column of the first non-zero byte of `row` at or after `from`.
 fn next_set(row: &[u8], from: usize) -> Option<usize> {
-    row[from..].iter().position(|&v| v != 0).map(|i| i + from)
+    scan(row, from, |v| v != 0)
 }
 
 /// Column of the first zero byte of `row` at or after `from` (`row.len()` when none).
 fn next_clear(row: &[u8], from: usize) -> usize {
-    row[from..].iter().position(|&v| v == 0).map_or(row.len(), |i| i + from)
+    scan(row, from, |v| v == 0).unwrap_or(row.len())
 }
 
 /// Root of `i`, halving the path on the way.

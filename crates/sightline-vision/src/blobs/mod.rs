@@ -5,7 +5,8 @@
 //! The flow for one grey frame is [`threshold::otsu_level`] or
 //! [`threshold::adaptive_mean_threshold`] → [`threshold::close_3x3`] →
 //! [`components::label_components`] → [`Labelling::filtered`], or in one call
-//! [`detect_blobs`]; then per blob [`split::split_touching`] and
+//! [`detect_blobs`] ([`detect_band_blobs`] for the coloured band, through
+//! [`crate::preprocess::segment_hsv`]); then per blob [`split::split_touching`] and
 //! [`profile::contrast_profile`] on the band image. Moments follow scikit-image's `regionprops`
 //! and convert to MATLAB's ([`moments`] documents both).
 
@@ -22,7 +23,8 @@ pub use split::{SplitConfig, split_touching, squared_distance_transform};
 pub use threshold::{AdaptiveMean, Foreground, adaptive_mean_threshold, close_3x3, otsu_level, threshold};
 
 use crate::VisionError;
-use image::GrayImage;
+use crate::preprocess::{HsvSegmentation, segment_hsv};
+use image::{GrayImage, RgbImage};
 use serde::{Deserialize, Serialize};
 
 /// How [`detect_blobs`] turns a grey frame into a mask.
@@ -83,12 +85,28 @@ pub fn body_mask(image: &GrayImage, config: &BlobConfig) -> Result<GrayImage, Vi
     if config.close { close_3x3(&mask) } else { Ok(mask) }
 }
 
+/// Labels `mask` and keeps the blobs that pass `config.filter`.
+fn blobs_of_mask(mask: &GrayImage, config: &BlobConfig) -> Result<(Labelling, Vec<Blob>), VisionError> {
+    let labelling = label_components(mask, config.connectivity)?;
+    let blobs = labelling.filtered(&config.filter);
+    Ok((labelling, blobs))
+}
+
 /// Segments `image` and labels its components: the [`Labelling`] of the whole mask (for
 /// [`split_touching`]) and the blobs that pass `config.filter`.
 pub fn detect_blobs(image: &GrayImage, config: &BlobConfig) -> Result<(Labelling, Vec<Blob>), VisionError> {
-    let labelling = label_components(&body_mask(image, config)?, config.connectivity)?;
-    let blobs = labelling.filtered(&config.filter);
-    Ok((labelling, blobs))
+    blobs_of_mask(&body_mask(image, config)?, config)
+}
+
+/// The blobs of a coloured band (the paper's blue band): [`segment_hsv`] with `band`, then
+/// `config`'s closing, connectivity and filter (its threshold is not used).
+pub fn detect_band_blobs(
+    image: &RgbImage,
+    band: &HsvSegmentation,
+    config: &BlobConfig,
+) -> Result<(Labelling, Vec<Blob>), VisionError> {
+    let mask = segment_hsv(image, band)?;
+    blobs_of_mask(&if config.close { close_3x3(&mask)? } else { mask }, config)
 }
 
 #[cfg(test)]

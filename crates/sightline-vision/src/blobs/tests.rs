@@ -219,6 +219,39 @@ fn belt_frame_blobs_match_the_rendered_ellipses() {
 }
 
 #[test]
+fn band_blobs_come_from_the_hsv_segmentation() {
+    // Blue bands (hue 240°) on grey, the paper's band colour, and one red mark that must not pass.
+    let mut image = image::RgbImage::from_pixel(160, 100, image::Rgb([120, 120, 120]));
+    let mut paint = |e: &Ellipse, colour: [u8; 3]| {
+        let mut mask = GrayImage::new(160, 100);
+        fill_ellipse(&mut mask, e, 255);
+        for (x, y, p) in mask.enumerate_pixels() {
+            if p[0] != 0 {
+                image.put_pixel(x, y, image::Rgb(colour));
+            }
+        }
+    };
+    let bands = [
+        Ellipse { centre: [40.0, 30.0], a: 20.0, b: 8.0, angle: 0.3 },
+        Ellipse { centre: [110.0, 65.0], a: 25.0, b: 10.0, angle: -1.0 },
+    ];
+    for e in &bands {
+        paint(e, [30, 40, 200]);
+    }
+    paint(&Ellipse { centre: [40.0, 75.0], a: 15.0, b: 10.0, angle: 0.0 }, [200, 30, 30]);
+    let blue = crate::preprocess::HsvSegmentation {
+        hue_bands: vec![crate::preprocess::HueBand { min_deg: 200.0, max_deg: 260.0 }],
+        min_saturation: 0.4,
+        min_value: 0.2,
+    };
+    let (_, blobs) = detect_band_blobs(&image, &blue, &BlobConfig::default()).unwrap();
+    assert_eq!(blobs.len(), 2, "{blobs:?}");
+    for (blob, e) in blobs.iter().zip(&bands) {
+        assert!((blob.centroid_x - e.centre[0]).hypot(blob.centroid_y - e.centre[1]) < 0.2, "{blob:?} vs {e:?}");
+    }
+}
+
+#[test]
 fn contrast_profile_finds_the_dark_band() {
     // A bright horizontal bar 80 × 20 px with a dark band over its last eighth (x ≥ 130).
     let mut mask = GrayImage::new(200, 80);

@@ -155,9 +155,9 @@ pub fn adaptive_mean_threshold(image: &GrayImage, config: &AdaptiveMean) -> Resu
     Ok(out)
 }
 
-/// One separable pass of a 3×3 max (`dilate`) or min filter, in-image pixels only.
-fn filter_3x3(mask: &GrayImage, dilate: bool) -> GrayImage {
-    let pick = |a: u8, b: u8| if dilate { a.max(b) } else { a.min(b) };
+/// A separable 3×3 filter of `pick` (`u8::max` to dilate, `u8::min` to erode) over the in-image
+/// pixels; generic so that each filter compiles to its own vectorised loops.
+fn filter_3x3(mask: &GrayImage, pick: impl Fn(u8, u8) -> u8 + Copy) -> GrayImage {
     let (w, h) = (mask.width() as usize, mask.height() as usize);
     let src = mask.as_raw();
     let mut rows = vec![0u8; w * h];
@@ -188,5 +188,5 @@ fn filter_3x3(mask: &GrayImage, dilate: bool) -> GrayImage {
 /// Closing with a 3×3 square: dilation then erosion (module documentation).
 pub fn close_3x3(mask: &GrayImage) -> Result<GrayImage, VisionError> {
     ensure_not_empty(mask.width(), mask.height())?;
-    Ok(filter_3x3(&filter_3x3(mask, true), false))
+    Ok(filter_3x3(&filter_3x3(mask, u8::max), u8::min))
 }
