@@ -106,9 +106,10 @@ pub fn otsu_level(image: &GrayImage) -> Result<u8, VisionError> {
 pub fn threshold(image: &GrayImage, level: u8, foreground: Foreground) -> Result<GrayImage, VisionError> {
     ensure_not_empty(image.width(), image.height())?;
     let mut out = image.clone();
-    let bright = foreground == Foreground::Brighter;
-    for v in out.iter_mut() {
-        *v = if (*v > level) == bright { 255 } else { 0 };
+    let raw: &mut [u8] = &mut out;
+    match foreground {
+        Foreground::Brighter => raw.iter_mut().for_each(|v| *v = if *v > level { 255 } else { 0 }),
+        Foreground::Darker => raw.iter_mut().for_each(|v| *v = if *v > level { 0 } else { 255 }),
     }
     Ok(out)
 }
@@ -168,8 +169,9 @@ fn filter_3x3(mask: &GrayImage, pick: impl Fn(u8, u8) -> u8 + Copy) -> GrayImage
         }
         out[0] = pick(row[0], row[1]);
         out[w - 1] = pick(row[w - 2], row[w - 1]);
-        for (o, window) in out[1..w - 1].iter_mut().zip(row.windows(3)) {
-            *o = pick(pick(window[0], window[1]), window[2]);
+        let neighbours = row[..w - 2].iter().zip(&row[1..w - 1]).zip(&row[2..]);
+        for (o, ((&left, &centre), &right)) in out[1..w - 1].iter_mut().zip(neighbours) {
+            *o = pick(pick(left, centre), right);
         }
     }
     let mut out = GrayImage::new(mask.width(), mask.height());
