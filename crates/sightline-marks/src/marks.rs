@@ -64,10 +64,11 @@ const NAMES: [&str; 8] = ["TUBES", "VIALS", "PLATE", "FLASK", "MWAVE", "CUVET", 
 const TYPES: [&str; 6] = ["RACK-6", "RACK-12", "SBS-96", "SBS-24", "MW-6", "T-48"];
 const DECOY_NAMES: [&str; 4] = ["SAMPL", "WASTE", "BUFFR", "STOCK"];
 
-type Rgb = [f32; 3];
+pub(crate) type Rgb = [f32; 3];
 
+/// A filled vector shape in millimetres (x right, y down), drawn in one colour.
 #[derive(Debug, Clone)]
-enum Prim {
+pub(crate) enum Prim {
     Rect { x0: f64, y0: f64, x1: f64, y1: f64, c: Rgb },
     Circle { cx: f64, cy: f64, r: f64, c: Rgb },
     Ring { cx: f64, cy: f64, r0: f64, r1: f64, c: Rgb },
@@ -133,13 +134,13 @@ impl Prim {
     }
 }
 
-fn srgb(r: u8, g: u8, b: u8) -> Rgb {
+pub(crate) fn srgb(r: u8, g: u8, b: u8) -> Rgb {
     let lut = srgb_to_linear_lut();
     [lut[r as usize], lut[g as usize], lut[b as usize]]
 }
 
 /// Text as one rectangle per ink cell; `x`, `y` top-left, `cell` the cell size, mm.
-fn text(out: &mut Vec<Prim>, s: &str, x: f64, y: f64, cell: f64, c: Rgb) {
+pub(crate) fn text(out: &mut Vec<Prim>, s: &str, x: f64, y: f64, cell: f64, c: Rgb) {
     for (k, ch) in s.chars().enumerate() {
         let gx = x + k as f64 * (GLYPH_W + 1) as f64 * cell;
         for row in 0..GLYPH_H {
@@ -153,7 +154,7 @@ fn text(out: &mut Vec<Prim>, s: &str, x: f64, y: f64, cell: f64, c: Rgb) {
     }
 }
 
-fn text_width(s: &str, cell: f64) -> f64 {
+pub(crate) fn text_width(s: &str, cell: f64) -> f64 {
     let n = s.chars().count() as f64;
     (n * (GLYPH_W + 1) as f64 - 1.0) * cell
 }
@@ -324,8 +325,13 @@ fn design(kind: MarkKind, id: u32) -> (Rgb, Vec<Prim>) {
 /// Rasterizes a mark at `pixels_per_mm` (its size is [`MarkKind::size`]); deterministic.
 pub fn mark_image(kind: MarkKind, id: u32, pixels_per_mm: f64) -> RgbImage {
     let (w, h, lin) = mark_linear(kind, id, pixels_per_mm);
+    srgb_image(w, h, &lin)
+}
+
+/// Linear texels (row-major) as an 8-bit sRGB image.
+pub(crate) fn srgb_image(w: usize, h: usize, lin: &[[f32; 3]]) -> RgbImage {
     let mut out = RgbImage::new(w as u32, h as u32);
-    for (p, t) in out.pixels_mut().zip(&lin) {
+    for (p, t) in out.pixels_mut().zip(lin) {
         p.0 = t.map(|c| (linear_to_srgb(c) * 255.0).round() as u8);
     }
     out
@@ -337,15 +343,27 @@ const SS: usize = 3;
 /// texels (the simulator prints this on its lids; [`mark_image`] is it in sRGB).
 pub fn mark_linear(kind: MarkKind, id: u32, pixels_per_mm: f64) -> (usize, usize, Vec<[f32; 3]>) {
     let size = kind.size();
+    let (bg, prims) = design(kind, id);
+    rasterize(bg, &prims, [size.width_m * 1000.0, size.height_m * 1000.0], pixels_per_mm)
+}
+
+/// Image size in pixels of a design `size_mm` wide and high at `pixels_per_mm` (non-positive or
+/// non-finite resolutions count as 1 px/mm), as [`rasterize`] makes it.
+pub(crate) fn raster_size(size_mm: [f64; 2], pixels_per_mm: f64) -> (usize, usize) {
     let ppmm = if pixels_per_mm.is_finite() && pixels_per_mm > 0.0 { pixels_per_mm } else { 1.0 };
-    let w = ((size.width_m * 1000.0 * ppmm).round() as usize).max(1);
-    let h = ((size.height_m * 1000.0 * ppmm).round() as usize).max(1);
+    (((size_mm[0] * ppmm).round() as usize).max(1), ((size_mm[1] * ppmm).round() as usize).max(1))
+}
+
+/// Rasterizes shapes over a background into a design `size_mm` wide and high, with 3×3
+/// supersampling averaged in linear light: width, height, linear texels (row-major). Later
+/// shapes cover earlier ones.
+pub(crate) fn rasterize(bg: Rgb, prims: &[Prim], size_mm: [f64; 2], pixels_per_mm: f64) -> (usize, usize, Vec<[f32; 3]>) {
+    let (w, h) = raster_size(size_mm, pixels_per_mm);
     let (sw, sh) = (w * SS, h * SS);
     // Samples per mm, per axis, so the design fills the image exactly.
-    let (sx, sy) = (sw as f64 / (size.width_m * 1000.0), sh as f64 / (size.height_m * 1000.0));
-    let (bg, prims) = design(kind, id);
+    let (sx, sy) = (sw as f64 / size_mm[0], sh as f64 / size_mm[1]);
     let mut buf = vec![bg; sw * sh];
-    for prim in &prims {
+    for prim in prims {
         let b = prim.bounds();
         let (x0, y0) = (((b[0] * sx).floor().max(0.0)) as usize, ((b[1] * sy).floor().max(0.0)) as usize);
         let (x1, y1) = (((b[2] * sx).ceil() as usize).min(sw), ((b[3] * sy).ceil() as usize).min(sh));

@@ -248,6 +248,12 @@ pub enum TextureDesc {
         /// Its id.
         id: u32,
     },
+    /// A lock cover's front face from [`sightline_marks::lock_cover_linear`], over the outline's
+    /// bounding box.
+    LockCover {
+        /// Which design.
+        design: sightline_marks::LockDesign,
+    },
     /// A checkerboard.
     Checker {
         /// Squares along u.

@@ -1,7 +1,8 @@
 //! `key=value` overrides onto a typed configuration: the configuration is turned into a JSON
 //! object, each value is parsed after the type the field already has (number, bool, string, list
-//! of numbers or strings given as `1,2,3`, `null`able options), and the result is deserialized
-//! back, so range checks live in one place (each config's `validate`).
+//! of numbers or strings given as `1,2,3`, `null`able options taking a number, `true`/`false` or a
+//! string), and the result is deserialized back, so range checks live in one place (each config's
+//! `validate`).
 
 use crate::SimError;
 use serde::Serialize;
@@ -86,6 +87,8 @@ fn parse_like(current: &Value, key: &str, text: &str) -> Result<Value, SimError>
         Value::Null => {
             if t.is_empty() || t == "none" {
                 Value::Null
+            } else if let Ok(b) = t.parse::<bool>() {
+                Value::Bool(b)
             } else if let Ok(f) = t.parse::<f64>() {
                 Value::from(f)
             } else {

@@ -16,7 +16,7 @@ use crate::noise::normal_cdf;
 use crate::texture::Texture;
 use crate::trace::{Hit, Tracer};
 use sightline_geometry::{Point3, Vector3};
-use sightline_marks::{MarkKind, srgb_to_linear_lut};
+use sightline_marks::{LockDesign, MarkKind, srgb_to_linear_lut};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
 
@@ -341,21 +341,34 @@ pub(crate) fn ray_table(intr: &sightline_geometry::PinholeCamera) -> Arc<Vec<[f6
     table
 }
 
-/// Mark textures are rasterized once per process at this resolution and shared.
+/// Mark and lock-cover textures are rasterized once per process at these resolutions and
+/// shared. Covers are seen closer (the arm camera at 0.3 m resolves 10.5 px/mm, §VI's 23° lens
+/// at 1280 px), so they get more texels.
 const MARK_TEXTURE_PX_PER_MM: f64 = 5.0;
+const LOCK_TEXTURE_PX_PER_MM: f64 = 12.0;
 
-/// The mark as a shared texture (rasterized once per process).
-fn mark_texture(kind: MarkKind, id: u32) -> Arc<Texture> {
-    type Cache = Mutex<HashMap<(MarkKind, u32), Arc<Texture>>>;
+/// Artwork rasterized once per process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+enum Artwork {
+    Mark(MarkKind, u32),
+    Lock(LockDesign),
+}
+
+/// The artwork as a shared texture (rasterized once per process).
+fn artwork_texture(artwork: Artwork) -> Arc<Texture> {
+    type Cache = Mutex<HashMap<Artwork, Arc<Texture>>>;
     static CACHE: OnceLock<Cache> = OnceLock::new();
     let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
-    if let Some(t) = cache.lock().ok().and_then(|map| map.get(&(kind, id)).cloned()) {
+    if let Some(t) = cache.lock().ok().and_then(|map| map.get(&artwork).cloned()) {
         return t;
     }
-    let (w, h, lin) = sightline_marks::mark_linear(kind, id, MARK_TEXTURE_PX_PER_MM);
+    let (w, h, lin) = match artwork {
+        Artwork::Mark(kind, id) => sightline_marks::mark_linear(kind, id, MARK_TEXTURE_PX_PER_MM),
+        Artwork::Lock(design) => sightline_marks::lock_cover_linear(design, LOCK_TEXTURE_PX_PER_MM),
+    };
     let texture = Arc::new(Texture::from_linear(w, h, lin));
     if let Ok(mut map) = cache.lock() {
-        map.insert((kind, id), texture.clone());
+        map.insert(artwork, texture.clone());
     }
     texture
 }
@@ -366,7 +379,8 @@ fn build_texture(desc: &TextureDesc) -> Result<Arc<Texture>, SimError> {
             let image = image::open(path).map_err(|e| SimError::Parse { path: path.clone(), reason: e.to_string() })?;
             Arc::new(Texture::from_srgb(&image.to_rgb8()))
         }
-        TextureDesc::Mark { mark, id } => mark_texture(*mark, *id),
+        TextureDesc::Mark { mark, id } => artwork_texture(Artwork::Mark(*mark, *id)),
+        TextureDesc::LockCover { design } => artwork_texture(Artwork::Lock(*design)),
         TextureDesc::Checker { squares_u, squares_v, a, b } => {
             let per = 8usize;
             let (w, h) = (*squares_u as usize * per, *squares_v as usize * per);

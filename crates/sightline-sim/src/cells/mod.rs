@@ -321,6 +321,15 @@ impl CellConfig {
         }
     }
 
+    /// The number of frames a scene of these knobs has by itself (a door scan: its head scans
+    /// and arm views), `None` when it takes any number.
+    fn fixed_frames(&self) -> Option<usize> {
+        match self {
+            Self::Door(c) if c.scan => Some(c.scan_frames()),
+            _ => None,
+        }
+    }
+
     fn to_json(&self) -> Result<serde_json::Value, SimError> {
         match self {
             Self::Labware(c) => serde_json::to_value(c),
@@ -499,9 +508,17 @@ pub fn render_cell(
     Ok((rendered.frame, rendered.gt))
 }
 
+/// The number of frames a scene of `cell` with these knobs has by itself — a door scan
+/// (`scan=true`): its head scans and one arm view per part — or `None` when [`generate`] takes
+/// any number.
+pub fn scene_frames(cell: CellKind, overrides: &[(String, String)]) -> Result<Option<usize>, SimError> {
+    Ok(CellConfig::new(cell, overrides)?.fixed_frames())
+}
+
 /// Writes `frames` frames of a cell as a BOP-style scene folder in `out_dir` (plus `layout.csv`
 /// for the sheet cell and `config.json` with the knobs used); `progress(done, total)` is called
-/// after each frame. Static scenes are traced once, as in [`render_cell`].
+/// after each frame. Static scenes are traced once, as in [`render_cell`]. A door scan must be
+/// asked for its own number of frames ([`scene_frames`]).
 pub fn generate(
     cell: CellKind,
     seed: u64,
@@ -514,6 +531,9 @@ pub fn generate(
     let scene_err = |e: sightline_scene::SceneError| SimError::Scene(e.to_string());
     let mut writer = SceneWriter::create(out_dir).map_err(scene_err)?;
     let config = CellConfig::new(cell, overrides)?;
+    if let Some(n) = config.fixed_frames().filter(|n| *n != frames) {
+        return Err(SimError::bad("frames", frames, format!("this door scan (scan=true) has {n} frames")));
+    }
     if let CellConfig::Sheet(sheet) = &config {
         let path = out_dir.join("layout.csv");
         std::fs::write(&path, sheet.layout_csv()?).map_err(|source| SimError::Io {

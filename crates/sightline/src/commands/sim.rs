@@ -13,9 +13,9 @@ pub struct Args {
     /// Random seed: the same seed gives byte-identical files.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Number of frames.
-    #[arg(long, default_value_t = 1)]
-    frames: usize,
+    /// Number of frames (default: 1, or the whole scan of `door --set scan=true`).
+    #[arg(long)]
+    frames: Option<usize>,
     /// Output scene folder.
     #[arg(long)]
     out: PathBuf,
@@ -42,14 +42,20 @@ pub fn parse_cell(name: &str) -> Result<CellKind> {
 pub fn run(args: Args) -> Result<()> {
     let cell = parse_cell(&args.cell)?;
     let overrides = parse_overrides(&args.overrides)?;
-    let bar = ProgressBar::new(args.frames as u64);
+    let frames = match args.frames {
+        Some(n) => n,
+        None => sightline_sim::scene_frames(cell, &overrides)
+            .with_context(|| format!("sim {}: checking the knobs", args.cell))?
+            .unwrap_or(1),
+    };
+    let bar = ProgressBar::new(frames as u64);
     bar.set_style(
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} frames {elapsed_precise} (eta {eta})")
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
     bar.set_prefix(format!("sim {}", args.cell));
-    let summary = sightline_sim::generate(cell, args.seed, args.frames, &overrides, &args.out, &|done, _| {
+    let summary = sightline_sim::generate(cell, args.seed, frames, &overrides, &args.out, &|done, _| {
         bar.set_position(done as u64)
     })
     .with_context(|| format!("simulating {} into {}", args.cell, args.out.display()))?;

@@ -1,27 +1,43 @@
-//! Seed 001: door parts (handle, lock with a keyhole, doorplate) and a light switch beside the
-//! door, seen by a Kinect v1 on a robot's head and by a narrow 2D camera on its arm (Velma: 640×480
-//! Kinect with 57°/62° HFOV, Prosilica GC1290C 1280×960 with a 12 mm lens, 23° HFOV, §VI).
+//! Seed 001: door parts (handle, lock covers with keyholes, doorplate) and a light switch beside
+//! the door, seen by a Kinect v1 on a robot's head and by a narrow 2D camera on its arm (Velma:
+//! 640×480 Kinect with 57°/62° HFOV, Prosilica GC1290C 1280×960 with a 12 mm lens, 23° HFOV, §VI).
 //!
 //! Base frame: the robot base on the floor, x forward (towards the wall), y left, z up. The wall's
 //! front surface is the plane x = `wall_distance_m`; the door opening is centred at y =
 //! `door_offset_m` (± seeded jitter), the leaf recessed 2 cm behind the wall surface in an opening
-//! framed by two vertical posts and a lintel (dark casing, 7 cm wide, 1.5 cm proud of the wall): the
+//! framed by two vertical posts and a lintel (casing 7 cm wide, 1.5 cm proud of the wall): the
 //! posts are the two strong near-vertical lines the paper's Hough step selects (§V-A). The handle
-//! (lever on a round rosette), the lock (a metal escutcheon with a keyhole cut through it, the
-//! lock's dark interior seen through the hole) and the doorplate (printed `ROOM nnn`) are on the
-//! leaf, on the side away from the hinges (`handle_side`); the light switch is on the wall beside
-//! the post on the handle side.
+//! (a lever or a round knob on a rosette), the lock covers and the doorplate (printed `ROOM nnn`)
+//! are on the leaf, on the side away from the hinges (`handle_side`); the light switch is on the
+//! wall beside the post on the handle side.
+//!
+//! Lock covers are the four designs A–D of `sightline_marks::LockDesign` (the paper's Fig. 8/9
+//! locks), textured with the same artwork the door application teaches from
+//! (`sightline_marks::lock_cover_image`): a prism of the design's outline and thickness (6–8 mm)
+//! on the leaf, the keyhole cut through it with the lock's dark interior behind. One cover of
+//! `lock_design` under the handle, or several (`locks=A,C`, as on the paper's test door, Fig. 8)
+//! in a row from the latch side towards the hinges, `lock_spacing_m` apart.
 //!
 //! Object frames of every part (and of `door_plane`): origin at the centre of the part's front
 //! surface, x to the right as the robot sees the door (world −y), y up (world z), z out of the door
 //! towards the robot (world −x). `keyhole`'s point is the centre of the keyhole's round bit, on the
-//! escutcheon's front surface — where a key goes in (the paper's Fig. 9 marks).
+//! cover's front surface, `thickness_m` in front of the leaf — where a key goes in (the paper's
+//! Fig. 9 marks).
 //!
 //! Cameras (`camera`): `head` — Kinect v1 color + depth at `head_height_m` (1.5–1.7 m for Velma's
 //! head) looking at (wall, door centre, `head_target_height_m`); `arm` — color only, its optical
 //! axis along the door normal through `arm_target` at `arm_distance_m` (as the paper requires for
 //! the close view, §II), optionally turned by `arm_yaw_deg` / `arm_pitch_deg`, or placed anywhere
 //! with `arm_eye` and `arm_look_at` (base frame, metres).
+//!
+//! Each frame index of a door scene is a different door, except in scan mode (`scan=true`,
+//! [`scan`]): one door for the whole scene, seen by the head's successive scans and then by the
+//! arm camera at each part. `cell=random` draws the door itself ([`random`]); `distractors`
+//! (on by default in scan mode) adds stickers, a poster and a second switch ([`distractors`]).
+
+mod distractors;
+mod random;
+mod scan;
 
 use super::{CellScene, GtItem, check_range, frame_seed, kinect_v1_rig, look_at};
 use crate::desc::{Light, Material, SceneDesc, Shape, TextureDesc};
@@ -33,6 +49,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sightline_geometry::{Distortion, PinholeCamera, Point3, RigidTransform, Vector3};
+use sightline_marks::{KEYHOLE, LockDesign};
 use sightline_scene::GtObject;
 
 /// Parts that can be left out with `parts`.
@@ -102,6 +119,27 @@ pub struct DoorConfig {
     pub blur_px: f64,
     /// Scale of both cameras' image size (1 = the papers' cameras; smaller for fast tests).
     pub image_scale: f64,
+    /// `lever` or `knob`: the handle's type.
+    pub handle: String,
+    /// Design (A, B, C or D) of the one lock cover when `locks` is empty.
+    pub lock_design: String,
+    /// Several lock covers in a row at `lock_height_m` (designs, e.g. `A,C`); empty = one of
+    /// `lock_design`.
+    pub locks: Vec<String>,
+    /// Distance between the keyholes of neighbouring covers in `locks`, metres.
+    pub lock_spacing_m: f64,
+    /// Scan mode: one door for the whole scene, head scans then arm views ([`scan`]).
+    pub scan: bool,
+    /// Head target height of the first scan (the door's top), metres.
+    pub scan_top_m: f64,
+    /// Head target height of the last scan, metres.
+    pub scan_bottom_m: f64,
+    /// Largest step between successive head target heights, metres.
+    pub scan_step_m: f64,
+    /// `fixed` (the knobs as given) or `random` (the door drawn from the seed, [`random`]).
+    pub cell: String,
+    /// Stickers, a poster and a second switch ([`distractors`]); unset = on in scan mode only.
+    pub distractors: Option<bool>,
 }
 
 impl Default for DoorConfig {
@@ -136,6 +174,16 @@ impl Default for DoorConfig {
             noise: true,
             blur_px: 0.6,
             image_scale: 1.0,
+            handle: "lever".into(),
+            lock_design: "A".into(),
+            locks: Vec::new(),
+            lock_spacing_m: 0.12,
+            scan: false,
+            scan_top_m: 2.0,
+            scan_bottom_m: 0.3,
+            scan_step_m: 0.3,
+            cell: "fixed".into(),
+            distractors: None,
         }
     }
 }
@@ -151,14 +199,10 @@ const LEVER_L: f64 = 0.13;
 const LEVER_S: f64 = 0.018;
 const LEVER_STANDOFF: f64 = 0.055;
 const ROSETTE_R: f64 = 0.026;
-/// Lock escutcheon size and thickness; keyhole bit radius, slot widths and length, metres.
-const PLATE_W: f64 = 0.040;
-const PLATE_H: f64 = 0.080;
-const PLATE_T: f64 = 0.005;
-const KEY_R: f64 = 0.0045;
-const KEY_SLOT_TOP: f64 = 0.0017;
-const KEY_SLOT_BOTTOM: f64 = 0.0027;
-const KEY_SLOT_LEN: f64 = 0.011;
+/// Round knob: neck length from the leaf, knob radius and depth, metres (a 54 mm knob 75 mm out).
+const KNOB_NECK: f64 = 0.035;
+const KNOB_R: f64 = 0.027;
+const KNOB_DEPTH: f64 = 0.040;
 /// Doorplate and switch sizes, metres.
 const SIGN_W: f64 = 0.16;
 const SIGN_H: f64 = 0.055;
@@ -192,6 +236,17 @@ impl DoorConfig {
         one_of("lighting", &self.lighting, &["N", "dim", "side_lamp"])?;
         one_of("metal", &self.metal, &["", "brass", "steel"])?;
         one_of("depth_model", &self.depth_model, &["kinect_v1", "ideal"])?;
+        one_of("handle", &self.handle, &["lever", "knob"])?;
+        one_of("cell", &self.cell, &["fixed", "random"])?;
+        for (key, design) in std::iter::once(("lock_design", &self.lock_design)).chain(self.locks.iter().map(|l| ("locks", l))) {
+            if LockDesign::from_name(design).is_none() {
+                return Err(SimError::bad(key, design, "expected a lock design A, B, C or D"));
+            }
+        }
+        check_range("lock_spacing_m", self.lock_spacing_m, 0.03, 0.5)?;
+        check_range("scan_top_m", self.scan_top_m, 0.2, 2.5)?;
+        check_range("scan_bottom_m", self.scan_bottom_m, 0.0, self.scan_top_m)?;
+        check_range("scan_step_m", self.scan_step_m, 0.05, 2.5)?;
         for p in &self.parts {
             one_of("parts", p, &PARTS)?;
         }
@@ -227,12 +282,33 @@ impl DoorConfig {
         check_range("blur_px", self.blur_px, 0.0, 10.0)?;
         check_range("image_scale", self.image_scale, 0.05, 1.0)?;
         let has = |p: &str| self.parts.iter().any(|q| q == p);
-        if has("handle") && has("lock") && (self.handle_height_m - self.lock_height_m).abs() < 0.07 {
-            return Err(SimError::bad(
-                "lock_height_m",
-                self.lock_height_m,
-                format!("the lock must be ≥ 7 cm above or below the handle at {} m", self.handle_height_m),
-            ));
+        if has("handle") && has("lock") {
+            // Every cover's outline clears the rosette by 5 mm (the seeded jitter aside).
+            for design in self.lock_designs() {
+                let c = design.cover();
+                let (top, bottom) = (self.lock_height_m + c.keyhole_m[1], self.lock_height_m + c.keyhole_m[1] - c.height_m);
+                let (r_top, r_bottom) = (self.handle_height_m + ROSETTE_R + 0.005, self.handle_height_m - ROSETTE_R - 0.005);
+                if top > r_bottom && bottom < r_top {
+                    return Err(SimError::bad(
+                        "lock_height_m",
+                        self.lock_height_m,
+                        format!(
+                            "lock cover {design} spans {bottom:.3}–{top:.3} m and meets the handle's rosette at {} m",
+                            self.handle_height_m
+                        ),
+                    ));
+                }
+            }
+        }
+        if has("lock") {
+            let reach = self.lock_spacing_m * (self.lock_designs().len() as f64 - 1.0) + 0.065 + 0.03;
+            if reach > self.door_width_m - 0.03 {
+                return Err(SimError::bad(
+                    "locks",
+                    self.locks.join(","),
+                    format!("{} covers {} m apart do not fit on a {} m leaf", self.locks.len(), self.lock_spacing_m, self.door_width_m),
+                ));
+            }
         }
         let needs = match self.arm_target.as_str() {
             "keyhole" => "lock",
@@ -246,9 +322,46 @@ impl DoorConfig {
         Ok(())
     }
 
+    /// The lock covers on the door, latch side first.
+    fn lock_designs(&self) -> Vec<LockDesign> {
+        let names = if self.locks.is_empty() { std::slice::from_ref(&self.lock_design) } else { &self.locks[..] };
+        names.iter().filter_map(|n| LockDesign::from_name(n)).collect()
+    }
+
     pub(crate) fn scene(&self, seed: u64, frame_index: usize) -> Result<CellScene, SimError> {
-        let fseed = frame_seed(seed, CellKind::Door, frame_index);
-        let mut rng = ChaCha8Rng::seed_from_u64(fseed);
+        // One door per scene in scan mode, one per frame otherwise.
+        let door_seed = frame_seed(seed, CellKind::Door, if self.scan { 0 } else { frame_index });
+        let (config, palette) = if self.cell == "random" {
+            let (config, palette) = random::draw(self, door_seed);
+            config.validate()?;
+            (config, Some(palette))
+        } else {
+            (self.clone(), None)
+        };
+        let door = config.build(door_seed, palette)?;
+        if self.scan {
+            let frames = config.scan_views(&door);
+            let count = frames.len();
+            let frame = frames.into_iter().nth(frame_index).ok_or_else(|| {
+                SimError::bad("frames", frame_index + 1, format!("the scan of this door has {count} frames"))
+            })?;
+            return config.shoot(door, frame.view.clone(), Some(&frame));
+        }
+        let view = if config.camera == "head" {
+            View::Head { target_height_m: config.head_target_height_m }
+        } else if !config.arm_eye.is_empty() {
+            let p = |v: &[f64]| Point3::new(v[0], v[1], v[2]);
+            View::ArmFrom { eye: p(&config.arm_eye), look_at: p(&config.arm_look_at) }
+        } else {
+            View::Arm { target: config.arm_target_point(&door)? }
+        };
+        config.shoot(door, view, None)
+    }
+
+    /// The door with every part, its lights and ground truth (no camera yet); `palette`
+    /// replaces the seeded choice of colours (random doors).
+    fn build(&self, door_seed: u64, palette: Option<Palette>) -> Result<Door, SimError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(door_seed);
         let jitter = |rng: &mut ChaCha8Rng| {
             if self.jitter_m > 0.0 { rng.random_range(-self.jitter_m..=self.jitter_m) } else { 0.0 }
         };
@@ -261,21 +374,17 @@ impl DoorConfig {
         let sign_z = self.doorplate_height_m + jitter(&mut rng);
         let switch_z = self.switch_height_m + jitter(&mut rng);
         let room: u32 = rng.random_range(100..=499);
-        let palette = rng.random_range(0..3usize);
+        let palette_index = rng.random_range(0..PALETTES.len());
         let brass = match self.metal.as_str() {
             "brass" => true,
             "steel" => false,
             _ => rng.random_bool(0.5),
         };
+        let palette = palette.unwrap_or(PALETTES[palette_index]);
         // +1 when the handle is on the robot's right (world −y).
         let side = if self.handle_side == "right" { -1.0 } else { 1.0 };
 
         let mut d = SceneDesc { background: [0.3, 0.3, 0.32], ..Default::default() };
-        let (wall_c, post_c, leaf_c) = [
-            ([0.78, 0.76, 0.70], [0.12, 0.08, 0.05], [0.55, 0.36, 0.20]),
-            ([0.70, 0.72, 0.74], [0.85, 0.85, 0.83], [0.35, 0.22, 0.12]),
-            ([0.80, 0.74, 0.62], [0.30, 0.20, 0.12], [0.82, 0.82, 0.80]),
-        ][palette];
         let floor = d.add_material(Material::matte([0.32, 0.30, 0.27]).with_texture(TextureDesc::Grain {
             seed: 21,
             texels_u: 64,
@@ -283,9 +392,9 @@ impl DoorConfig {
             contrast: 0.12,
         }));
         d.add(Shape::Plane, floor, RigidTransform::identity());
-        let wall = d.add_material(Material::matte(wall_c));
-        let post = d.add_material(Material::glossy(post_c, 0.05, 20.0));
-        let leaf = d.add_material(Material::glossy(leaf_c, 0.05, 15.0).with_texture(TextureDesc::Grain {
+        let wall = d.add_material(Material::matte(palette.wall));
+        let post = d.add_material(Material::glossy(palette.casing, 0.05, 20.0));
+        let leaf = d.add_material(Material::glossy(palette.leaf, 0.05, 15.0).with_texture(TextureDesc::Grain {
             seed: 22,
             texels_u: 32,
             texels_v: 256,
@@ -295,7 +404,6 @@ impl DoorConfig {
         let metal = d.add_material(Material::glossy(metal_c, 0.45, 90.0).with_ir(0.5));
         let cavity = d.add_material(Material::matte([0.015, 0.015, 0.015]).with_ir(0.03));
         let white_plastic = d.add_material(Material::glossy([0.86, 0.86, 0.84], 0.06, 30.0));
-
         // Wall with the opening: three boxes (left, right, above) 12 cm deep behind x = wx.
         let (wall_t, wall_h, wall_half) = (0.12, 2.8, 2.5);
         let gap = 0.004;
@@ -336,13 +444,6 @@ impl DoorConfig {
             leaf,
             RigidTransform::from_translation(Vector3::new(leaf_x + LEAF_T / 2.0, door_y, (dh + leaf_bottom) / 2.0)),
         );
-        // A frame facing the robot at a point: x right (world −y), y up, z towards the robot.
-        let facing = |p: Point3| -> Result<RigidTransform, SimError> {
-            Ok(RigidTransform::from_matrix_parts(
-                Matrix3::from_columns(&[-Vector3::y(), Vector3::z(), -Vector3::x()]),
-                p.coords,
-            )?)
-        };
         let mut items = Vec::new();
         let mut gt_plane = GtObject::new(1, "door_plane", facing(Point3::new(leaf_x, door_y, dh / 2.0))?);
         gt_plane.attributes.insert("width_m".into(), serde_json::json!(dw));
@@ -372,83 +473,74 @@ impl DoorConfig {
         let fitting_y = door_y + side * (dw / 2.0 - 0.065);
         let front = leaf_x;
         if has("handle") {
-            let centre = Point3::new(front - LEVER_STANDOFF, fitting_y, handle_z);
             d.add(
                 Shape::Cylinder { radius: ROSETTE_R, height: 0.010 },
                 metal,
                 facing(Point3::new(front - 0.005, fitting_y, handle_z))?,
             );
-            d.add(
-                Shape::Cylinder { radius: 0.009, height: LEVER_STANDOFF },
-                metal,
-                facing(Point3::new(front - LEVER_STANDOFF / 2.0, fitting_y, handle_z))?,
-            );
-            // The lever points from the rosette towards the hinges.
-            let lever_mid = Point3::new(centre.x, fitting_y - side * (LEVER_L / 2.0 - LEVER_S / 2.0), handle_z);
-            d.add(Shape::Box { size: [LEVER_L, LEVER_S, LEVER_S] }, metal, facing(lever_mid)?);
-            let front_of_lever = centre.x - LEVER_S / 2.0;
-            let mut gt = GtObject::new(1, "door_handle", facing(Point3::new(front_of_lever, fitting_y, handle_z))?);
-            gt.attributes.insert("lever_length_m".into(), serde_json::json!(LEVER_L));
-            gt.attributes.insert("lever_section_m".into(), serde_json::json!(LEVER_S));
-            gt.attributes.insert("standoff_m".into(), serde_json::json!(LEVER_STANDOFF + LEVER_S / 2.0));
+            let mut gt;
+            let mut points = Vec::new();
+            // Bounding rectangle of the handle as the robot sees it: lateral extent, height, depth.
+            let (y0, y1, height, front_of_handle);
+            if self.handle == "knob" {
+                d.add(
+                    Shape::Cylinder { radius: 0.009, height: KNOB_NECK },
+                    metal,
+                    facing(Point3::new(front - KNOB_NECK / 2.0, fitting_y, handle_z))?,
+                );
+                d.add(
+                    Shape::Ellipsoid { radii: [KNOB_R, KNOB_R, KNOB_DEPTH / 2.0] },
+                    metal,
+                    facing(Point3::new(front - KNOB_NECK - KNOB_DEPTH / 2.0, fitting_y, handle_z))?,
+                );
+                front_of_handle = front - KNOB_NECK - KNOB_DEPTH;
+                let centre = Point3::new(front_of_handle, fitting_y, handle_z);
+                gt = GtObject::new(1, "door_handle", facing(centre)?);
+                gt.attributes.insert("knob_radius_m".into(), serde_json::json!(KNOB_R));
+                gt.attributes.insert("standoff_m".into(), serde_json::json!(KNOB_NECK + KNOB_DEPTH));
+                points.push(("centre", centre));
+                points.push(("grip", centre));
+                (y0, y1, height) = (fitting_y + KNOB_R, fitting_y - KNOB_R, 2.0 * KNOB_R);
+            } else {
+                d.add(
+                    Shape::Cylinder { radius: 0.009, height: LEVER_STANDOFF },
+                    metal,
+                    facing(Point3::new(front - LEVER_STANDOFF / 2.0, fitting_y, handle_z))?,
+                );
+                // The lever points from the rosette towards the hinges.
+                let centre = Point3::new(front - LEVER_STANDOFF, fitting_y, handle_z);
+                let lever_mid = Point3::new(centre.x, fitting_y - side * (LEVER_L / 2.0 - LEVER_S / 2.0), handle_z);
+                d.add(Shape::Box { size: [LEVER_L, LEVER_S, LEVER_S] }, metal, facing(lever_mid)?);
+                front_of_handle = centre.x - LEVER_S / 2.0;
+                gt = GtObject::new(1, "door_handle", facing(Point3::new(front_of_handle, fitting_y, handle_z))?);
+                gt.attributes.insert("lever_length_m".into(), serde_json::json!(LEVER_L));
+                gt.attributes.insert("lever_section_m".into(), serde_json::json!(LEVER_S));
+                gt.attributes.insert("standoff_m".into(), serde_json::json!(LEVER_STANDOFF + LEVER_S / 2.0));
+                points.push(("centre", Point3::new(front_of_handle, fitting_y, handle_z)));
+                points.push(("grip", Point3::new(front_of_handle, lever_mid.y, handle_z)));
+                (y0, y1, height) =
+                    (fitting_y + side * ROSETTE_R, fitting_y - side * (LEVER_L - LEVER_S / 2.0), 2.0 * ROSETTE_R);
+            }
+            gt.attributes.insert("handle_type".into(), serde_json::json!(self.handle));
             gt.attributes.insert("rosette_radius_m".into(), serde_json::json!(ROSETTE_R));
-            gt.attributes.insert("width_m".into(), serde_json::json!(LEVER_L + ROSETTE_R - LEVER_S / 2.0));
-            gt.attributes.insert("height_m".into(), serde_json::json!(2.0 * ROSETTE_R));
+            gt.attributes.insert("width_m".into(), serde_json::json!((y0 - y1).abs()));
+            gt.attributes.insert("height_m".into(), serde_json::json!(height));
             gt.attributes.insert("axis_height_m".into(), serde_json::json!(handle_z));
             gt.attributes.insert("metal".into(), serde_json::json!(if brass { "brass" } else { "steel" }));
             let mut item = GtItem::new(gt);
-            item.points.insert("centre".into(), Point3::new(front_of_lever, fitting_y, handle_z));
-            item.points.insert("grip".into(), Point3::new(front_of_lever, lever_mid.y, handle_z));
-            // Bounding rectangle of rosette and lever, at the lever's front.
-            let (y0, y1) = (fitting_y + side * ROSETTE_R, fitting_y - side * (LEVER_L - LEVER_S / 2.0));
-            let c = Point3::new(front_of_lever, (y0 + y1) / 2.0, handle_z);
-            item.corners = rect_corners(&c, (y0 - y1).abs(), 2.0 * ROSETTE_R);
+            for (name, p) in points {
+                item.points.insert(name.into(), p);
+            }
+            let c = Point3::new(front_of_handle, (y0 + y1) / 2.0, handle_z);
+            item.corners = rect_corners(&c, (y0 - y1).abs(), height);
             items.push(item);
         }
         if has("lock") {
-            // The escutcheon: a plate with the keyhole cut through, its back 2 mm off the leaf;
-            // behind the hole the lock's dark interior.
-            let plate_front = front - 0.002 - PLATE_T;
-            let key_centre_z = lock_z; // centre of the round bit
-            let plate_centre_z = key_centre_z - 0.004;
-            // Extruded from its back towards the robot (the facing frame's +z).
-            let plate_pose = facing(Point3::new(plate_front + PLATE_T, fitting_y, plate_centre_z))?;
-            let key_ring = keyhole_outline(0.0, key_centre_z - plate_centre_z);
-            let plate_outline = rounded_rect(PLATE_W / 2.0, PLATE_H / 2.0, 0.008);
-            d.add(
-                Shape::Prism { outline: plate_outline, holes: vec![key_ring], thickness: PLATE_T },
-                metal,
-                plate_pose,
-            );
-            d.add(
-                Shape::Box { size: [0.0015, 0.025, 0.035] },
-                cavity,
-                RigidTransform::from_translation(Vector3::new(front - 0.001, fitting_y, plate_centre_z)),
-            );
-            let centre = Point3::new(plate_front, fitting_y, plate_centre_z);
-            let keyhole = Point3::new(plate_front, fitting_y, key_centre_z);
-            let mut gt = GtObject::new(1, "lock", facing(centre)?);
-            gt.attributes.insert("width_m".into(), serde_json::json!(PLATE_W));
-            gt.attributes.insert("height_m".into(), serde_json::json!(PLATE_H));
-            gt.attributes.insert("thickness_m".into(), serde_json::json!(PLATE_T));
-            gt.attributes.insert("keyhole_height_m".into(), serde_json::json!(key_centre_z));
-            gt.attributes.insert("metal".into(), serde_json::json!(if brass { "brass" } else { "steel" }));
-            let mut item = GtItem::new(gt);
-            item.points.insert("centre".into(), centre);
-            item.points.insert("keyhole".into(), keyhole);
-            item.corners = rect_corners(&centre, PLATE_W, PLATE_H);
-            items.push(item);
-            let kh = KEY_R + KEY_SLOT_LEN;
-            let key_box_centre = Point3::new(plate_front, fitting_y, key_centre_z + KEY_R - kh / 2.0);
-            let mut gt = GtObject::new(1, "keyhole", facing(keyhole)?);
-            gt.attributes.insert("bit_radius_m".into(), serde_json::json!(KEY_R));
-            gt.attributes.insert("width_m".into(), serde_json::json!(2.0 * KEY_R));
-            gt.attributes.insert("height_m".into(), serde_json::json!(kh));
-            let mut item = GtItem::new(gt);
-            item.points.insert("centre".into(), keyhole);
-            item.points.insert("keyhole".into(), keyhole);
-            item.corners = rect_corners(&key_box_centre, 2.0 * KEY_R, kh);
-            items.push(item);
+            for (k, design) in self.lock_designs().into_iter().enumerate() {
+                // Keyholes in a row from the latch side towards the hinges.
+                let key_y = fitting_y - side * self.lock_spacing_m * k as f64;
+                items.extend(lock_cover(&mut d, design, k as u32 + 1, front, key_y, lock_z, cavity)?);
+            }
         }
         if has("doorplate") {
             let centre = Point3::new(front - SIGN_T, door_y, sign_z);
@@ -469,29 +561,18 @@ impl DoorConfig {
             item.corners = rect_corners(&centre, SIGN_W, SIGN_H);
             items.push(item);
         }
+        // The casing's outer edge on the handle side and on the hinge side.
+        let outer_edge = |s: f64| if s < 0.0 { open_r - POST_W } else { open_l + POST_W };
         if has("light_switch") {
             // On the wall beside the post on the handle side.
-            let edge = if side < 0.0 { open_r - POST_W } else { open_l + POST_W };
-            let y = edge + side * (self.switch_gap_m + SWITCH_W / 2.0);
-            let centre = Point3::new(wx - SWITCH_T - ROCKER_T, y, switch_z);
-            d.add(
-                Shape::Box { size: [SWITCH_W, SWITCH_W, SWITCH_T] },
-                white_plastic,
-                facing(Point3::new(wx - SWITCH_T / 2.0, y, switch_z))?,
-            );
-            d.add(
-                Shape::Box { size: [ROCKER_W, ROCKER_H, ROCKER_T] },
-                white_plastic,
-                facing(Point3::new(wx - SWITCH_T - ROCKER_T / 2.0, y, switch_z))?,
-            );
-            let mut gt = GtObject::new(1, "light_switch", facing(centre)?);
-            gt.attributes.insert("width_m".into(), serde_json::json!(SWITCH_W));
-            gt.attributes.insert("height_m".into(), serde_json::json!(SWITCH_W));
-            gt.attributes.insert("rocker_m".into(), serde_json::json!([ROCKER_W, ROCKER_H]));
-            let mut item = GtItem::new(gt);
-            item.points.insert("centre".into(), centre);
-            item.corners = rect_corners(&Point3::new(wx - SWITCH_T, y, switch_z), SWITCH_W, SWITCH_W);
-            items.push(item);
+            let y = outer_edge(side) + side * (self.switch_gap_m + SWITCH_W / 2.0);
+            items.push(light_switch(&mut d, white_plastic, wx, y, switch_z, GtObject::new(1, "light_switch", facing(Point3::origin())?))?);
+        }
+        if self.distractors.unwrap_or(self.scan) {
+            let mut rng = crate::noise::rng(door_seed, crate::noise::Stream::Scene, DISTRACTOR_STREAM);
+            let leaf_span = (door_y - dw / 2.0 + 0.03, door_y + dw / 2.0 - 0.03);
+            let places = distractors::Places { wall_x: wx, leaf_x, leaf_span, hinge_side: -side, hinge_wall_y: outer_edge(-side) };
+            items.extend(distractors::add(&mut d, &mut rng, &places, &items, white_plastic)?);
         }
 
         // Lights.
@@ -521,8 +602,13 @@ impl DoorConfig {
                 });
             }
         }
+        let frame_y = if self.handle_side == "right" { open_r } else { open_l };
+        Ok(Door { desc: d, items, door_y, leaf_x, frame_y })
+    }
 
-        // Cameras.
+    /// The scene of `door` seen by one camera; `scan` labels the frames of a scan.
+    fn shoot(&self, door: Door, view: View, scan: Option<&scan::ScanFrame>) -> Result<CellScene, SimError> {
+        let Door { desc, mut items, door_y, .. } = door;
         let sensor = ColorSensor {
             exposure: self.exposure as f32,
             noise: self.noise,
@@ -541,42 +627,42 @@ impl DoorConfig {
             PinholeCamera::new(w, h, intr.fx * sx, intr.fy * sy, (w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0)
                 .with_distortion(intr.distortion)
         };
-        let (color, depth) = if self.camera == "head" {
-            let eye = Point3::new(0.0, door_y, self.head_height_m);
-            let target = Point3::new(wx, door_y, self.head_target_height_m);
-            let model = if self.depth_model == "ideal" { DepthModel::Ideal } else { DepthModel::kinect_v1() };
-            let (mut color, mut depth) = kinect_v1_rig(look_at(eye, target, Vector3::z())?, model, self.raw_depth);
-            color.intrinsics = scale(color.intrinsics);
-            depth.camera.intrinsics = scale(depth.camera.intrinsics);
-            (color, Some(depth))
-        } else {
-            let (eye, target) = if self.arm_eye.is_empty() {
-                let frame_y = if self.handle_side == "right" { open_r } else { open_l };
-                let frame = Point3::new(wx - POST_PROUD, frame_y, self.head_target_height_m);
-                let target = self.arm_target_point(&items, frame, Point3::new(leaf_x, door_y, dh / 2.0))?;
+        let (camera, color, depth) = match view {
+            View::Head { target_height_m } => {
+                let eye = Point3::new(0.0, door_y, self.head_height_m);
+                let target = Point3::new(self.wall_distance_m, door_y, target_height_m);
+                let model = if self.depth_model == "ideal" { DepthModel::Ideal } else { DepthModel::kinect_v1() };
+                let (mut color, mut depth) = kinect_v1_rig(look_at(eye, target, Vector3::z())?, model, self.raw_depth);
+                color.intrinsics = scale(color.intrinsics);
+                depth.camera.intrinsics = scale(depth.camera.intrinsics);
+                ("head", color, Some(depth))
+            }
+            View::Arm { target } => {
                 let (yaw, pitch) = (self.arm_yaw_deg.to_radians(), self.arm_pitch_deg.to_radians());
                 let towards = Vector3::new(-pitch.cos() * yaw.cos(), pitch.cos() * yaw.sin(), pitch.sin());
-                (target + towards * self.arm_distance_m, target)
-            } else {
-                let p = |v: &[f64]| Point3::new(v[0], v[1], v[2]);
-                (p(&self.arm_eye), p(&self.arm_look_at))
-            };
-            let camera =
-                CameraDesc { intrinsics: scale(arm_camera()), world_from_camera: look_at(eye, target, Vector3::z())? };
-            (camera, None)
+                let pose = look_at(target + towards * self.arm_distance_m, target, Vector3::z())?;
+                ("arm", CameraDesc { intrinsics: scale(arm_camera()), world_from_camera: pose }, None)
+            }
+            View::ArmFrom { eye, look_at: target } => {
+                let pose = look_at(eye, target, Vector3::z())?;
+                ("arm", CameraDesc { intrinsics: scale(arm_camera()), world_from_camera: pose }, None)
+            }
         };
-        let sensor = if self.camera == "arm" { ColorSensor { full_well_e: 10_000.0, ..sensor } } else { sensor };
+        let sensor = if camera == "arm" { ColorSensor { full_well_e: 10_000.0, ..sensor } } else { sensor };
         for item in &mut items {
-            item.gt.attributes.insert("camera".into(), serde_json::json!(self.camera));
+            item.gt.attributes.insert("camera".into(), serde_json::json!(camera));
         }
-        Ok(CellScene { desc: d, color, sensor, depth, items })
+        if let Some(frame) = scan {
+            scan::label(&mut items, frame);
+        }
+        Ok(CellScene { desc, color, sensor, depth, items })
     }
 
-    /// World point the arm camera looks at (`frame`: on the handle-side post's inner edge; `door`:
-    /// the leaf centre).
-    fn arm_target_point(&self, items: &[GtItem], frame: Point3, door: Point3) -> Result<Point3, SimError> {
+    /// World point the arm camera looks at (`frame`: on the handle-side post's inner edge at the
+    /// head target height; `door`: the leaf centre).
+    fn arm_target_point(&self, door: &Door) -> Result<Point3, SimError> {
         let point = |class: &str, name: &str| {
-            items.iter().find(|i| i.gt.class == class).and_then(|i| i.points.get(name).copied()).ok_or_else(|| {
+            door.point(class, 1, name).ok_or_else(|| {
                 SimError::bad("arm_target", &self.arm_target, format!("the door has no {class} (parts)"))
             })
         };
@@ -586,10 +672,152 @@ impl DoorConfig {
             "handle" => point("door_handle", "centre"),
             "doorplate" => point("doorplate", "centre"),
             "light_switch" => point("light_switch", "centre"),
-            "frame" => Ok(frame),
-            _ => Ok(door),
+            "frame" => Ok(Point3::new(self.wall_distance_m - POST_PROUD, door.frame_y, self.head_target_height_m)),
+            _ => Ok(Point3::new(door.leaf_x, door.door_y, self.door_height_m / 2.0)),
         }
     }
+}
+
+/// Colours of a door cell, linear RGB.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Palette {
+    wall: [f32; 3],
+    casing: [f32; 3],
+    leaf: [f32; 3],
+}
+
+/// The fixed cell's three colour schemes (the seed picks one).
+const PALETTES: [Palette; 3] = [
+    Palette { wall: [0.78, 0.76, 0.70], casing: [0.12, 0.08, 0.05], leaf: [0.55, 0.36, 0.20] },
+    Palette { wall: [0.70, 0.72, 0.74], casing: [0.85, 0.85, 0.83], leaf: [0.35, 0.22, 0.12] },
+    Palette { wall: [0.80, 0.74, 0.62], casing: [0.30, 0.20, 0.12], leaf: [0.82, 0.82, 0.80] },
+];
+
+/// Stream index of the distractors' draws (`noise::rng` with `Stream::Scene`).
+const DISTRACTOR_STREAM: u64 = 0xD157;
+
+/// A built door before a camera looks at it.
+struct Door {
+    desc: SceneDesc,
+    items: Vec<GtItem>,
+    /// Lateral position of the door centre, metres.
+    door_y: f64,
+    /// The leaf's front surface (the door plane), x in metres.
+    leaf_x: f64,
+    /// The inner edge of the post on the handle side, y in metres.
+    frame_y: f64,
+}
+
+impl Door {
+    /// The named point of the ground-truth item `class` / `obj_id`.
+    fn point(&self, class: &str, obj_id: u32, name: &str) -> Option<Point3> {
+        self.items.iter().find(|i| i.gt.class == class && i.gt.obj_id == obj_id).and_then(|i| i.points.get(name).copied())
+    }
+}
+
+/// What one frame's camera is.
+#[derive(Debug, Clone)]
+enum View {
+    /// The head's Kinect looking at the door centre at this height.
+    Head { target_height_m: f64 },
+    /// The arm camera along the door normal (turned by `arm_yaw_deg` / `arm_pitch_deg`) through
+    /// this point, `arm_distance_m` away.
+    Arm { target: Point3 },
+    /// The arm camera placed explicitly.
+    ArmFrom { eye: Point3, look_at: Point3 },
+}
+
+/// A frame facing the robot at a point: x right (world −y), y up, z towards the robot.
+fn facing(p: Point3) -> Result<RigidTransform, SimError> {
+    Ok(RigidTransform::from_matrix_parts(Matrix3::from_columns(&[-Vector3::y(), Vector3::z(), -Vector3::x()]), p.coords)?)
+}
+
+/// A lock cover of `design` on the leaf whose front is x = `leaf_x`, its keyhole at (`key_y`,
+/// `key_z`), the lock's dark interior behind the keyhole: the `lock` and `keyhole` ground truth.
+fn lock_cover(
+    d: &mut SceneDesc,
+    design: LockDesign,
+    obj_id: u32,
+    leaf_x: f64,
+    key_y: f64,
+    key_z: f64,
+    cavity: usize,
+) -> Result<[GtItem; 2], SimError> {
+    let c = design.cover();
+    let cover_front = leaf_x - c.thickness_m;
+    // Bounding-box centre: the keyhole is keyhole_m from its top-left corner (x right = world −y).
+    let (centre_y, centre_z) = (key_y + c.keyhole_m[0] - c.width_m / 2.0, key_z + c.keyhole_m[1] - c.height_m / 2.0);
+    // In the cover's frame (x right, y up, from the box centre).
+    let key_local = [c.keyhole_m[0] - c.width_m / 2.0, c.height_m / 2.0 - c.keyhole_m[1]];
+    let outline = rounded_rect(c.width_m / 2.0, c.height_m / 2.0, c.corner_radius_m);
+    let material = d.add_material(
+        Material::glossy([1.0; 3], if design == LockDesign::C { 0.08 } else { 0.3 }, 60.0)
+            .with_texture(TextureDesc::LockCover { design })
+            .with_ir(0.5),
+    );
+    // Extruded from the leaf towards the robot (the facing frame's +z).
+    d.add(
+        Shape::Prism { outline, holes: vec![keyhole_outline(key_local[0], key_local[1])], thickness: c.thickness_m },
+        material,
+        facing(Point3::new(leaf_x, centre_y, centre_z))?,
+    );
+    let k = KEYHOLE;
+    let (cavity_w, cavity_h) = (2.0 * k.bit_radius_m + 0.006, k.bit_radius_m + k.slot_length_m + 0.006);
+    d.add(
+        Shape::Box { size: [0.0015, cavity_w, cavity_h] },
+        cavity,
+        RigidTransform::from_translation(Vector3::new(
+            leaf_x - 0.001,
+            key_y,
+            key_z + k.bit_radius_m - k.bit_radius_m / 2.0 - k.slot_length_m / 2.0,
+        )),
+    );
+    let centre = Point3::new(cover_front, centre_y, centre_z);
+    let keyhole = Point3::new(cover_front, key_y, key_z);
+    let mut gt = GtObject::new(obj_id, "lock", facing(centre)?);
+    gt.attributes.insert("design".into(), serde_json::json!(design.name()));
+    gt.attributes.insert("brand".into(), serde_json::json!(c.brand));
+    gt.attributes.insert("width_m".into(), serde_json::json!(c.width_m));
+    gt.attributes.insert("height_m".into(), serde_json::json!(c.height_m));
+    gt.attributes.insert("thickness_m".into(), serde_json::json!(c.thickness_m));
+    gt.attributes.insert("keyhole_height_m".into(), serde_json::json!(key_z));
+    let mut lock = GtItem::new(gt);
+    lock.points.insert("centre".into(), centre);
+    lock.points.insert("keyhole".into(), keyhole);
+    lock.corners = rect_corners(&centre, c.width_m, c.height_m);
+    let kh = k.bit_radius_m + k.slot_length_m;
+    let key_box_centre = Point3::new(cover_front, key_y, key_z + k.bit_radius_m - kh / 2.0);
+    let mut gt = GtObject::new(obj_id, "keyhole", facing(keyhole)?);
+    gt.attributes.insert("design".into(), serde_json::json!(design.name()));
+    gt.attributes.insert("bit_radius_m".into(), serde_json::json!(k.bit_radius_m));
+    gt.attributes.insert("width_m".into(), serde_json::json!(2.0 * k.bit_radius_m));
+    gt.attributes.insert("height_m".into(), serde_json::json!(kh));
+    gt.attributes.insert("thickness_m".into(), serde_json::json!(c.thickness_m));
+    let mut key = GtItem::new(gt);
+    key.points.insert("centre".into(), keyhole);
+    key.points.insert("keyhole".into(), keyhole);
+    key.corners = rect_corners(&key_box_centre, 2.0 * k.bit_radius_m, kh);
+    Ok([lock, key])
+}
+
+/// A light switch (plate and rocker) on the wall x = `wall_x` centred at (`y`, `z`); `gt` gets
+/// its pose, sizes and points.
+fn light_switch(d: &mut SceneDesc, plastic: usize, wall_x: f64, y: f64, z: f64, mut gt: GtObject) -> Result<GtItem, SimError> {
+    let centre = Point3::new(wall_x - SWITCH_T - ROCKER_T, y, z);
+    d.add(Shape::Box { size: [SWITCH_W, SWITCH_W, SWITCH_T] }, plastic, facing(Point3::new(wall_x - SWITCH_T / 2.0, y, z))?);
+    d.add(
+        Shape::Box { size: [ROCKER_W, ROCKER_H, ROCKER_T] },
+        plastic,
+        facing(Point3::new(wall_x - SWITCH_T - ROCKER_T / 2.0, y, z))?,
+    );
+    gt.base_from_object = facing(centre)?;
+    gt.attributes.insert("width_m".into(), serde_json::json!(SWITCH_W));
+    gt.attributes.insert("height_m".into(), serde_json::json!(SWITCH_W));
+    gt.attributes.insert("rocker_m".into(), serde_json::json!([ROCKER_W, ROCKER_H]));
+    let mut item = GtItem::new(gt);
+    item.points.insert("centre".into(), centre);
+    item.corners = rect_corners(&Point3::new(wall_x - SWITCH_T, y, z), SWITCH_W, SWITCH_W);
+    Ok(item)
 }
 
 /// The arm camera: 1280×960, 23° horizontal field of view (12 mm lens on a 1/3″ sensor), square
@@ -611,35 +839,42 @@ fn rect_corners(c: &Point3, w: f64, h: f64) -> Vec<Point3> {
     ]
 }
 
-/// A rounded rectangle ring centred at the origin.
+/// A rounded rectangle ring centred at the origin (corner radius `r` up to half a side: a
+/// stadium or a disc), without repeated vertices.
 fn rounded_rect(hw: f64, hh: f64, r: f64) -> Vec<[f64; 2]> {
-    let mut out = Vec::new();
+    let mut out: Vec<[f64; 2]> = Vec::new();
     for (cx, cy, a0) in
         [(hw - r, hh - r, 0.0), (-hw + r, hh - r, 90.0), (-hw + r, -hh + r, 180.0), (hw - r, -hh + r, 270.0)]
     {
-        for k in 0..=6 {
-            let a = (a0 + 15.0 * k as f64).to_radians();
-            out.push([cx + r * a.cos(), cy + r * a.sin()]);
+        for k in 0..=12 {
+            let a = (a0 + 7.5 * k as f64).to_radians();
+            let p = [cx + r * a.cos(), cy + r * a.sin()];
+            let repeated = |q: &[f64; 2]| (q[0] - p[0]).hypot(q[1] - p[1]) < 1e-9;
+            if !out.last().is_some_and(repeated) && !(out.len() > 2 && repeated(&out[0])) {
+                out.push(p);
+            }
         }
     }
     out
 }
 
-/// A classic keyhole: a round bit of radius `KEY_R` centred at (x, y) over a slot widening
-/// downwards.
+/// The keyhole of every cover ([`KEYHOLE`]): a round bit centred at (x, y) over a slot
+/// widening downwards.
 fn keyhole_outline(x: f64, y: f64) -> Vec<[f64; 2]> {
-    let join = -(KEY_R * KEY_R - KEY_SLOT_TOP * KEY_SLOT_TOP).sqrt();
-    let a0 = join.atan2(KEY_SLOT_TOP);
+    let k = KEYHOLE;
+    let r = k.bit_radius_m;
+    let join = -(r * r - k.slot_top_half_width_m * k.slot_top_half_width_m).sqrt();
+    let a0 = join.atan2(k.slot_top_half_width_m);
     let a1 = std::f64::consts::PI - a0;
     let n = 24;
     let mut out: Vec<[f64; 2]> = (0..=n)
-        .map(|k| {
-            let a = a0 + (a1 - a0) * k as f64 / n as f64;
-            [x + KEY_R * a.cos(), y + KEY_R * a.sin()]
+        .map(|i| {
+            let a = a0 + (a1 - a0) * i as f64 / n as f64;
+            [x + r * a.cos(), y + r * a.sin()]
         })
         .collect();
-    out.push([x - KEY_SLOT_BOTTOM, y - KEY_SLOT_LEN]);
-    out.push([x + KEY_SLOT_BOTTOM, y - KEY_SLOT_LEN]);
+    out.push([x - k.slot_bottom_half_width_m, y - k.slot_length_m]);
+    out.push([x + k.slot_bottom_half_width_m, y - k.slot_length_m]);
     out
 }
 
