@@ -16,7 +16,7 @@
 //! right, y down (as the robot sees the cover). The keyhole is a round bit over a slot that
 //! widens downwards ([`KEYHOLE`]); its point is the bit's centre.
 
-use crate::marks::{Prim, Rgb, rasterize, raster_size, srgb, srgb_image, text, text_width};
+use crate::marks::{Prim, Rgb, raster_size, rasterize, srgb, srgb_image, text, text_width};
 use image::RgbImage;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

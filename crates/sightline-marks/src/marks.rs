@@ -357,7 +357,12 @@ pub(crate) fn raster_size(size_mm: [f64; 2], pixels_per_mm: f64) -> (usize, usiz
 /// Rasterizes shapes over a background into a design `size_mm` wide and high, with 3×3
 /// supersampling averaged in linear light: width, height, linear texels (row-major). Later
 /// shapes cover earlier ones.
-pub(crate) fn rasterize(bg: Rgb, prims: &[Prim], size_mm: [f64; 2], pixels_per_mm: f64) -> (usize, usize, Vec<[f32; 3]>) {
+pub(crate) fn rasterize(
+    bg: Rgb,
+    prims: &[Prim],
+    size_mm: [f64; 2],
+    pixels_per_mm: f64,
+) -> (usize, usize, Vec<[f32; 3]>) {
     let (w, h) = raster_size(size_mm, pixels_per_mm);
     let (sw, sh) = (w * SS, h * SS);
     // Samples per mm, per axis, so the design fills the image exactly.

@@ -35,7 +35,9 @@ mod source;
 mod texture;
 mod trace;
 
-pub use cells::{BeltConfig, CellKind, DoorConfig, GenerateSummary, LabwareConfig, SheetConfig, generate, render_cell, scene_frames};
+pub use cells::{
+    BeltConfig, CellKind, DoorConfig, GenerateSummary, LabwareConfig, SheetConfig, generate, render_cell, scene_frames,
+};
 pub use desc::{CameraDesc, Light, Material, MeshSource, ObjectDesc, SceneDesc, Shape, TextureDesc};
 pub use error::SimError;
 pub use render::CompiledScene;

@@ -51,7 +51,7 @@ fn scan_lowers_the_head_then_looks_at_each_part_of_one_door() {
         }
         assert_eq!(view, "arm");
         assert!(frame.depth.is_none());
-        let targeted: Vec<_> = gt.iter().filter(|g| g.attributes.get("arm_targeted").is_some()).collect();
+        let targeted: Vec<_> = gt.iter().filter(|g| g.attributes.contains_key("arm_targeted")).collect();
         assert_eq!(targeted.len(), 1, "frame {i}: one part looked at");
         let part = targeted[0];
         let point = if part.class == "lock" { "keyhole" } else { "centre" };
@@ -176,7 +176,8 @@ fn orb_finds_each_cover_straight_on_and_20_degrees_off_axis() {
         let model_features = detect_and_compute(&grayscale(&model).unwrap(), &orb).unwrap();
         let mut report = Vec::new();
         for yaw in ["0", "20"] {
-            let knobs = [o("camera", "arm"), o("image_scale", "0.5"), o("lock_design", design.name()), o("arm_yaw_deg", yaw)];
+            let knobs =
+                [o("camera", "arm"), o("image_scale", "0.5"), o("lock_design", design.name()), o("arm_yaw_deg", yaw)];
             let (frame, gt) = render_cell(CellKind::Door, 2, 0, &knobs).unwrap();
             let features = detect_and_compute(&grayscale(&frame.color).unwrap(), &orb).unwrap();
             let lock = find(&gt, "lock", 1);

@@ -288,7 +288,7 @@ impl TraceCache {
 /// A cell's knobs, parsed.
 enum CellConfig {
     Labware(LabwareConfig),
-    Door(DoorConfig),
+    Door(Box<DoorConfig>),
     Belt(BeltConfig),
     Sheet(SheetConfig),
 }
@@ -297,7 +297,7 @@ impl CellConfig {
     fn new(cell: CellKind, overrides: &[(String, String)]) -> Result<Self, SimError> {
         Ok(match cell {
             CellKind::Labware => Self::Labware(LabwareConfig::from_overrides(overrides)?),
-            CellKind::Door => Self::Door(DoorConfig::from_overrides(overrides)?),
+            CellKind::Door => Self::Door(Box::new(DoorConfig::from_overrides(overrides)?)),
             CellKind::Belt => Self::Belt(BeltConfig::from_overrides(overrides)?),
             CellKind::Sheet => Self::Sheet(SheetConfig::from_overrides(overrides)?),
         })

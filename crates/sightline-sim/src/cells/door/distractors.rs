@@ -84,12 +84,18 @@ pub(super) fn add(
         );
         let centre = Point3::new(places.leaf_x - PRINT_PROUD, y, z);
         d.add(Shape::Quad { width: label.width_m, height: label.height_m }, material, facing(centre)?);
-        placed.push([y - label.width_m / 2.0, y + label.width_m / 2.0, z - label.height_m / 2.0, z + label.height_m / 2.0]);
+        placed.push([
+            y - label.width_m / 2.0,
+            y + label.width_m / 2.0,
+            z - label.height_m / 2.0,
+            z + label.height_m / 2.0,
+        ]);
         out.push(item(out.len() + 1, "sticker", "door", centre, label.width_m, label.height_m)?);
     }
     let r = rng.random_range(0.025..=0.04);
     if let Some((y, z)) = spot(rng, 2.0 * r, 2.0 * r, &placed) {
-        let colour = [[0.75, 0.08, 0.06], [0.85, 0.70, 0.05], [0.08, 0.45, 0.12], [0.06, 0.18, 0.65]][rng.random_range(0..4)];
+        let colour =
+            [[0.75, 0.08, 0.06], [0.85, 0.70, 0.05], [0.08, 0.45, 0.12], [0.06, 0.18, 0.65]][rng.random_range(0..4)];
         let material = d.add_material(Material::glossy(colour, 0.06, 30.0));
         let centre = Point3::new(places.leaf_x - PRINT_PROUD, y, z);
         d.add(Shape::Disc { radius: r }, material, facing(centre)?);
@@ -101,9 +107,8 @@ pub(super) fn add(
     let y = places.hinge_wall_y + s * (rng.random_range(0.10..=0.30) + pw / 2.0);
     let z = rng.random_range(1.35..=1.60);
     let id = rng.random_range(61..=120);
-    let material = d.add_material(
-        Material::matte([1.0; 3]).with_texture(TextureDesc::Mark { mark: MarkKind::Decoy, id }),
-    );
+    let material =
+        d.add_material(Material::matte([1.0; 3]).with_texture(TextureDesc::Mark { mark: MarkKind::Decoy, id }));
     let centre = Point3::new(places.wall_x - PRINT_PROUD, y, z);
     d.add(Shape::Quad { width: pw, height: ph }, material, facing(centre)?);
     out.push(item(out.len() + 1, "poster", "wall", centre, pw, ph)?);

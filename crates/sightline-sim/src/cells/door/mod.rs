@@ -238,7 +238,9 @@ impl DoorConfig {
         one_of("depth_model", &self.depth_model, &["kinect_v1", "ideal"])?;
         one_of("handle", &self.handle, &["lever", "knob"])?;
         one_of("cell", &self.cell, &["fixed", "random"])?;
-        for (key, design) in std::iter::once(("lock_design", &self.lock_design)).chain(self.locks.iter().map(|l| ("locks", l))) {
+        for (key, design) in
+            std::iter::once(("lock_design", &self.lock_design)).chain(self.locks.iter().map(|l| ("locks", l)))
+        {
             if LockDesign::from_name(design).is_none() {
                 return Err(SimError::bad(key, design, "expected a lock design A, B, C or D"));
             }
@@ -286,8 +288,10 @@ impl DoorConfig {
             // Every cover's outline clears the rosette by 5 mm (the seeded jitter aside).
             for design in self.lock_designs() {
                 let c = design.cover();
-                let (top, bottom) = (self.lock_height_m + c.keyhole_m[1], self.lock_height_m + c.keyhole_m[1] - c.height_m);
-                let (r_top, r_bottom) = (self.handle_height_m + ROSETTE_R + 0.005, self.handle_height_m - ROSETTE_R - 0.005);
+                let (top, bottom) =
+                    (self.lock_height_m + c.keyhole_m[1], self.lock_height_m + c.keyhole_m[1] - c.height_m);
+                let (r_top, r_bottom) =
+                    (self.handle_height_m + ROSETTE_R + 0.005, self.handle_height_m - ROSETTE_R - 0.005);
                 if top > r_bottom && bottom < r_top {
                     return Err(SimError::bad(
                         "lock_height_m",
@@ -306,7 +310,12 @@ impl DoorConfig {
                 return Err(SimError::bad(
                     "locks",
                     self.locks.join(","),
-                    format!("{} covers {} m apart do not fit on a {} m leaf", self.locks.len(), self.lock_spacing_m, self.door_width_m),
+                    format!(
+                        "{} covers {} m apart do not fit on a {} m leaf",
+                        self.locks.len(),
+                        self.lock_spacing_m,
+                        self.door_width_m
+                    ),
                 ));
             }
         }
@@ -566,12 +575,25 @@ impl DoorConfig {
         if has("light_switch") {
             // On the wall beside the post on the handle side.
             let y = outer_edge(side) + side * (self.switch_gap_m + SWITCH_W / 2.0);
-            items.push(light_switch(&mut d, white_plastic, wx, y, switch_z, GtObject::new(1, "light_switch", facing(Point3::origin())?))?);
+            items.push(light_switch(
+                &mut d,
+                white_plastic,
+                wx,
+                y,
+                switch_z,
+                GtObject::new(1, "light_switch", facing(Point3::origin())?),
+            )?);
         }
         if self.distractors.unwrap_or(self.scan) {
             let mut rng = crate::noise::rng(door_seed, crate::noise::Stream::Scene, DISTRACTOR_STREAM);
             let leaf_span = (door_y - dw / 2.0 + 0.03, door_y + dw / 2.0 - 0.03);
-            let places = distractors::Places { wall_x: wx, leaf_x, leaf_span, hinge_side: -side, hinge_wall_y: outer_edge(-side) };
+            let places = distractors::Places {
+                wall_x: wx,
+                leaf_x,
+                leaf_span,
+                hinge_side: -side,
+                hinge_wall_y: outer_edge(-side),
+            };
             items.extend(distractors::add(&mut d, &mut rng, &places, &items, white_plastic)?);
         }
 
@@ -711,7 +733,10 @@ struct Door {
 impl Door {
     /// The named point of the ground-truth item `class` / `obj_id`.
     fn point(&self, class: &str, obj_id: u32, name: &str) -> Option<Point3> {
-        self.items.iter().find(|i| i.gt.class == class && i.gt.obj_id == obj_id).and_then(|i| i.points.get(name).copied())
+        self.items
+            .iter()
+            .find(|i| i.gt.class == class && i.gt.obj_id == obj_id)
+            .and_then(|i| i.points.get(name).copied())
     }
 }
 
@@ -729,7 +754,10 @@ enum View {
 
 /// A frame facing the robot at a point: x right (world −y), y up, z towards the robot.
 fn facing(p: Point3) -> Result<RigidTransform, SimError> {
-    Ok(RigidTransform::from_matrix_parts(Matrix3::from_columns(&[-Vector3::y(), Vector3::z(), -Vector3::x()]), p.coords)?)
+    Ok(RigidTransform::from_matrix_parts(
+        Matrix3::from_columns(&[-Vector3::y(), Vector3::z(), -Vector3::x()]),
+        p.coords,
+    )?)
 }
 
 /// A lock cover of `design` on the leaf whose front is x = `leaf_x`, its keyhole at (`key_y`,
@@ -802,9 +830,20 @@ fn lock_cover(
 
 /// A light switch (plate and rocker) on the wall x = `wall_x` centred at (`y`, `z`); `gt` gets
 /// its pose, sizes and points.
-fn light_switch(d: &mut SceneDesc, plastic: usize, wall_x: f64, y: f64, z: f64, mut gt: GtObject) -> Result<GtItem, SimError> {
+fn light_switch(
+    d: &mut SceneDesc,
+    plastic: usize,
+    wall_x: f64,
+    y: f64,
+    z: f64,
+    mut gt: GtObject,
+) -> Result<GtItem, SimError> {
     let centre = Point3::new(wall_x - SWITCH_T - ROCKER_T, y, z);
-    d.add(Shape::Box { size: [SWITCH_W, SWITCH_W, SWITCH_T] }, plastic, facing(Point3::new(wall_x - SWITCH_T / 2.0, y, z))?);
+    d.add(
+        Shape::Box { size: [SWITCH_W, SWITCH_W, SWITCH_T] },
+        plastic,
+        facing(Point3::new(wall_x - SWITCH_T / 2.0, y, z))?,
+    );
     d.add(
         Shape::Box { size: [ROCKER_W, ROCKER_H, ROCKER_T] },
         plastic,
@@ -850,7 +889,7 @@ fn rounded_rect(hw: f64, hh: f64, r: f64) -> Vec<[f64; 2]> {
             let a = (a0 + 7.5 * k as f64).to_radians();
             let p = [cx + r * a.cos(), cy + r * a.sin()];
             let repeated = |q: &[f64; 2]| (q[0] - p[0]).hypot(q[1] - p[1]) < 1e-9;
-            if !out.last().is_some_and(repeated) && !(out.len() > 2 && repeated(&out[0])) {
+            if !(out.last().is_some_and(repeated) || out.len() > 2 && repeated(&out[0])) {
                 out.push(p);
             }
         }
