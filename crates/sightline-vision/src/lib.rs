@@ -14,6 +14,9 @@
 //! [`similarity`] stands in for the homography of a target seen straight on, and
 //! [`photometric`] checks and refines the alignment on the pixels themselves.
 //!
+//! For a door, [`edges`] gives Canny edges, line segments and the door frame, and the contours
+//! with their shape features.
+//!
 //! # SIMD kernels
 //!
 //! The Hamming scan, the pyramid resize, FAST, steered BRIEF and the grey remap have
@@ -46,6 +49,7 @@
 #![deny(unsafe_code)]
 #![deny(unsafe_op_in_unsafe_fn)]
 
+pub mod edges;
 mod error;
 pub mod features;
 pub mod homography;
