@@ -8,7 +8,9 @@
 
 use sightline_geometry::ransac::{RansacConfig, ransac};
 use sightline_geometry::{DepthEncoding, DepthImage, PinholeCamera, PlaneEstimator, back_project, depth::DepthRange};
-use sightline_vision::edges::{CannyConfig, DoorFrame, LineSegment, SegmentConfig, canny, detect_segments, door_frame_lines};
+use sightline_vision::edges::{
+    CannyConfig, DoorFrame, LineSegment, SegmentConfig, canny, detect_segments, door_frame_lines,
+};
 use std::path::PathBuf;
 
 /// The paper's limit on the frame lines' angle from vertical (seed 001 §V-A).
@@ -42,7 +44,9 @@ fn column_at(segment: &LineSegment, y: f64) -> f64 {
 fn door_frame_lines_on_the_sun_corridor() {
     let frame = door_frame();
     println!("{frame:#?}");
-    for (name, line, top, bottom) in [("hinge edge", frame.left, 2.0, 30.0), ("handle-side post", frame.right, 100.0, 125.0)] {
+    for (name, line, top, bottom) in
+        [("hinge edge", frame.left, 2.0, 30.0), ("handle-side post", frame.right, 100.0, 125.0)]
+    {
         // Where the picture shows them, to 6 px, over most of the image height.
         for (y, expected) in [(0.0, top), (479.0, bottom)] {
             let x = column_at(&line, y);
@@ -58,17 +62,19 @@ fn door_frame_lines_on_the_sun_corridor() {
 /// The door plane by the geometry crate's seeded RANSAC on the depth between the frame lines.
 /// SUN RGB-D's depth is registered to the colour image; this copy gives no intrinsics, so the
 /// PrimeSense defaults Open3D uses for it (fx = fy = 525, c = (319.5, 239.5)) stand in. Checked:
-/// most of the door's pixels lie within 2 cm of one plane, the plane is vertical (the camera
-/// is held level to within its few degrees of roll) and faces across the corridor, being a
-/// side wall's door seen at a grazing angle.
+/// most of the door's pixels lie within 2 cm of one plane (measured 86.7 % of 9930), the plane is
+/// vertical (the camera is held level to within its few degrees of roll) and faces across the
+/// corridor, the door being in the left wall, seen at a grazing angle (measured normal
+/// (−0.996, 0.034, −0.079) in the camera frame, 0.78 m from the camera).
 #[test]
 #[ignore = "needs SIGHTLINE_DATA"]
 fn door_plane_between_the_frame_lines() {
     let frame = door_frame();
     let path = data("SUN_depth.png");
     let raw = image::open(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display())).into_luma16();
-    let depth = DepthImage::from_raw(raw.width(), raw.height(), raw.as_raw(), DepthEncoding::SunBitRotatedMm, DepthRange::ANY)
-        .expect("depth");
+    let depth =
+        DepthImage::from_raw(raw.width(), raw.height(), raw.as_raw(), DepthEncoding::SunBitRotatedMm, DepthRange::ANY)
+            .expect("depth");
     let camera = PinholeCamera::new(640, 480, 525.0, 525.0, 319.5, 239.5);
     let cloud = back_project(&depth, &camera).expect("cloud");
     // Pixels 5 px inside both lines, every second row and column.
@@ -86,6 +92,7 @@ fn door_plane_between_the_frame_lines() {
     let n = fit.model.normal;
     println!("{} points, inliers {inlier_fraction:.3}, normal {n:?}, d {}", door.len(), fit.model.d);
     assert!(inlier_fraction >= 0.8, "inlier fraction {inlier_fraction}");
-    assert!(n.y.abs() < 0.15, "door plane not vertical: normal {n:?}");
-    assert!(n.x.abs() > 0.7, "door plane does not face across the corridor: normal {n:?}");
+    assert!(n.y.abs() < 0.1, "door plane not vertical: normal {n:?}");
+    assert!(n.x.abs() > 0.95, "door plane does not face across the corridor: normal {n:?}");
+    assert!((0.5..1.2).contains(&fit.model.d.abs()), "door plane {} m from the camera", fit.model.d.abs());
 }

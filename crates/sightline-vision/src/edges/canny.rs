@@ -102,14 +102,16 @@ pub fn canny(image: &GrayImage, config: &CannyConfig) -> Result<CannyEdges, Visi
             (low_ratio * high, high)
         }
     };
-    let classes = non_maximum_suppression(&magnitude_sq, &sectors, w, h, squared_threshold(low), squared_threshold(high));
+    let classes =
+        non_maximum_suppression(&magnitude_sq, &sectors, w, h, squared_threshold(low), squared_threshold(high));
     let edges = hysteresis(classes, w, h);
     let edges = GrayImage::from_raw(width, height, edges).ok_or(VisionError::EmptyImage { width, height })?;
     Ok(CannyEdges { edges, low, high })
 }
 
 fn validate(config: &CannyConfig) -> Result<(), VisionError> {
-    let invalid = |name, value: f32, reason| Err(VisionError::InvalidParameter { name, value: f64::from(value), reason });
+    let invalid =
+        |name, value: f32, reason| Err(VisionError::InvalidParameter { name, value: f64::from(value), reason });
     if !(config.sigma > 0.0 && config.sigma <= 16.0) {
         return invalid("sigma", config.sigma, "must be in (0, 16] px");
     }

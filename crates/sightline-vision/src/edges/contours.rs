@@ -303,7 +303,8 @@ fn circumcircle(a: &Point2<f64>, b: &Point2<f64>, c: &Point2<f64>) -> (Point2<f6
     let d = 2.0 * ab.perp(&ac);
     if d.abs() < 1e-12 {
         let pairs = [(a, b), (a, c), (b, c)];
-        let (p, q) = pairs.iter().max_by(|x, y| (x.0 - x.1).norm().total_cmp(&(y.0 - y.1).norm())).copied().unwrap_or((a, b));
+        let (p, q) =
+            pairs.iter().max_by(|x, y| (x.0 - x.1).norm().total_cmp(&(y.0 - y.1).norm())).copied().unwrap_or((a, b));
         return (nalgebra::center(p, q), (p - q).norm() / 2.0);
     }
     let (ab2, ac2) = (ab.norm_squared(), ac.norm_squared());

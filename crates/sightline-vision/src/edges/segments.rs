@@ -37,7 +37,7 @@ pub struct SegmentConfig {
     /// Largest distance of a segment's endpoints from the other's line for a merge, px
     /// (default 2).
     pub merge_distance: f64,
-    /// Largest angle between two merged segments, degrees (default 3).
+    /// Largest angle between two merged segments, degrees, below 90 (default 3).
     pub merge_angle_deg: f64,
 }
 
@@ -119,6 +119,10 @@ pub fn detect_segments(edges: &GrayImage, config: &SegmentConfig) -> Result<Vec<
         if !(value.is_finite() && value >= 0.0) {
             return Err(VisionError::InvalidParameter { name, value, reason: "must be finite and >= 0" });
         }
+    }
+    if config.merge_angle_deg >= 90.0 {
+        let value = config.merge_angle_deg;
+        return Err(VisionError::InvalidParameter { name: "merge_angle_deg", value, reason: "must be below 90" });
     }
     let mut pieces = Vec::new();
     for chain in edge_chains(edges) {
@@ -241,7 +245,9 @@ fn fit_line(pixels: &[(u32, u32)]) -> Option<(Point2<f64>, Point2<f64>)> {
     // Principal axis of the 2×2 scatter matrix.
     let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
     let direction = Vector2::new(theta.cos(), theta.sin());
-    let project = |&(x, y): &(u32, u32)| centroid + direction * (Point2::new(f64::from(x), f64::from(y)) - centroid).dot(&direction);
+    let project = |&(x, y): &(u32, u32)| {
+        centroid + direction * (Point2::new(f64::from(x), f64::from(y)) - centroid).dot(&direction)
+    };
     Some((project(pixels.first()?), project(pixels.last()?)))
 }
 
@@ -255,7 +261,8 @@ fn support_ratio(start: Point2<f64>, end: Point2<f64>, edges: &GrayImage) -> f64
             let p = start + (end - start) * (k as f64 / samples as f64);
             let (cx, cy) = (p.x.round() as i64, p.y.round() as i64);
             (cy - 1..=cy + 1).any(|y| {
-                (cx - 1..=cx + 1).any(|x| x >= 0 && y >= 0 && x < w && y < h && edges.as_raw()[(y * w + x) as usize] != 0)
+                (cx - 1..=cx + 1)
+                    .any(|x| x >= 0 && y >= 0 && x < w && y < h && edges.as_raw()[(y * w + x) as usize] != 0)
             })
         })
         .count();
@@ -265,28 +272,41 @@ fn support_ratio(start: Point2<f64>, end: Point2<f64>, edges: &GrayImage) -> f64
 /// Merges collinear segments across short gaps, longest first: a shorter segment within
 /// [`SegmentConfig::merge_angle_deg`] of a longer one, with both ends within
 /// [`SegmentConfig::merge_distance`] of its line and at most [`SegmentConfig::merge_gap`] beyond
-/// its ends, extends the longer one along its own line. Repeats until nothing merges.
+/// its ends, extends the longer one along its own line. Repeats until nothing merges. The
+/// candidates of a segment are looked up in an angle-sorted index, so a pass costs about
+/// `n log n + n · (n · 2·merge_angle / 180°)` instead of `n²`.
 fn merge_collinear(mut segments: Vec<LineSegment>, config: &SegmentConfig, edges: &GrayImage) -> Vec<LineSegment> {
+    use std::f64::consts::PI;
     let max_angle = config.merge_angle_deg.to_radians();
     loop {
         segments.sort_by(|a, b| b.length.total_cmp(&a.length));
+        let mut by_angle: Vec<usize> = (0..segments.len()).collect();
+        by_angle.sort_by(|&a, &b| segments[a].angle.total_cmp(&segments[b].angle));
+        let angles: Vec<f64> = by_angle.iter().map(|&k| segments[k].angle).collect();
+        let in_range = |lo: f64, hi: f64| angles.partition_point(|&a| a < lo)..angles.partition_point(|&a| a <= hi);
         let mut absorbed = vec![false; segments.len()];
         let mut merged_any = false;
+        let mut candidates = Vec::new();
         for i in 0..segments.len() {
             if absorbed[i] {
                 continue;
             }
             let mut base = segments[i];
+            // Angles within max_angle of the base's, modulo π (max_angle < π/2: no overlap).
+            let (lo, hi) = (base.angle - max_angle, base.angle + max_angle);
+            let wrapped = if lo < 0.0 {
+                in_range(lo + PI, PI)
+            } else if hi >= PI {
+                in_range(0.0, hi - PI)
+            } else {
+                0..0
+            };
+            candidates.clear();
+            candidates.extend(in_range(lo, hi).chain(wrapped).map(|k| by_angle[k]).filter(|&j| j > i && !absorbed[j]));
+            candidates.sort_unstable();
             let mut grown = false;
-            for j in i + 1..segments.len() {
-                if absorbed[j] {
-                    continue;
-                }
+            for &j in &candidates {
                 let other = segments[j];
-                let angle = (base.angle - other.angle).abs();
-                if angle.min(std::f64::consts::PI - angle) > max_angle {
-                    continue;
-                }
                 let u = base.direction();
                 let normal = Vector2::new(-u.y, u.x);
                 let along = |p: &Point2<f64>| (p - base.start).dot(&u);

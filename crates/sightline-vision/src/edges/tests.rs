@@ -42,7 +42,9 @@ fn edge_count(image: &GrayImage) -> usize {
 /// strong seed upwards (measured: 4–15 % of our pixels on these scenes).
 #[test]
 fn canny_matches_imageproc_within_one_pixel() {
-    for (seed, low, high) in [(1, 60.0, 60.0), (2, 30.0, 30.0), (3, 120.0, 120.0), (1, 40.0, 100.0), (2, 20.0, 60.0), (3, 80.0, 200.0)] {
+    for (seed, low, high) in
+        [(1, 60.0, 60.0), (2, 30.0, 30.0), (3, 120.0, 120.0), (1, 40.0, 100.0), (2, 20.0, 60.0), (3, 80.0, 200.0)]
+    {
         let image = textured_scene(320, 240, seed);
         let ours = canny(&image, &fixed(low, high)).expect("canny").edges;
         let theirs = imageproc::edges::canny(&image, low, high);
@@ -62,15 +64,24 @@ fn canny_matches_imageproc_within_one_pixel() {
 
 #[test]
 fn canny_rejects_bad_input() {
-    assert!(matches!(canny(&GrayImage::new(0, 5), &CannyConfig::default()), Err(crate::VisionError::EmptyImage { .. })));
-    assert!(matches!(canny(&GrayImage::new(2, 5), &CannyConfig::default()), Err(crate::VisionError::ImageTooSmall { .. })));
+    assert!(matches!(
+        canny(&GrayImage::new(0, 5), &CannyConfig::default()),
+        Err(crate::VisionError::EmptyImage { .. })
+    ));
+    assert!(matches!(
+        canny(&GrayImage::new(2, 5), &CannyConfig::default()),
+        Err(crate::VisionError::ImageTooSmall { .. })
+    ));
     let image = GrayImage::new(8, 8);
     for config in [
         fixed(10.0, 5.0),
         fixed(-1.0, 5.0),
         fixed(1.0, f32::NAN),
         CannyConfig { sigma: 0.0, ..CannyConfig::default() },
-        CannyConfig { thresholds: CannyThresholds::Auto { non_edge_fraction: 1.0, low_ratio: 0.4 }, ..CannyConfig::default() },
+        CannyConfig {
+            thresholds: CannyThresholds::Auto { non_edge_fraction: 1.0, low_ratio: 0.4 },
+            ..CannyConfig::default()
+        },
     ] {
         assert!(matches!(canny(&image, &config), Err(crate::VisionError::InvalidParameter { .. })), "{config:?}");
     }
@@ -80,7 +91,10 @@ fn canny_rejects_bad_input() {
 #[test]
 fn automatic_thresholds_follow_the_histogram() {
     let image = textured_scene(200, 150, 4);
-    let config = CannyConfig { thresholds: CannyThresholds::Auto { non_edge_fraction: 0.8, low_ratio: 0.5 }, ..CannyConfig::default() };
+    let config = CannyConfig {
+        thresholds: CannyThresholds::Auto { non_edge_fraction: 0.8, low_ratio: 0.5 },
+        ..CannyConfig::default()
+    };
     let result = canny(&image, &config).expect("canny");
     assert!((result.low - 0.5 * result.high).abs() < 1e-4);
     assert!(result.high > 0.0 && edge_count(&result.edges) > 0);
@@ -162,6 +176,25 @@ fn segments_of_drawn_lines() {
     assert!((dashed.length - 137.0).abs() < 1.5, "{dashed:?}");
     // 138 samples; each of the 7 gaps of 6 px leaves 4 with no ink within one pixel.
     assert!((dashed.score - (138.0 - 7.0 * 4.0) / 138.0).abs() < 1e-9, "{dashed:?}");
+}
+
+#[test]
+fn segments_reject_bad_input() {
+    let edges = GrayImage::new(10, 10);
+    assert!(matches!(
+        detect_segments(&GrayImage::new(0, 3), &SegmentConfig::default()),
+        Err(crate::VisionError::EmptyImage { .. })
+    ));
+    for config in [
+        SegmentConfig { min_length: -1.0, ..SegmentConfig::default() },
+        SegmentConfig { max_deviation: f64::NAN, ..SegmentConfig::default() },
+        SegmentConfig { merge_angle_deg: 90.0, ..SegmentConfig::default() },
+    ] {
+        assert!(
+            matches!(detect_segments(&edges, &config), Err(crate::VisionError::InvalidParameter { .. })),
+            "{config:?}"
+        );
+    }
 }
 
 #[test]
@@ -259,7 +292,8 @@ fn holes_and_nesting() {
         draw_filled_rect_mut(m, Rect::at(28, 28).of_size(1, 1), Luma([255]));
     });
     let contours = find_contours(&mask).expect("contours");
-    let kinds: Vec<(BorderKind, Option<usize>, usize)> = contours.iter().map(|c| (c.kind, c.parent, c.points.len())).collect();
+    let kinds: Vec<(BorderKind, Option<usize>, usize)> =
+        contours.iter().map(|c| (c.kind, c.parent, c.points.len())).collect();
     assert_eq!(
         kinds,
         vec![(BorderKind::Outer, None, 4 * 49), (BorderKind::Hole, Some(0), 4 * 30), (BorderKind::Outer, Some(1), 1)]
