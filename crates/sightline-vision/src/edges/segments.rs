@@ -37,7 +37,7 @@ pub struct SegmentConfig {
     /// Largest distance of a segment's endpoints from the other's line for a merge, px
     /// (default 2).
     pub merge_distance: f64,
-    /// Largest angle between two merged segments, degrees, below 90 (default 3).
+    /// Largest angle between two merged segments, degrees, at most 90 (default 3).
     pub merge_angle_deg: f64,
 }
 
@@ -120,9 +120,9 @@ pub fn detect_segments(edges: &GrayImage, config: &SegmentConfig) -> Result<Vec<
             return Err(VisionError::InvalidParameter { name, value, reason: "must be finite and >= 0" });
         }
     }
-    if config.merge_angle_deg >= 90.0 {
+    if config.merge_angle_deg > 90.0 {
         let value = config.merge_angle_deg;
-        return Err(VisionError::InvalidParameter { name: "merge_angle_deg", value, reason: "must be below 90" });
+        return Err(VisionError::InvalidParameter { name: "merge_angle_deg", value, reason: "must be at most 90" });
     }
     let mut pieces = Vec::new();
     for chain in edge_chains(edges) {
@@ -273,40 +273,49 @@ fn support_ratio(start: Point2<f64>, end: Point2<f64>, edges: &GrayImage) -> f64
 /// [`SegmentConfig::merge_angle_deg`] of a longer one, with both ends within
 /// [`SegmentConfig::merge_distance`] of its line and at most [`SegmentConfig::merge_gap`] beyond
 /// its ends, extends the longer one along its own line. Repeats until nothing merges. The
-/// candidates of a segment are looked up in an angle-sorted index, so a pass costs about
-/// `n log n + n · (n · 2·merge_angle / 180°)` instead of `n²`.
+/// candidates of a segment are looked up in a grid of [`MERGE_CELL`] cells over the segments'
+/// bounding boxes, so a pass costs about the number of segments times their neighbours, not `n²`.
 fn merge_collinear(mut segments: Vec<LineSegment>, config: &SegmentConfig, edges: &GrayImage) -> Vec<LineSegment> {
-    use std::f64::consts::PI;
     let max_angle = config.merge_angle_deg.to_radians();
+    let reach = config.merge_gap + config.merge_distance;
+    let columns = (f64::from(edges.width()) / MERGE_CELL).ceil() as usize + 1;
+    let rows = (f64::from(edges.height()) / MERGE_CELL).ceil() as usize + 1;
+    // Cells covered by a box grown by `margin`, clamped to the grid.
+    let cells = move |s: &LineSegment, margin: f64| {
+        let cell = |v: f64, n: usize| ((v / MERGE_CELL).floor().max(0.0) as usize).min(n - 1);
+        let (x0, x1) = (cell(s.start.x.min(s.end.x) - margin, columns), cell(s.start.x.max(s.end.x) + margin, columns));
+        let (y0, y1) = (cell(s.start.y.min(s.end.y) - margin, rows), cell(s.start.y.max(s.end.y) + margin, rows));
+        (y0..=y1).flat_map(move |y| (x0..=x1).map(move |x| y * columns + x))
+    };
+    let mut grid: Vec<Vec<usize>> = vec![Vec::new(); columns * rows];
+    let mut candidates = Vec::new();
     loop {
         segments.sort_by(|a, b| b.length.total_cmp(&a.length));
-        let mut by_angle: Vec<usize> = (0..segments.len()).collect();
-        by_angle.sort_by(|&a, &b| segments[a].angle.total_cmp(&segments[b].angle));
-        let angles: Vec<f64> = by_angle.iter().map(|&k| segments[k].angle).collect();
-        let in_range = |lo: f64, hi: f64| angles.partition_point(|&a| a < lo)..angles.partition_point(|&a| a <= hi);
+        grid.iter_mut().for_each(Vec::clear);
+        for (k, s) in segments.iter().enumerate() {
+            for c in cells(s, 0.0) {
+                grid[c].push(k);
+            }
+        }
         let mut absorbed = vec![false; segments.len()];
         let mut merged_any = false;
-        let mut candidates = Vec::new();
         for i in 0..segments.len() {
             if absorbed[i] {
                 continue;
             }
             let mut base = segments[i];
-            // Angles within max_angle of the base's, modulo π (max_angle < π/2: no overlap).
-            let (lo, hi) = (base.angle - max_angle, base.angle + max_angle);
-            let wrapped = if lo < 0.0 {
-                in_range(lo + PI, PI)
-            } else if hi >= PI {
-                in_range(0.0, hi - PI)
-            } else {
-                0..0
-            };
             candidates.clear();
-            candidates.extend(in_range(lo, hi).chain(wrapped).map(|k| by_angle[k]).filter(|&j| j > i && !absorbed[j]));
+            candidates
+                .extend(cells(&base, reach).flat_map(|c| grid[c].iter().copied()).filter(|&j| j > i && !absorbed[j]));
             candidates.sort_unstable();
+            candidates.dedup();
             let mut grown = false;
             for &j in &candidates {
                 let other = segments[j];
+                let angle = (base.angle - other.angle).abs();
+                if angle.min(std::f64::consts::PI - angle) > max_angle {
+                    continue;
+                }
                 let u = base.direction();
                 let normal = Vector2::new(-u.y, u.x);
                 let along = |p: &Point2<f64>| (p - base.start).dot(&u);
@@ -342,3 +351,7 @@ fn merge_collinear(mut segments: Vec<LineSegment>, config: &SegmentConfig, edges
         }
     }
 }
+
+/// Side of a cell of the merge grid, px: a few merge gaps, so most candidates of a segment lie
+/// in the cells its own box covers.
+const MERGE_CELL: f64 = 32.0;

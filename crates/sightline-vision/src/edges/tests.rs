@@ -188,7 +188,7 @@ fn segments_reject_bad_input() {
     for config in [
         SegmentConfig { min_length: -1.0, ..SegmentConfig::default() },
         SegmentConfig { max_deviation: f64::NAN, ..SegmentConfig::default() },
-        SegmentConfig { merge_angle_deg: 90.0, ..SegmentConfig::default() },
+        SegmentConfig { merge_angle_deg: 91.0, ..SegmentConfig::default() },
     ] {
         assert!(
             matches!(detect_segments(&edges, &config), Err(crate::VisionError::InvalidParameter { .. })),
