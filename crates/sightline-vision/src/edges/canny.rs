@@ -286,7 +286,7 @@ fn non_maximum_suppression(magnitude_sq: &[u32], sectors: &[u8], w: usize, h: us
     let mut classes = vec![NOT_EDGE; w * h];
     classes.par_chunks_mut(w).enumerate().skip(1).take(h - 2).for_each(|(y, out)| {
         let row = y * w;
-        for x in 1..w - 1 {
+        for (x, class) in out.iter_mut().enumerate().take(w - 1).skip(1) {
             let i = row + x;
             let m = magnitude_sq[i];
             if u64::from(m) < low {
@@ -300,7 +300,7 @@ fn non_maximum_suppression(magnitude_sq: &[u32], sectors: &[u8], w: usize, h: us
                 _ => (i - w + 1, i + w - 1),
             };
             if m > magnitude_sq[before] && m >= magnitude_sq[after] {
-                out[x] = if u64::from(m) >= high { STRONG } else { WEAK };
+                *class = if u64::from(m) >= high { STRONG } else { WEAK };
             }
         }
     });

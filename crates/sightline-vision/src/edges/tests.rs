@@ -143,9 +143,9 @@ proptest! {
             }
         }
         let segments = detect_segments(&edges, &SegmentConfig::default()).expect("segments");
-        let best = segments.first();
+        let best = segments.first().copied();
         prop_assert!(best.is_some(), "no segment");
-        let best = best.map(|s| *s).unwrap_or(LineSegment { start: nalgebra::Point2::origin(), end: nalgebra::Point2::origin(), length: 0.0, score: 0.0, angle: 0.0 });
+        let Some(best) = best else { return Ok(()) };
         let difference = (best.angle.to_degrees() - angle_deg).abs();
         prop_assert!(difference.min(180.0 - difference) <= 2.0, "segment angle {} vs {angle_deg}", best.angle.to_degrees());
         prop_assert!(best.length >= 60.0, "segment length {}", best.length);
