@@ -17,6 +17,8 @@
 //! Objects on a belt (seed paper 002) go through [`blobs`]: body segmentation, connected
 //! components with their moments (scikit-image's and MATLAB's `regionprops` conventions), the
 //! contrast profile along the major axis (Eq. 3.1) and the split of touching objects.
+//! For a door, [`edges`] gives Canny edges, line segments and the door frame, and the contours
+//! with their shape features.
 //!
 //! # SIMD kernels
 //!
@@ -51,6 +53,7 @@
 #![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod blobs;
+pub mod edges;
 mod error;
 pub mod features;
 pub mod homography;
