@@ -55,6 +55,9 @@ pub enum SimError {
     /// An error of the geometry core.
     #[error(transparent)]
     Geometry(#[from] sightline_geometry::GeometryError),
+    /// An error of the CAD crate (the shaver's mesh or its STL).
+    #[error(transparent)]
+    Cad(#[from] sightline_cad::CadError),
     /// An error writing the scene folder.
     #[error("scene output: {0}")]
     Scene(String),

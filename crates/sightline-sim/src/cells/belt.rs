@@ -16,9 +16,15 @@
 //! | `side` (2) | a side (±) | the upper side, ≈ 60 % | 8.5 mm |
 //! | `back_down` (3) | its back | slivers at the edges | 6.5 mm |
 //!
-//! `poi` is the grasp point: on the axis at the middle of the band (x = −17.5 mm in the object
+//! `poi` is the grasp point: on the axis at the middle of the band (x = −20.0 mm in the object
 //! frame); `height_m` is its height above the belt in the object's pose, as the paper reads it from
 //! the CAD. `poi_top` is the surface point above it seen by the camera.
+//!
+//! The CAD of the handle: [`write_shaver`] writes the rendered mesh as `shaver.stl` (millimetres)
+//! and its catalog entry `shaver.json` ([`ShaverEntry`]: the POI and the band in the object frame)
+//! into the scene folder. Its stable poses (`sightline-cad`) are not the three lines above: each
+//! line is a hull edge between two facets of the 36-sided section, and the part settles on a
+//! facet tilted by a few degrees, with the POI height within 0.04 mm of the table's.
 //!
 //! Placement: uniform in the camera's view (minus a margin) with a random yaw; footprints (convex
 //! hulls of the posed mesh seen from above) never overlap, so objects never interpenetrate; with
@@ -33,6 +39,7 @@ use nalgebra::UnitQuaternion;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use sightline_cad::{Mesh, convex_hull_2d};
 use sightline_geometry::{PinholeCamera, Point3, RigidTransform, Vector3};
 use sightline_scene::GtObject;
 
@@ -158,7 +165,7 @@ impl BeltConfig {
             RigidTransform::from_translation(Vector3::new(0.0, 0.0, -0.005)),
         );
         let body = d.add_material(Material::glossy([0.80, 0.80, 0.82], 0.08, 40.0));
-        let band = d.add_material(Material::glossy([0.04, 0.16, 0.62], 0.05, 15.0));
+        let band = d.add_material(Material::glossy(BAND_ALBEDO.map(|c| c as f32), 0.05, 15.0));
         let mut placed: Vec<Vec<[f64; 2]>> = Vec::new();
         let mut items = Vec::new();
         let camera_from_world = color.world_from_camera.inverse();
@@ -180,10 +187,14 @@ impl BeltConfig {
             let yaw: f64 = rng.random_range(0.0..std::f64::consts::TAU);
             let rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
                 * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), roll);
-            let hull = convex_hull(vertices.iter().map(|v| {
-                let p = rotation * Vector3::new(v[0], v[1], v[2]);
-                [p.x, p.y]
-            }));
+            let flat: Vec<[f64; 2]> = vertices
+                .iter()
+                .map(|v| {
+                    let p = rotation * Vector3::new(v[0], v[1], v[2]);
+                    [p.x, p.y]
+                })
+                .collect();
+            let hull: Vec<[f64; 2]> = convex_hull_2d(&flat).into_iter().map(|i| flat[i]).collect();
             let at = |c: [f64; 2]| hull.iter().map(|p| [p[0] + c[0], p[1] + c[1]]).collect::<Vec<_>>();
             let free = |c: [f64; 2]| placed.iter().all(|q| !overlap(&at(c), q));
             let inside = |c: [f64; 2]| c[0].abs() <= hx && c[1].abs() <= hy;
@@ -237,8 +248,7 @@ impl BeltConfig {
             d.add_tagged(Shape::Mesh { source: source(&body_tris), scale: 1.0 }, body, base_from_object, tag.clone());
             d.add_tagged(Shape::Mesh { source: source(&band_tris), scale: 1.0 }, band, base_from_object, tag);
 
-            let poi_local = Point3::new(0.5 * (BAND[0] + BAND[1]) - LENGTH / 2.0, 0.0, 0.0);
-            let poi = base_from_object.transform_point(&poi_local);
+            let poi = base_from_object.transform_point(&poi_in_object());
             let poi_top = Point3::new(poi.x, poi.y, top_height(roll));
             let mut gt = GtObject::new(k as u32 + 1, "shaver", base_from_object);
             gt.state = Some(pose.clone());
@@ -309,6 +319,80 @@ impl BeltConfig {
 /// A 2D color camera (no depth) with the given intrinsics and pose.
 pub(crate) fn camera_2d(intrinsics: PinholeCamera, world_from_camera: RigidTransform) -> CameraDesc {
     CameraDesc { intrinsics, world_from_camera }
+}
+
+/// The grasp point in the object frame: on the axis at the middle of the band (x = −20.0 mm).
+fn poi_in_object() -> Point3 {
+    Point3::new(0.5 * (BAND[0] + BAND[1]) - LENGTH / 2.0, 0.0, 0.0)
+}
+
+/// The shaver handle's catalog entry: what `sim belt` writes as `shaver.json` beside
+/// `shaver.stl`, in the STL's object frame and units.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShaverEntry {
+    /// Object name, as in the ground truth (`shaver`).
+    pub name: String,
+    /// The mesh file, relative to this entry.
+    pub stl: String,
+    /// Length unit of the mesh and of every figure here (`mm`).
+    pub units: String,
+    /// Point of interest (grasp point), object frame.
+    pub poi: [f64; 3],
+    /// Length along the object's x axis.
+    pub length: f64,
+    /// The blue band.
+    pub band: BandEntry,
+}
+
+/// Where the band lies on the handle, object frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BandEntry {
+    /// Extent along x, `[from, to]`.
+    pub x: [f64; 2],
+    /// Part of the section covered: angles φ about x (from +y towards +z, the back) with
+    /// sin φ above this value: the back and the upper sides.
+    pub sin_phi_min: f64,
+    /// Albedo, linear RGB in 0–1, as rendered.
+    pub albedo_linear_rgb: [f64; 3],
+}
+
+/// Linear RGB albedo of the band (a blue rubber).
+const BAND_ALBEDO: [f64; 3] = [0.04, 0.16, 0.62];
+
+/// The handle's mesh as rendered (body and band triangles together), object frame, millimetres.
+pub fn shaver_cad_mesh() -> Result<Mesh, SimError> {
+    let (vertices, body, band) = shaver_mesh();
+    let vertices = vertices.iter().map(|v| Point3::new(v[0], v[1], v[2]) * 1000.0).collect();
+    Ok(Mesh::new("the simulator's shaver", vertices, [body, band].concat())?)
+}
+
+/// The handle's catalog entry, millimetres.
+pub fn shaver_entry() -> ShaverEntry {
+    let mm = |m: f64| m * 1000.0;
+    let poi = poi_in_object();
+    ShaverEntry {
+        name: "shaver".into(),
+        stl: "shaver.stl".into(),
+        units: "mm".into(),
+        poi: [mm(poi.x), mm(poi.y), mm(poi.z)],
+        length: mm(LENGTH),
+        band: BandEntry {
+            x: BAND.map(|x| mm(x - LENGTH / 2.0)),
+            sin_phi_min: BAND_SIN_MIN,
+            albedo_linear_rgb: BAND_ALBEDO,
+        },
+    }
+}
+
+/// Writes `shaver.stl` and `shaver.json` ([`shaver_entry`]) into `dir`.
+pub fn write_shaver(dir: &std::path::Path) -> Result<(), SimError> {
+    let entry = shaver_entry();
+    shaver_cad_mesh()?.write_stl(&dir.join(&entry.stl))?;
+    let path = dir.join("shaver.json");
+    let text = serde_json::to_string_pretty(&entry).map_err(|e| SimError::InvalidScene(e.to_string()))?;
+    std::fs::write(&path, text + "\n").map_err(|source| SimError::Io { action: "writing", path, source })
 }
 
 /// Height of the upper surface above the belt at the POI after rolling by `roll` about the
@@ -393,32 +477,6 @@ pub(crate) fn shaver_mesh() -> ShaverMesh {
         body.push([head, idx(rings - 1, j), idx(rings - 1, j + 1)]);
     }
     (vertices, body, band)
-}
-
-/// Andrew's monotone chain: counter-clockwise hull.
-fn convex_hull(points: impl Iterator<Item = [f64; 2]>) -> Vec<[f64; 2]> {
-    let mut p: Vec<[f64; 2]> = points.collect();
-    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
-    p.dedup();
-    if p.len() < 3 {
-        return p;
-    }
-    let cross =
-        |o: &[f64; 2], a: &[f64; 2], b: &[f64; 2]| (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
-    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * p.len());
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &[f64; 2]>> =
-            if pass == 0 { Box::new(p.iter()) } else { Box::new(p.iter().rev()) };
-        for q in iter {
-            while hull.len() >= start + 2 && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], q) <= 0.0 {
-                hull.pop();
-            }
-            hull.push(*q);
-        }
-        hull.pop();
-    }
-    hull
 }
 
 /// Mean of a polygon's vertices.

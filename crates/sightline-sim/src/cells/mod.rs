@@ -11,7 +11,7 @@ mod door;
 mod labware;
 mod sheet;
 
-pub use belt::{BeltConfig, SHAVER_POSES};
+pub use belt::{BandEntry, BeltConfig, SHAVER_POSES, ShaverEntry, shaver_cad_mesh, shaver_entry, write_shaver};
 pub use door::DoorConfig;
 pub use labware::LabwareConfig;
 pub use sheet::SheetConfig;
@@ -500,8 +500,9 @@ pub fn render_cell(
 }
 
 /// Writes `frames` frames of a cell as a BOP-style scene folder in `out_dir` (plus `layout.csv`
-/// for the sheet cell and `config.json` with the knobs used); `progress(done, total)` is called
-/// after each frame. Static scenes are traced once, as in [`render_cell`].
+/// for the sheet cell, `shaver.stl` and `shaver.json` for the belt, and `config.json` with the
+/// knobs used); `progress(done, total)` is called after each frame. Static scenes are traced
+/// once, as in [`render_cell`].
 pub fn generate(
     cell: CellKind,
     seed: u64,
@@ -514,6 +515,9 @@ pub fn generate(
     let scene_err = |e: sightline_scene::SceneError| SimError::Scene(e.to_string());
     let mut writer = SceneWriter::create(out_dir).map_err(scene_err)?;
     let config = CellConfig::new(cell, overrides)?;
+    if let CellConfig::Belt(_) = &config {
+        write_shaver(out_dir)?;
+    }
     if let CellConfig::Sheet(sheet) = &config {
         let path = out_dir.join("layout.csv");
         std::fs::write(&path, sheet.layout_csv()?).map_err(|source| SimError::Io {
