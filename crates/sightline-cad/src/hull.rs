@@ -150,10 +150,8 @@ impl ConvexHull {
             return Err(degenerate("all points on a plane"));
         }
         let (a, b) = if lift > 0.0 { (p1, p0) } else { (p0, p1) };
-        let mut faces: Vec<Face> = [[a, b, p2], [a, p3, b], [b, p3, p2], [a, p2, p3]]
-            .into_iter()
-            .map(|v| Face::new(&points, v))
-            .collect();
+        let mut faces: Vec<Face> =
+            [[a, b, p2], [a, p3, b], [b, p3, p2], [a, p2, p3]].into_iter().map(|v| Face::new(&points, v)).collect();
         let mut edge_face: HashMap<(usize, usize), usize> = HashMap::new();
         for (f, face) in faces.iter().enumerate() {
             for e in face.edges() {
@@ -263,7 +261,8 @@ impl ConvexHull {
                 continue;
             }
             let (normal, offset, _) = planes[seed];
-            let on_plane = |t: &[usize; 3]| t.iter().all(|&i| (normal.dot(&self.points[i].coords) - offset).abs() <= tol);
+            let on_plane =
+                |t: &[usize; 3]| t.iter().all(|&i| (normal.dot(&self.points[i].coords) - offset).abs() <= tol);
             taken[seed] = true;
             let mut members = vec![seed];
             let mut k = 0;

@@ -15,4 +15,4 @@ pub mod poses;
 pub use error::CadError;
 pub use hull::{ConvexHull, Facet, convex_hull_2d};
 pub use mesh::{MassProperties, Mesh};
-pub use poses::{CLASS_TOLERANCE, COPLANAR_TOLERANCE, PoseClass, RestingPose, StablePoses, stable_poses};
+pub use poses::{COPLANAR_TOLERANCE, ClassOptions, PoseClass, RestingPose, StablePoses, stable_poses};

@@ -126,8 +126,11 @@ impl Mesh {
             volume += v;
             moment += v * (a + b + c) / 4.0;
         }
-        if !(area > 0.0) || !(diameter > 0.0) {
-            return Err(CadError::Degenerate { mesh: self.name.clone(), reason: "every triangle has zero area".into() });
+        if area <= 0.0 || diameter <= 0.0 {
+            return Err(CadError::Degenerate {
+                mesh: self.name.clone(),
+                reason: "every triangle has zero area".into(),
+            });
         }
         let open_fraction = vector_area.norm() / area;
         if open_fraction > CLOSED_TOLERANCE {

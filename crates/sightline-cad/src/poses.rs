@@ -18,8 +18,12 @@
 //! Classes: poses equivalent under the part's symmetry have the same resting signature — centre
 //! of mass height, point-of-interest height, contact area and footprint area (the belt-plane
 //! hull of the posed part) — and are merged when every entry agrees within
-//! `class_tolerance`·D (lengths) or `class_tolerance`·D² (areas). The class keeps its most
-//! probable pose as representative and the sum of its members' probabilities.
+//! [`ClassOptions::symmetry_tolerance`]·D (lengths) or ·D² (areas). A curved surface exported as
+//! facets rests on whichever of two neighbouring facets its centre of mass is nearer over: with
+//! [`ClassOptions::rocking_deg`] set, stable facets sharing an edge whose normals differ by at
+//! most that angle are one rest (off by default: on a true polyhedron they are two). Classes are
+//! the connected sets under both; each keeps its most probable pose as representative and the
+//! sum of its members' probabilities.
 
 use crate::hull::{ConvexHull, Facet, convex_hull_2d, plane_basis, polygon_area};
 use crate::{CadError, Mesh};
@@ -32,10 +36,24 @@ use std::collections::HashMap;
 /// a 125 mm part, above an STL's `f32` rounding (about 4e-8·D) and far below any real chamfer.
 pub const COPLANAR_TOLERANCE: f64 = 1e-6;
 
-/// Default symmetry tolerance for merging poses into classes, relative to the hull's diagonal:
-/// 1e-5·D (1.25 µm on a 125 mm part) absorbs `f32` rounding of mirrored vertices, not a real
-/// difference in resting height.
-pub const CLASS_TOLERANCE: f64 = 1e-5;
+/// How stable poses are merged into classes (module doc).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClassOptions {
+    /// Signature tolerance relative to the hull's diagonal D. The default, 1e-5·D (1.25 µm on a
+    /// 125 mm part), absorbs `f32` rounding of mirrored vertices, not a real difference in
+    /// resting height.
+    pub symmetry_tolerance: f64,
+    /// Largest angle between the normals of two stable facets sharing an edge for them to be one
+    /// rest, degrees; 0 (the default) merges by symmetry alone. Set it to about the tessellation's
+    /// angular step for a part whose curved surfaces were exported as facets.
+    pub rocking_deg: f64,
+}
+
+impl Default for ClassOptions {
+    fn default() -> Self {
+        Self { symmetry_tolerance: 1e-5, rocking_deg: 0.0 }
+    }
+}
 
 /// One stable resting pose.
 #[derive(Debug, Clone)]
@@ -72,6 +90,8 @@ pub struct PoseClass {
     pub members: Vec<RestingPose>,
     /// Sum of the members' probabilities.
     pub probability: f64,
+    /// Lowest and highest point-of-interest height among the members (when a POI was given).
+    pub poi_height_range: Option<[f64; 2]>,
 }
 
 /// The result of [`stable_poses`].
@@ -90,9 +110,8 @@ pub struct StablePoses {
 }
 
 /// Stable resting poses of `mesh` (module doc), with the height of `poi` (object frame, mesh
-/// units) in each when given; poses merged into classes within `class_tolerance` (relative to the
-/// hull's diagonal; [`CLASS_TOLERANCE`] for symmetry alone).
-pub fn stable_poses(mesh: &Mesh, poi: Option<Point3>, class_tolerance: f64) -> Result<StablePoses, CadError> {
+/// units) in each when given; poses merged into classes as `options` say.
+pub fn stable_poses(mesh: &Mesh, poi: Option<Point3>, options: &ClassOptions) -> Result<StablePoses, CadError> {
     if let Some(p) = poi.filter(|p| !p.coords.iter().all(|c| c.is_finite())) {
         return Err(CadError::BadInput {
             what: "point of interest",
@@ -100,12 +119,12 @@ pub fn stable_poses(mesh: &Mesh, poi: Option<Point3>, class_tolerance: f64) -> R
             reason: "not finite",
         });
     }
-    if !(class_tolerance.is_finite() && class_tolerance >= 0.0) {
-        return Err(CadError::BadInput {
-            what: "class tolerance",
-            value: class_tolerance.to_string(),
-            reason: "expected a finite number ≥ 0",
-        });
+    for (what, value) in [("symmetry tolerance", options.symmetry_tolerance), ("rocking angle", options.rocking_deg)] {
+        if !(value.is_finite() && value >= 0.0) {
+            return Err(CadError::BadInput {
+                what, value: value.to_string(), reason: "expected a finite number ≥ 0"
+            });
+        }
     }
     let com = mesh.mass_properties()?.centre_of_mass;
     let mut used: Vec<u32> = mesh.triangles().iter().flatten().copied().collect();
@@ -164,9 +183,8 @@ pub fn stable_poses(mesh: &Mesh, poi: Option<Point3>, class_tolerance: f64) -> R
                     // the nearest edge.
                     (0..n)
                         .min_by(|&a, &b| {
-                            let dist = |i: usize| {
-                                signed_edge_distance(&[s.polygon[i], s.polygon[(i + 1) % n]], s.foot).abs()
-                            };
+                            let dist =
+                                |i: usize| signed_edge_distance(&[s.polygon[i], s.polygon[(i + 1) % n]], s.foot).abs();
                             dist(a).total_cmp(&dist(b))
                         })
                         .unwrap_or(0)
@@ -200,8 +218,7 @@ pub fn stable_poses(mesh: &Mesh, poi: Option<Point3>, class_tolerance: f64) -> R
             let rotation = UnitQuaternion::rotation_between(&f.normal, &-Vector3::z())
                 .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
             let lifted = rotation * com.coords;
-            let belt_from_object =
-                RigidTransform::from_parts(rotation, Vector3::new(-lifted.x, -lifted.y, f.offset));
+            let belt_from_object = RigidTransform::from_parts(rotation, Vector3::new(-lifted.x, -lifted.y, f.offset));
             let outline: Vec<[f64; 2]> = points
                 .iter()
                 .map(|p| {
@@ -225,26 +242,57 @@ pub fn stable_poses(mesh: &Mesh, poi: Option<Point3>, class_tolerance: f64) -> R
         .collect();
     poses.sort_by(|a, b| b.probability.total_cmp(&a.probability).then(b.margin.total_cmp(&a.margin)));
 
-    let (len_tol, area_tol) = (class_tolerance * d, class_tolerance * d * d);
-    let same = |a: &RestingPose, b: &RestingPose| {
+    let (len_tol, area_tol) = (options.symmetry_tolerance * d, options.symmetry_tolerance * d * d);
+    let symmetric = |a: &RestingPose, b: &RestingPose| {
         (a.com_height - b.com_height).abs() <= len_tol
             && a.poi_height.zip(b.poi_height).is_none_or(|(x, y)| (x - y).abs() <= len_tol)
             && (a.contact_area - b.contact_area).abs() <= area_tol
             && (a.footprint_area - b.footprint_area).abs() <= area_tol
     };
-    let mut classes: Vec<PoseClass> = Vec::new();
-    for pose in &poses {
-        match classes.iter_mut().find(|c| same(&c.representative, pose)) {
-            Some(class) => {
-                class.probability += pose.probability;
-                class.members.push(pose.clone());
-            }
-            None => classes.push(PoseClass {
-                representative: pose.clone(),
-                members: vec![pose.clone()],
-                probability: pose.probability,
-            }),
+    let cos_rocking = options.rocking_deg.to_radians().cos();
+    let rocking = |a: &RestingPose, b: &RestingPose| {
+        options.rocking_deg > 0.0
+            && a.down.dot(&b.down) >= cos_rocking
+            && facets[a.facet].corners.iter().filter(|c| facets[b.facet].corners.contains(c)).count() >= 2
+    };
+    // Connected sets under either relation (poses are few: a quadratic pass is enough).
+    let mut class_of: Vec<usize> = (0..poses.len()).collect();
+    fn root(class_of: &mut [usize], mut i: usize) -> usize {
+        while class_of[i] != i {
+            class_of[i] = class_of[class_of[i]];
+            i = class_of[i];
         }
+        i
+    }
+    for i in 0..poses.len() {
+        for j in 0..i {
+            if symmetric(&poses[i], &poses[j]) || rocking(&poses[i], &poses[j]) {
+                let (a, b) = (root(&mut class_of, i), root(&mut class_of, j));
+                // The earlier (more probable) pose stays the root.
+                class_of[a.max(b)] = a.min(b);
+            }
+        }
+    }
+    let mut classes: Vec<PoseClass> = Vec::new();
+    let mut class_index: HashMap<usize, usize> = HashMap::new();
+    for (i, pose) in poses.iter().enumerate() {
+        let r = root(&mut class_of, i);
+        let k = *class_index.entry(r).or_insert_with(|| {
+            classes.push(PoseClass {
+                representative: poses[r].clone(),
+                members: Vec::new(),
+                probability: 0.0,
+                poi_height_range: None,
+            });
+            classes.len() - 1
+        });
+        let class = &mut classes[k];
+        class.probability += pose.probability;
+        class.members.push(pose.clone());
+        class.poi_height_range = pose.poi_height.map(|h| match class.poi_height_range {
+            Some([lo, hi]) => [lo.min(h), hi.max(h)],
+            None => [h, h],
+        });
     }
     classes.sort_by(|a, b| b.probability.total_cmp(&a.probability));
     Ok(StablePoses { hull, facets, centre_of_mass: com, poses, classes })

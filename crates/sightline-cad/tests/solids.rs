@@ -1,7 +1,7 @@
 //! Stable poses of solids whose answer is known in closed form: boxes, a regular prism (a
 //! cylinder's approximation), tetrahedra; and the refusals of bad meshes.
 
-use sightline_cad::{CLASS_TOLERANCE, CadError, ConvexHull, Mesh, stable_poses};
+use sightline_cad::{CadError, ClassOptions, ConvexHull, Mesh, stable_poses};
 use sightline_geometry::{Point3, Vector3};
 use std::f64::consts::PI;
 
@@ -70,7 +70,7 @@ fn box_with_three_different_sides_has_three_classes_at_its_half_extents() {
     assert!((mass.volume - 8.0 * h[0] * h[1] * h[2]).abs() < 1e-15);
     assert!((mass.centre_of_mass - Point3::new(0.3, -0.2, 0.1)).norm() < 1e-12);
     // The POI at the centre: at the centre of mass's height in every pose.
-    let result = stable_poses(&mesh, Some(mass.centre_of_mass), CLASS_TOLERANCE).unwrap();
+    let result = stable_poses(&mesh, Some(mass.centre_of_mass), &ClassOptions::default()).unwrap();
     assert_eq!(result.facets.len(), 6);
     assert_eq!(result.poses.len(), 6);
     assert_eq!(result.classes.len(), 3);
@@ -96,7 +96,7 @@ fn box_with_three_different_sides_has_three_classes_at_its_half_extents() {
     // A POI on the +x side tells resting on +x (POI on the belt) from resting on −x (2h₀ up);
     // on ±y it is h₁ up, on ±z h₂.
     let poi = Point3::new(0.3 + h[0], -0.2, 0.1);
-    let result = stable_poses(&mesh, Some(poi), CLASS_TOLERANCE).unwrap();
+    let result = stable_poses(&mesh, Some(poi), &ClassOptions::default()).unwrap();
     assert_eq!(result.classes.len(), 4);
     let mut poi_heights: Vec<f64> = result.classes.iter().map(|c| c.representative.poi_height.unwrap()).collect();
     poi_heights.sort_by(f64::total_cmp);
@@ -106,8 +106,21 @@ fn box_with_three_different_sides_has_three_classes_at_its_half_extents() {
 }
 
 #[test]
+fn rocking_merges_stable_neighbours_within_the_angle_only() {
+    let mesh = cuboid([0.01, 0.02, 0.035], Point3::origin());
+    let classes =
+        |rocking_deg| stable_poses(&mesh, None, &ClassOptions { rocking_deg, ..Default::default() }).unwrap().classes;
+    // Neighbouring sides of a box are 90° apart.
+    assert_eq!(classes(89.0).len(), 3);
+    let merged = classes(91.0);
+    assert_eq!(merged.len(), 1);
+    assert_eq!(merged[0].members.len(), 6);
+    assert!((merged[0].probability - 1.0).abs() < 1e-12);
+}
+
+#[test]
 fn cube_has_one_class_of_six() {
-    let result = stable_poses(&cuboid([0.5; 3], Point3::origin()), None, CLASS_TOLERANCE).unwrap();
+    let result = stable_poses(&cuboid([0.5; 3], Point3::origin()), None, &ClassOptions::default()).unwrap();
     assert_eq!(result.classes.len(), 1);
     let class = &result.classes[0];
     assert_eq!(class.members.len(), 6);
@@ -121,7 +134,7 @@ fn cube_has_one_class_of_six() {
 #[test]
 fn prism_rests_on_its_ends_or_any_side() {
     let (n, r, length) = (24, 0.02, 0.1);
-    let result = stable_poses(&prism(n, r, length), None, CLASS_TOLERANCE).unwrap();
+    let result = stable_poses(&prism(n, r, length), None, &ClassOptions::default()).unwrap();
     // The cap fans' centres are merged into the caps: n sides and 2 ends.
     assert_eq!(result.facets.len(), n + 2);
     assert_eq!(result.classes.len(), 2);
@@ -147,7 +160,7 @@ fn regular_tetrahedron_rests_at_its_inradius() {
     let s = 0.05;
     let v = [[1.0, 1.0, 1.0], [1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0]]
         .map(|p| p.map(|c| c * s / (2.0 * 2f64.sqrt())));
-    let result = stable_poses(&tetrahedron(v), None, CLASS_TOLERANCE).unwrap();
+    let result = stable_poses(&tetrahedron(v), None, &ClassOptions::default()).unwrap();
     assert_eq!(result.classes.len(), 1);
     assert_eq!(result.classes[0].members.len(), 4);
     for m in &result.classes[0].members {
@@ -161,7 +174,7 @@ fn corner_tetrahedron_has_two_classes() {
     let result = stable_poses(
         &tetrahedron([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
         Some(Point3::origin()),
-        CLASS_TOLERANCE,
+        &ClassOptions::default(),
     )
     .unwrap();
     assert_eq!(result.classes.len(), 2);
@@ -180,7 +193,7 @@ fn tetrahedron_does_not_rest_on_a_face_its_centre_of_mass_overhangs() {
     let result = stable_poses(
         &tetrahedron([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [3.0, 0.0, 0.5]]),
         None,
-        CLASS_TOLERANCE,
+        &ClassOptions::default(),
     )
     .unwrap();
     assert_eq!(result.facets.len(), 4);
@@ -205,10 +218,7 @@ fn stl_round_trips_binary_and_reads_ascii() {
 
     let ascii = dir.path().join("tetra.stl");
     let facet = |n: &str, v: [&str; 3]| {
-        format!(
-            "facet normal {n}\nouter loop\nvertex {}\nvertex {}\nvertex {}\nendloop\nendfacet\n",
-            v[0], v[1], v[2]
-        )
+        format!("facet normal {n}\nouter loop\nvertex {}\nvertex {}\nvertex {}\nendloop\nendfacet\n", v[0], v[1], v[2])
     };
     let text = [
         "solid tetra\n".to_string(),
@@ -240,7 +250,7 @@ fn bad_meshes_are_refused_naming_the_mesh() {
     let err = open.mass_properties().unwrap_err();
     assert!(matches!(err, CadError::NotClosed { .. }), "{err}");
     assert!(err.to_string().contains("open.stl"), "{err}");
-    assert!(stable_poses(&open, None, CLASS_TOLERANCE).is_err());
+    assert!(stable_poses(&open, None, &ClassOptions::default()).is_err());
     // Wound inwards.
     let flipped = t.iter().map(|&[a, b, c]| [a, c, b]).collect();
     assert!(matches!(Mesh::new("m", v.clone(), flipped).unwrap().mass_properties(), Err(CadError::InsideOut { .. })));
@@ -250,10 +260,13 @@ fn bad_meshes_are_refused_naming_the_mesh() {
     assert!(matches!(ConvexHull::new("flat", v[..4].to_vec()), Err(CadError::Degenerate { .. })));
     // A bad point of interest or tolerance.
     assert!(matches!(
-        stable_poses(&good, Some(Point3::new(f64::INFINITY, 0.0, 0.0)), CLASS_TOLERANCE),
+        stable_poses(&good, Some(Point3::new(f64::INFINITY, 0.0, 0.0)), &ClassOptions::default()),
         Err(CadError::BadInput { .. })
     ));
-    assert!(matches!(stable_poses(&good, None, -1.0), Err(CadError::BadInput { .. })));
+    assert!(matches!(
+        stable_poses(&good, None, &ClassOptions { rocking_deg: -1.0, ..Default::default() }),
+        Err(CadError::BadInput { .. })
+    ));
     let missing = Mesh::read_stl(std::path::Path::new("/nonexistent/part.stl")).unwrap_err();
     assert!(missing.to_string().contains("/nonexistent/part.stl"), "{missing}");
 }

@@ -1,7 +1,7 @@
 //! The belt cell's CAD check (issue 25): the stable poses of the shaver STL the simulator writes,
 //! computed from its convex hull, against the simulator's three poses and POI heights.
 
-use sightline_cad::{CLASS_TOLERANCE, Mesh, stable_poses};
+use sightline_cad::{ClassOptions, Mesh, stable_poses};
 use sightline_geometry::{Point3, Vector3};
 use sightline_sim::cells::{ShaverEntry, write_shaver};
 
@@ -13,9 +13,9 @@ const SIM_POSES: [(&str, [f64; 3], f64); 3] =
 /// a few degrees; a tilt θ lowers an axis height h to h·cos θ, under 0.04 mm here).
 const POI_TOLERANCE_MM: f64 = 0.05;
 
-/// Tilts up to 6° from the simulator's rests count as that rest (the section's facets are 10°
-/// apart, so a rest on an edge settles within 10° of it).
-const TILT_TOLERANCE_DEG: f64 = 6.0;
+/// The section's facets are 10° apart around the axis: stable facets sharing an edge within that
+/// are one rest.
+const ROCKING_DEG: f64 = 10.0;
 
 #[test]
 fn shaver_stl_rests_in_the_simulators_three_poses_at_its_poi_heights() {
@@ -24,46 +24,54 @@ fn shaver_stl_rests_in_the_simulators_three_poses_at_its_poi_heights() {
     let entry: ShaverEntry =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("shaver.json")).unwrap()).unwrap();
     assert_eq!((entry.name.as_str(), entry.units.as_str()), ("shaver", "mm"));
-    assert_eq!(entry.poi, [-20.0, 0.0, 0.0]);
+    assert!((Point3::from(entry.poi) - Point3::new(-20.0, 0.0, 0.0)).norm() < 1e-9, "POI {:?}", entry.poi);
     let mesh = Mesh::read_stl(&dir.path().join(&entry.stl)).unwrap();
     let poi = Point3::from(entry.poi);
-    let result = stable_poses(&mesh, Some(poi), CLASS_TOLERANCE).unwrap();
 
+    let options = ClassOptions { rocking_deg: ROCKING_DEG, ..Default::default() };
+    let result = stable_poses(&mesh, Some(poi), &options).unwrap();
     for class in &result.classes {
         let r = &class.representative;
         eprintln!(
-            "class: {} members, p = {:.4}, down = {:.4?}, COM height {:.4} mm, POI height {:.4} mm, margin {:.4} mm",
+            "class: {} members, p = {:.4}, down = {:.4?}, COM height {:.4} mm, POI height {:.4?} mm, margin {:.4} mm",
             class.members.len(),
             class.probability,
             r.down.as_slice(),
             r.com_height,
-            r.poi_height.unwrap(),
+            class.poi_height_range.unwrap(),
             r.margin
         );
     }
-    // Every stable pose is one of the simulator's, its POI height the
-    // simulator's within tolerance; each of the simulator's poses has at least one.
-    let mut found = [0; 3];
-    for pose in &result.poses {
-        let (k, tilt) = SIM_POSES
+    assert_eq!(result.classes.len(), 3);
+    let mut matched = [false; 3];
+    for class in &result.classes {
+        let down = class.representative.down;
+        // Either side for `side`.
+        let k = SIM_POSES
             .iter()
-            .enumerate()
-            .map(|(k, (_, down, _))| {
-                let down = Vector3::from(*down);
-                // Either side for `side`.
-                let cos = if k == 1 { pose.down.dot(&down).abs() } else { pose.down.dot(&down) };
-                (k, cos.clamp(-1.0, 1.0).acos().to_degrees())
+            .position(|(_, d, _)| {
+                let cos = down.dot(&Vector3::from(*d));
+                cos > 0.99 || (d[1] != 0.0 && cos < -0.99)
             })
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-            .unwrap();
+            .unwrap_or_else(|| panic!("a class resting on {down:?}, none of the simulator's"));
         let (name, _, height) = SIM_POSES[k];
-        assert!(tilt <= TILT_TOLERANCE_DEG, "a stable pose {tilt:.2}° from {name} (down {:?})", pose.down);
-        let poi_height = pose.poi_height.unwrap();
-        assert!(
-            (poi_height - height).abs() <= POI_TOLERANCE_MM,
-            "{name}: POI at {poi_height:.4} mm, the simulator's {height} mm"
-        );
-        found[k] += 1;
+        matched[k] = true;
+        for m in &class.members {
+            let h = m.poi_height.unwrap();
+            assert!((h - height).abs() <= POI_TOLERANCE_MM, "{name}: POI at {h:.4} mm, the simulator's {height} mm");
+        }
     }
-    assert!(found.iter().all(|&n| n > 0), "poses per simulator pose: {found:?}");
+    assert_eq!(matched, [true; 3]);
+
+    // By symmetry alone the side splits in two: the section's back (6.5 mm) and front (4.5 mm)
+    // differ, so the facets beside the simulator's side line tilt 3.7° towards the back and 5.3°
+    // towards the front, and the simulator's own rests (on those edges) are not the CAD's.
+    let by_symmetry = stable_poses(&mesh, Some(poi), &ClassOptions::default()).unwrap();
+    assert_eq!(by_symmetry.classes.len(), 4);
+    assert!(
+        by_symmetry
+            .poses
+            .iter()
+            .all(|p| SIM_POSES.iter().all(|(_, d, _)| p.down.dot(&Vector3::from(*d)).abs() < 0.9999))
+    );
 }
