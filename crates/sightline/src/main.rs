@@ -31,7 +31,7 @@ enum Command {
     Sim(commands::sim::Args),
     /// Render a labware workstation, locate every mark and write the annotated picture.
     Demo(commands::labware::DemoArgs),
-    /// Teach marks into a catalog (the paper's offline step).
+    /// Teach marks, or belt parts from their CAD, into a catalog (the papers' offline step).
     Teach(commands::labware::TeachArgs),
     /// Locate labware and holder marks in a scene: JSON report and annotated picture.
     Locate(commands::labware::LocateArgs),

@@ -65,6 +65,8 @@ enum TeachWhat {
         #[arg(long)]
         config: Option<PathBuf>,
     },
+    /// Teach a belt part from its CAD (seed 002): stable poses, ranked, with POI heights.
+    Object(crate::commands::teach_object::Args),
     /// Write one of the project's mark designs as a PNG, ready to print.
     Render {
         /// `lid`, `lid_red_white`, `holder` or `decoy`.
@@ -107,6 +109,7 @@ fn parse_mark_kind(text: &str) -> Result<MarkKind> {
 
 pub fn teach(args: TeachArgs) -> Result<()> {
     match args.what {
+        TeachWhat::Object(args) => crate::commands::teach_object::run(args),
         TeachWhat::Mark { id, kind, image, size_mm, out, config, replace } => {
             let config = load_config(config.as_deref())?;
             let class =

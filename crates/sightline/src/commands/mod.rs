@@ -10,6 +10,7 @@ pub mod plane;
 pub mod serve;
 pub mod sheet;
 pub mod sim;
+pub mod teach_object;
 
 /// A config file (TOML) read into `T`, or `T`'s defaults when none is given.
 pub fn read_toml<T: serde::de::DeserializeOwned + Default>(path: Option<&std::path::Path>) -> anyhow::Result<T> {
