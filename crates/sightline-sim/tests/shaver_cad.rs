@@ -3,7 +3,8 @@
 
 use sightline_cad::{ClassOptions, Mesh, stable_poses};
 use sightline_geometry::{Point3, Vector3};
-use sightline_sim::cells::{ShaverEntry, write_shaver};
+use sightline_sim::CellKind;
+use sightline_sim::cells::ShaverEntry;
 
 /// The simulator's poses: name, the object-frame direction that faces the belt, POI height (mm).
 const SIM_POSES: [(&str, [f64; 3], f64); 3] =
@@ -19,8 +20,10 @@ const ROCKING_DEG: f64 = 10.0;
 
 #[test]
 fn shaver_stl_rests_in_the_simulators_three_poses_at_its_poi_heights() {
+    // As `sim belt` writes it: beside one rendered frame.
     let dir = tempfile::tempdir().unwrap();
-    write_shaver(dir.path()).unwrap();
+    let overrides = [("count".to_string(), "1".to_string()), ("noise".to_string(), "false".to_string())];
+    sightline_sim::generate(CellKind::Belt, 7, 1, &overrides, dir.path(), &|_, _| {}).unwrap();
     let entry: ShaverEntry =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("shaver.json")).unwrap()).unwrap();
     assert_eq!((entry.name.as_str(), entry.units.as_str()), ("shaver", "mm"));

@@ -22,9 +22,11 @@
 //!
 //! The CAD of the handle: [`write_shaver`] writes the rendered mesh as `shaver.stl` (millimetres)
 //! and its catalog entry `shaver.json` ([`ShaverEntry`]: the POI and the band in the object frame)
-//! into the scene folder. Its stable poses (`sightline-cad`) are not the three lines above: each
-//! line is a hull edge between two facets of the 36-sided section, and the part settles on a
-//! facet tilted by a few degrees, with the POI height within 0.04 mm of the table's.
+//! into the scene folder. Its stable poses (`sightline-cad`, test `shaver_cad`) are not quite the
+//! three above: each line the simulator rests the handle on is a hull edge between two facets of
+//! the 36-sided section, and the part settles on a facet beside it, rolled 1.5° (`back_up`), 3.7°
+//! or 5.3° (`side`, towards the back or the front) or 2.2° (`back_down`), with its POI at 4.4985,
+//! 8.4823 or 8.4633, and 6.4954 mm: within 0.04 mm of the table's.
 //!
 //! Placement: uniform in the camera's view (minus a margin) with a random yaw; footprints (convex
 //! hulls of the posed mesh seen from above) never overlap, so objects never interpenetrate; with

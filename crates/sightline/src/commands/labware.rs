@@ -109,7 +109,7 @@ fn parse_mark_kind(text: &str) -> Result<MarkKind> {
 
 pub fn teach(args: TeachArgs) -> Result<()> {
     match args.what {
-        TeachWhat::Object(args) => crate::commands::teach_object::run(args),
+        TeachWhat::Object(args) => crate::commands::teach_object::run(args)?,
         TeachWhat::Mark { id, kind, image, size_mm, out, config, replace } => {
             let config = load_config(config.as_deref())?;
             let class =

@@ -152,7 +152,10 @@ pub fn run(args: Args) -> Result<()> {
         object.centre_of_mass,
         args.units
     );
-    println!("rank  probability  POI height ({u})  range ({u})          COM height  margin  members  down", u = args.units);
+    println!(
+        "rank  probability  POI height ({u})  range ({u})          COM height  margin  members  down",
+        u = args.units
+    );
     for p in &object.poses {
         println!(
             "{:>4}  {:>11.4}  {:>14.4}  {:>9.4}–{:<9.4}  {:>10.4}  {:>6.4}  {:>7}  [{:.3}, {:.3}, {:.3}]",
