@@ -11,7 +11,7 @@ mod door;
 mod labware;
 mod sheet;
 
-pub use belt::{BeltConfig, SHAVER_POSES};
+pub use belt::{BandEntry, BeltConfig, SHAVER_POSES, ShaverEntry, shaver_cad_mesh, shaver_entry, write_shaver};
 pub use door::DoorConfig;
 pub use labware::LabwareConfig;
 pub use sheet::SheetConfig;
@@ -516,9 +516,10 @@ pub fn scene_frames(cell: CellKind, overrides: &[(String, String)]) -> Result<Op
 }
 
 /// Writes `frames` frames of a cell as a BOP-style scene folder in `out_dir` (plus `layout.csv`
-/// for the sheet cell and `config.json` with the knobs used); `progress(done, total)` is called
-/// after each frame. Static scenes are traced once, as in [`render_cell`]. A door scan must be
-/// asked for its own number of frames ([`scene_frames`]).
+/// for the sheet cell, `shaver.stl` and `shaver.json` for the belt, and `config.json` with the
+/// knobs used); `progress(done, total)` is called after each frame. Static scenes are traced
+/// once, as in [`render_cell`]. A door scan must be asked for its own number of frames
+/// ([`scene_frames`]).
 pub fn generate(
     cell: CellKind,
     seed: u64,
@@ -533,6 +534,9 @@ pub fn generate(
     let config = CellConfig::new(cell, overrides)?;
     if let Some(n) = config.fixed_frames().filter(|n| *n != frames) {
         return Err(SimError::bad("frames", frames, format!("this door scan (scan=true) has {n} frames")));
+    }
+    if let CellConfig::Belt(_) = &config {
+        write_shaver(out_dir)?;
     }
     if let CellConfig::Sheet(sheet) = &config {
         let path = out_dir.join("layout.csv");
