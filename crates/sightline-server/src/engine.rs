@@ -186,20 +186,34 @@ impl Engine {
     /// (`SOURCE_FAILED`, with its error), or from a frame older than the maximum age while the
     /// source is live (`STALE_FRAME`). A finished source's last frame is answered at any age.
     fn check_fresh(&self, entry: &FrameEntry) -> Result<(), Failure> {
-        let age = entry.received.elapsed();
+        self.refusal(Some(entry)).map_or(Ok(()), Err)
+    }
+
+    /// Why a pose asked for now would be refused, if it would (the dashboard's warning): the
+    /// check of [`Self::check_fresh`] on the frame answers come from (the newest completed
+    /// report's, else the newest frame), and a failing source before any frame.
+    pub fn staleness(&self) -> Option<Failure> {
+        let entry = self.completed().map(|done| done.entry.clone()).or_else(|| self.latest_frame());
+        self.refusal(entry.as_deref())
+    }
+
+    fn refusal(&self, entry: Option<&FrameEntry>) -> Option<Failure> {
         let failing = self.health.last_error.lock().unwrap_or_else(PoisonError::into_inner).clone();
         if let Some(cause) = failing {
-            return Err((
-                ErrorCode::SourceFailed,
-                format!(
-                    "the frame source is failing: {cause}; its newest good frame {} is {} ms old",
+            let newest = match entry {
+                Some(entry) => format!(
+                    "its newest good frame {} is {} ms old",
                     entry.frame.index,
-                    age.as_millis()
+                    entry.received.elapsed().as_millis()
                 ),
-            ));
+                None => "it has given no frame yet".to_string(),
+            };
+            return Some((ErrorCode::SourceFailed, format!("the frame source is failing: {cause}; {newest}")));
         }
-        if age > self.max_frame_age && !self.health.finished.load(Ordering::Relaxed) {
-            return Err((
+        let entry = entry?;
+        let age = entry.received.elapsed();
+        (age > self.max_frame_age && !self.health.finished.load(Ordering::Relaxed)).then(|| {
+            (
                 ErrorCode::StaleFrame,
                 format!(
                     "frame {} is {} ms old (at most {} ms): the source has given no newer frame",
@@ -207,9 +221,8 @@ impl Engine {
                     age.as_millis(),
                     self.max_frame_age.as_millis()
                 ),
-            ));
-        }
-        Ok(())
+            )
+        })
     }
 
     /// The newest frame, or with `next` the first one newer than the newest at call time.

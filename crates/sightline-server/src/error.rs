@@ -51,9 +51,6 @@ pub enum ServerError {
         /// The OS error.
         source: std::io::Error,
     },
-    /// The dashboard's HTTP server failed.
-    #[error("dashboard: {0}")]
-    Http(std::io::Error),
     /// A server task ended abnormally (panicked).
     #[error("server task {what} failed: {message}")]
     Task {

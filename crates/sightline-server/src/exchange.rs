@@ -6,19 +6,97 @@ use crate::audit::{AuditRecord, Sent, show_bytes};
 use crate::protocol::{Command, ErrorCode, Located, Mode, ProtocolError, Reply, StatusInfo, Task, format_reply};
 use crate::{ServerConfig, Shared};
 use sightline_geometry::PoseFormat;
+use std::collections::HashMap;
+use std::net::IpAddr;
 use std::sync::PoisonError;
 use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
 
 /// The state a request may change: per connection on TCP, per query on Zenoh.
 pub(crate) struct Session {
     pub format: PoseFormat,
     pub authed: bool,
+    /// The client's address, for the wrong-token backoff (`None`: no backoff applies).
+    pub peer: Option<IpAddr>,
 }
 
 impl Session {
     /// A new connection's state: the default format, authenticated when there is no token.
     pub fn new(config: &ServerConfig) -> Self {
-        Self { format: config.default_format, authed: config.token.is_none() }
+        Self { format: config.default_format, authed: config.token.is_none(), peer: None }
+    }
+}
+
+/// Wrong tokens free of delay per address.
+const FREE_GUESSES: u32 = 3;
+/// The delay after the first wrong token past the free ones; each further one doubles it.
+const FIRST_BACKOFF: Duration = Duration::from_millis(250);
+/// The longest delay: past it, a guess every 4 s at most per address.
+const MAX_BACKOFF: Duration = Duration::from_secs(4);
+/// Addresses remembered before the ones whose delay is long over are forgotten.
+const REMEMBERED_PEERS: usize = 1024;
+
+/// Wrong tokens per address: after [`FREE_GUESSES`], every `AUTH` from that address waits
+/// [`FIRST_BACKOFF`], doubling with each further wrong one up to [`MAX_BACKOFF`]; an `AUTH`
+/// during the wait is refused unchecked. A right token clears the address.
+#[derive(Debug, Default)]
+pub(crate) struct AuthFailures {
+    peers: HashMap<IpAddr, PeerFailures>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct PeerFailures {
+    wrong: u32,
+    /// No `AUTH` from the address is checked before this.
+    until: Instant,
+}
+
+impl AuthFailures {
+    /// How long `peer` must still wait before its next `AUTH` is checked.
+    fn wait(&self, peer: IpAddr, now: Instant) -> Option<Duration> {
+        self.peers.get(&peer).map(|f| f.until.saturating_duration_since(now)).filter(|wait| !wait.is_zero())
+    }
+
+    /// Counts a wrong token from `peer`; the delay it now has to wait, if any.
+    fn wrong(&mut self, peer: IpAddr, now: Instant) -> Option<Duration> {
+        if self.peers.len() >= REMEMBERED_PEERS {
+            self.peers.retain(|_, f| now.saturating_duration_since(f.until) < MAX_BACKOFF);
+        }
+        let failures = self.peers.entry(peer).or_insert(PeerFailures { wrong: 0, until: now });
+        failures.wrong = failures.wrong.saturating_add(1);
+        let past_free = failures.wrong.checked_sub(FREE_GUESSES + 1)?;
+        let delay = FIRST_BACKOFF.saturating_mul(1u32 << past_free.min(16)).min(MAX_BACKOFF);
+        failures.until = now + delay;
+        Some(delay)
+    }
+
+    fn right(&mut self, peer: IpAddr) {
+        self.peers.remove(&peer);
+    }
+}
+
+/// Checks `token` from `peer` against the server's, with the backoff; the reply's error
+/// message when refused.
+fn check_token(shared: &Shared, peer: Option<IpAddr>, token: &str, expected: &str) -> Result<(), String> {
+    let now = Instant::now();
+    let mut failures = peer.map(|_| shared.auth_failures.lock().unwrap_or_else(PoisonError::into_inner));
+    if let (Some(failures), Some(peer)) = (&failures, peer)
+        && let Some(wait) = failures.wait(peer, now)
+    {
+        return Err(format!("too many wrong tokens from {peer}: retry in {} ms, closing", wait.as_millis().max(1)));
+    }
+    if same_token(token, expected) {
+        if let (Some(failures), Some(peer)) = (&mut failures, peer) {
+            failures.right(peer);
+        }
+        return Ok(());
+    }
+    match (&mut failures, peer) {
+        (Some(failures), Some(peer)) => match failures.wrong(peer, now) {
+            Some(delay) => Err(format!("wrong token: retry in {} ms, closing", delay.as_millis())),
+            None => Err("wrong token, closing".to_string()),
+        },
+        _ => Err("wrong token, closing".to_string()),
     }
 }
 
@@ -84,12 +162,28 @@ fn same_token(a: &str, b: &str) -> bool {
     a.len() == b.len() && a.bytes().zip(b.bytes()).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
 }
 
-/// Answers one parsed (or unparsable) request.
+/// Answers one parsed (or unparsable) request; a reply that would show the server's token (an
+/// application's error quoting a kind the client wrote as the token) is withheld.
 pub(crate) async fn answer(
     parsed: Result<crate::Request, ProtocolError>,
     session: &mut Session,
     shared: &Shared,
 ) -> Outcome {
+    let mut outcome = respond(parsed, session, shared).await;
+    if let Some(token) = shared.config.token.as_deref()
+        && outcome.line(outcome.mode, session.format).contains(token)
+    {
+        let code = match &outcome.reply {
+            Reply::Error { code, .. } => *code,
+            _ => ErrorCode::Internal,
+        };
+        outcome.reply = Reply::Error { code, message: "the reply would show the token, so it is withheld".into() };
+        outcome.secret = true;
+    }
+    outcome
+}
+
+async fn respond(parsed: Result<crate::Request, ProtocolError>, session: &mut Session, shared: &Shared) -> Outcome {
     let config = &shared.config;
     let request = match parsed {
         Ok(request) => request,
@@ -114,10 +208,8 @@ pub(crate) async fn answer(
             session.format = format;
             (Reply::Format(format), false, None)
         }
-        Command::Auth(token) => match &config.token {
-            Some(expected) if !same_token(&token, expected) => {
-                (error(ErrorCode::AuthFailed, "wrong token, closing".into()), true, None)
-            }
+        Command::Auth(token) => match config.token.as_deref().map(|t| check_token(shared, session.peer, &token, t)) {
+            Some(Err(message)) => (error(ErrorCode::AuthFailed, message), true, None),
             _ => {
                 session.authed = true;
                 (Reply::Auth, false, None)
@@ -200,6 +292,7 @@ fn status(shared: &Shared, format: PoseFormat) -> StatusInfo {
         clients: shared.clients.lock().unwrap_or_else(PoisonError::into_inner).len(),
         requests: shared.requests.load(Ordering::Relaxed),
         locates: shared.engine.locates.load(Ordering::Relaxed),
+        audit_errors: shared.audit.counts.errors.load(Ordering::Relaxed),
         format,
         source_error: shared.engine.health.last_error.lock().unwrap_or_else(PoisonError::into_inner).clone(),
     }
@@ -208,6 +301,21 @@ fn status(shared: &Shared, format: PoseFormat) -> StatusInfo {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn wrong_tokens_back_off_doubling_up_to_the_cap() {
+        let mut failures = AuthFailures::default();
+        let (peer, other): (IpAddr, IpAddr) = ("10.0.0.5".parse().unwrap(), "10.0.0.6".parse().unwrap());
+        let now = Instant::now();
+        let delays: Vec<Option<u128>> = (0..10).map(|_| failures.wrong(peer, now).map(|d| d.as_millis())).collect();
+        let expected = [None, None, None, Some(250), Some(500), Some(1000), Some(2000), Some(4000), Some(4000)];
+        assert_eq!(delays[..9], expected);
+        assert_eq!(failures.wait(peer, now + Duration::from_secs(1)), Some(Duration::from_secs(3)));
+        assert_eq!(failures.wait(peer, now + MAX_BACKOFF), None);
+        assert_eq!(failures.wait(other, now), None, "another address is not held back");
+        failures.right(peer);
+        assert_eq!(failures.wrong(peer, now), None, "a right token starts the count again");
+    }
 
     #[test]
     fn tokens_compare_exactly() {

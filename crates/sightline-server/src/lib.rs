@@ -14,6 +14,26 @@
 //!
 //! It knows the applications only through the contract: it depends on no algorithm crate.
 //!
+//! # Under faults and abuse
+//!
+//! - **No stale pose**: while the source is failing or its newest frame is older than
+//!   [`ServerConfig::max_frame_age`], poses are refused (`ERR SOURCE_FAILED`, `ERR
+//!   STALE_FRAME`, with the cause), and the dashboard shows why in red.
+//! - **No lock-out**: at most [`ServerConfig::max_clients`] line-protocol connections and
+//!   [`ServerConfig::max_clients_per_peer`] from one address; a connection beyond either takes
+//!   the slot of the oldest one that has not made a request (with a token: not authenticated),
+//!   so idle or trickling connections never shut a working client out. The dashboard takes at
+//!   most [`ServerConfig::max_http_connections`] connections, each with
+//!   [`ServerConfig::http_header_timeout`] to send its headers, and
+//!   [`ServerConfig::max_event_streams`] event streams; its picture is drawn once per report.
+//! - **No leaked token**: a token has at least [`MIN_TOKEN_LEN`] characters; it is never
+//!   written to the audit log or the dashboard, nor echoed, whatever the shape of the line; after
+//!   three wrong tokens from one address, its next tries wait 250 ms, doubling up to 4 s.
+//! - **No lost audit record** (the durability promise, [`audit`]): a reply's record is handed
+//!   to the operating system before the reply is sent (a pose whose record cannot be written
+//!   within 1 s is withheld, `ERR AUDIT`), and synced to the disk within 1 s or 64 records,
+//!   and at stop; `STATUS` counts the records that failed (`audit_errors=`).
+//!
 //! ```no_run
 //! # async fn demo(locator: std::sync::Arc<dyn sightline_contract::Locator>) -> Result<(), sightline_server::ServerError> {
 //! use sightline_scene::SceneReplay;
@@ -68,6 +88,9 @@ pub type AnnotateFn = Arc<dyn Fn(&Frame, &Report) -> image::RgbImage + Send + Sy
 pub const DEFAULT_PORT: u16 = 5020;
 /// Default port of the dashboard.
 pub const DEFAULT_HTTP_PORT: u16 = 5080;
+/// Shortest token accepted: 16 characters. With the wrong-token backoff (at most one guess per
+/// few seconds per address) a random 16-character token is out of reach of guessing.
+pub const MIN_TOKEN_LEN: usize = 16;
 
 /// Everything the server needs to know besides its source and application.
 #[derive(Debug, Clone)]
@@ -82,8 +105,10 @@ pub struct ServerConfig {
     pub http_port: Option<u16>,
     /// JSON-lines audit file, appended to.
     pub audit: Option<PathBuf>,
-    /// Shared token: when set, a client's first command must be `AUTH <token>`, and the
-    /// dashboard, when not on loopback, wants `?token=<token>`.
+    /// Shared token (printable ASCII, at least [`MIN_TOKEN_LEN`] characters): when set, a
+    /// client's first command must be `AUTH <token>`, and the dashboard, when not on loopback,
+    /// wants `?token=<token>`. After three wrong tokens from one address its next tries wait
+    /// (`ERR AUTH_FAILED … retry in N ms`), doubling up to a few seconds.
     pub token: Option<String>,
     /// Serve a non-loopback address without a token (refused otherwise).
     pub allow_open: bool,
@@ -98,8 +123,25 @@ pub struct ServerConfig {
     pub max_frame_age: Option<Duration>,
     /// Longest request line, bytes before the `\n` (at most [`protocol::MAX_LINE`]).
     pub max_line: usize,
-    /// Connections beyond this are answered `ERR BUSY` and closed.
+    /// Line-protocol connections at most (default 256). A connection beyond it takes the slot
+    /// of the oldest connection that has not yet made a request (with a token: not yet
+    /// authenticated), which is told `ERR BUSY` and closed; when every connection has, it is
+    /// answered `ERR BUSY` and closed itself. So idle connections never lock a working client
+    /// out: the slots of clients that made a request are kept.
     pub max_clients: usize,
+    /// Line-protocol connections from one IP address at most (default 16: a robot controller
+    /// opens one or a few), with the same rule for a connection beyond it.
+    pub max_clients_per_peer: usize,
+    /// Dashboard connections at most (default 64: a few browsers with their event streams and
+    /// picture requests); one beyond it gets `503` and is closed at once, so half-open HTTP
+    /// connections cannot use up the process's descriptors.
+    pub max_http_connections: usize,
+    /// A dashboard connection that has not sent a request's complete headers within this long
+    /// (default 10 s; also the longest wait between requests on a kept-alive connection) is
+    /// closed.
+    pub http_header_timeout: Duration,
+    /// Event streams (`/events`) open at once at most (default 16); one more gets `503`.
+    pub max_event_streams: usize,
     /// Pose encoding of a new connection (`FORMAT` changes it per connection).
     pub default_format: PoseFormat,
     /// Kind for `GRASP <id>` instead of the application's ([`sightline_contract::Roles`]).
@@ -129,6 +171,10 @@ impl Default for ServerConfig {
             max_frame_age: None,
             max_line: protocol::MAX_LINE,
             max_clients: 256,
+            max_clients_per_peer: 16,
+            max_http_connections: 64,
+            http_header_timeout: Duration::from_secs(10),
+            max_event_streams: 16,
             default_format: PoseFormat::Abb,
             grasp_kind: None,
             place_kind: None,
@@ -152,11 +198,30 @@ impl ServerConfig {
         if self.max_frame_age.is_some_and(|age| age.is_zero()) {
             return Err(ServerError::Config("max_frame_age must be above zero".into()));
         }
-        if self.max_clients == 0 {
-            return Err(ServerError::Config("max_clients must be at least 1".into()));
+        for (name, value) in [
+            ("max_clients", self.max_clients),
+            ("max_clients_per_peer", self.max_clients_per_peer),
+            ("max_http_connections", self.max_http_connections),
+            ("max_event_streams", self.max_event_streams),
+        ] {
+            if value == 0 {
+                return Err(ServerError::Config(format!("{name} must be at least 1")));
+            }
         }
-        if self.token.as_deref().is_some_and(|t| t.is_empty() || !t.bytes().all(|b| b.is_ascii_graphic())) {
-            return Err(ServerError::Config("the token must be printable ASCII without spaces".into()));
+        if self.http_header_timeout.is_zero() {
+            return Err(ServerError::Config("http_header_timeout must be above zero".into()));
+        }
+        if let Some(token) = &self.token {
+            // Neither message quotes the token: it may be on a screen or in a log.
+            if !token.bytes().all(|b| b.is_ascii_graphic()) {
+                return Err(ServerError::Config("the token must be printable ASCII without spaces".into()));
+            }
+            if token.len() < MIN_TOKEN_LEN {
+                return Err(ServerError::Config(format!(
+                    "the token has {} characters, at least {MIN_TOKEN_LEN} are needed (e.g. `openssl rand -hex 16`)",
+                    token.len()
+                )));
+            }
         }
         let open = |ip: IpAddr| !ip.is_loopback() && self.token.is_none() && !self.allow_open;
         if open(self.bind) {
@@ -181,6 +246,15 @@ pub(crate) struct ClientInfo {
     pub connected_unix: f64,
     pub requests: u64,
     pub last: String,
+    /// Its IP address, for the per-peer cap.
+    #[serde(skip)]
+    pub ip: IpAddr,
+    /// It has made a request (with a token: authenticated): its slot is kept.
+    #[serde(skip)]
+    pub established: bool,
+    /// Tells its task to close it, its slot given to a newer connection.
+    #[serde(skip)]
+    pub evict: Arc<tokio::sync::Notify>,
 }
 
 /// State shared by the server's tasks.
@@ -195,6 +269,8 @@ pub(crate) struct Shared {
     pub started: Instant,
     pub clients: Mutex<BTreeMap<u64, ClientInfo>>,
     pub next_client: AtomicU64,
+    /// Wrong tokens per address, for the backoff.
+    pub auth_failures: Mutex<exchange::AuthFailures>,
     pub requests: AtomicU64,
     /// Dashboard events, JSON text.
     pub events: broadcast::Sender<Arc<str>>,
@@ -288,6 +364,7 @@ impl Server {
             started: Instant::now(),
             clients: Mutex::new(BTreeMap::new()),
             next_client: AtomicU64::new(1),
+            auth_failures: Mutex::new(exchange::AuthFailures::default()),
             requests: AtomicU64::new(0),
             events: broadcast::channel(1024).0,
             history: Mutex::new(VecDeque::new()),
@@ -354,6 +431,8 @@ impl Server {
             }
         }
         self.audit.write(&AuditRecord::now("stop")).await;
+        // The durability promise (crate::audit): every record is on the disk at stop.
+        self.audit.sync().await;
         first_error.map_or(Ok(()), Err)
     }
 

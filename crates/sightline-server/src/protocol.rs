@@ -494,6 +494,8 @@ pub struct StatusInfo {
     pub requests: u64,
     /// Locator runs since start (the rest came from the cache).
     pub locates: u64,
+    /// Audit records that could not be written since start (a full disk, a stalled sink).
+    pub audit_errors: u64,
     /// This connection's pose format.
     pub format: PoseFormat,
     /// The source's last error, if it has not produced a frame since.
@@ -598,7 +600,8 @@ fn format_text(seq: Option<u32>, reply: &Reply, format: PoseFormat) -> String {
             let or_dash = |v: Option<String>| v.unwrap_or_else(|| "-".to_string());
             let _ = write!(
                 out,
-                "STATUS task={} frame={} frame_age_ms={} frames={} clients={} requests={} locates={} format={} source={}",
+                "STATUS task={} frame={} frame_age_ms={} frames={} clients={} requests={} locates={} audit_errors={} \
+                 format={} source={}",
                 word(&s.task),
                 or_dash(s.frame_index.map(|i| i.to_string())),
                 or_dash(s.frame_age_ms.map(|a| format!("{a:.0}"))),
@@ -606,6 +609,7 @@ fn format_text(seq: Option<u32>, reply: &Reply, format: PoseFormat) -> String {
                 s.clients,
                 s.requests,
                 s.locates,
+                s.audit_errors,
                 s.format,
                 word(&s.source),
             );

@@ -6,14 +6,16 @@ use crate::audit::Sent;
 use crate::exchange::{self, Session};
 use crate::protocol::{ErrorCode, Mode, ProtocolError, Reply, format_reply, parse_request_limited};
 use crate::{ClientInfo, Shared};
+use std::collections::BTreeMap;
 use std::io;
-use std::net::SocketAddr;
+use std::net::{IpAddr, SocketAddr};
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, PoisonError};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use tokio::io::{AsyncBufReadExt, AsyncRead, AsyncWriteExt, BufReader};
 use tokio::net::TcpStream;
 use tokio::net::tcp::OwnedWriteHalf;
+use tokio::sync::Notify;
 use tokio::task::JoinSet;
 
 /// A line without `\n` after this many times the limit closes the connection.
@@ -84,7 +86,10 @@ pub(crate) async fn accept_loop(listener: tokio::net::TcpListener, shared: Arc<S
         match accepted {
             Ok((stream, peer)) => {
                 let id = shared.next_client.fetch_add(1, Ordering::Relaxed);
-                connections.spawn(connection(stream, peer, id, shared.clone()));
+                // Admitted here, in the order of arrival, so that a newer connection never
+                // takes the slot of one accepted before it had a chance to run.
+                let admitted = admit(&shared, id, peer);
+                connections.spawn(connection(stream, peer, id, admitted, shared.clone()));
             }
             // Out of file descriptors and the like: wait instead of spinning.
             Err(_) => tokio::time::sleep(Duration::from_millis(50)).await,
@@ -105,51 +110,111 @@ async fn send(write: &mut OwnedWriteHalf, line: &str, timeout: Duration) -> bool
     matches!(tokio::time::timeout(timeout, write.write_all(&bytes)).await, Ok(Ok(())))
 }
 
-async fn connection(stream: TcpStream, peer: SocketAddr, id: u64, shared: Arc<Shared>) {
+/// Which connection makes room for a new one from `ip`: `Ok(None)` when there is room,
+/// `Ok(Some(id))` the oldest connection not yet established from that peer (when the peer is at
+/// `per_peer`) or from anyone (when the server is at `total`), `Err` why there is none.
+fn make_room(
+    clients: &BTreeMap<u64, ClientInfo>,
+    ip: IpAddr,
+    total: usize,
+    per_peer: usize,
+) -> Result<Option<u64>, String> {
+    let oldest_waiting =
+        |from_peer: bool| clients.values().find(|c| !c.established && (!from_peer || c.ip == ip)).map(|c| c.id);
+    if clients.values().filter(|c| c.ip == ip).count() >= per_peer {
+        return oldest_waiting(true).map(Some).ok_or_else(|| format!("{per_peer} clients connected from {ip}"));
+    }
+    if clients.len() >= total {
+        return oldest_waiting(false).map(Some).ok_or_else(|| format!("{total} clients connected"));
+    }
+    Ok(None)
+}
+
+/// Registers connection `id` from `peer`, closing the connection whose slot it takes; the
+/// handle that closes it in turn, or the reason it is refused.
+fn admit(shared: &Shared, id: u64, peer: SocketAddr) -> Result<Arc<Notify>, String> {
+    let config = &shared.config;
+    let mut clients = shared.clients.lock().unwrap_or_else(PoisonError::into_inner);
+    if let Some(victim) = make_room(&clients, peer.ip(), config.max_clients, config.max_clients_per_peer)?
+        && let Some(info) = clients.remove(&victim)
+    {
+        // A permit is stored if its task is not waiting yet.
+        info.evict.notify_one();
+    }
+    let evict = Arc::new(Notify::new());
+    let info = ClientInfo {
+        id,
+        peer: peer.to_string(),
+        connected_unix: unix_now(),
+        requests: 0,
+        last: String::new(),
+        ip: peer.ip(),
+        established: false,
+        evict: evict.clone(),
+    };
+    clients.insert(id, info);
+    Ok(evict)
+}
+
+/// Marks connection `id` as established: its slot is no longer given to newer connections.
+fn establish(shared: &Shared, id: u64) {
+    if let Some(info) = shared.clients.lock().unwrap_or_else(PoisonError::into_inner).get_mut(&id) {
+        info.established = true;
+    }
+}
+
+async fn connection(
+    stream: TcpStream,
+    peer: SocketAddr,
+    id: u64,
+    admitted: Result<Arc<Notify>, String>,
+    shared: Arc<Shared>,
+) {
     let _ = stream.set_nodelay(true);
     let config = &shared.config;
     let peer_text = peer.to_string();
     let (read, mut write) = stream.into_split();
-    let admitted = {
-        let mut clients = shared.clients.lock().unwrap_or_else(PoisonError::into_inner);
-        let admitted = clients.len() < config.max_clients;
-        if admitted {
-            let info = ClientInfo {
-                id,
-                peer: peer_text.clone(),
-                connected_unix: unix_now(),
-                requests: 0,
-                last: String::new(),
-            };
-            clients.insert(id, info);
-        }
-        admitted
-    };
     let mut record = AuditRecord::now("connect");
     record.client = Some(id);
     record.peer = Some(peer_text.clone());
-    if !admitted {
-        let reply = format_reply(
-            None,
-            Mode::Text,
-            &Reply::Error { code: ErrorCode::Busy, message: format!("{} clients connected", config.max_clients) },
-            config.default_format,
-        );
-        record.note = Some(reply.clone());
-        shared.audit.write_later(&record);
-        let _ = send(&mut write, &reply, config.write_timeout).await;
-        return;
-    }
+    let evict = match admitted {
+        Ok(evict) => evict,
+        Err(why) => {
+            let reply = format_reply(
+                None,
+                Mode::Text,
+                &Reply::Error { code: ErrorCode::Busy, message: why },
+                config.default_format,
+            );
+            record.note = Some(reply.clone());
+            shared.audit.write_later(&record);
+            let _ = send(&mut write, &reply, config.write_timeout).await;
+            return;
+        }
+    };
     shared.audit.write_later(&record);
     crate::dashboard::clients_changed(&shared);
 
     let mut lines = LineReader::new(read, config.max_line);
     let mut session = Session::new(config);
+    session.peer = Some(peer.ip());
+    let mut established = false;
     let mut shutdown = shared.shutdown.clone();
     let why = loop {
         let read = tokio::select! {
             _ = shutdown.wait_for(|&stop| stop) => break "server shutting down",
-            read = tokio::time::timeout(config.idle_timeout, lines.next_line()) => read,
+            () = evict.notified() => None,
+            read = tokio::time::timeout(config.idle_timeout, lines.next_line()) => Some(read),
+        };
+        let Some(read) = read else {
+            let message = if config.token.is_some() {
+                "a newer connection took the slot of this one, which had not authenticated"
+            } else {
+                "a newer connection took the slot of this one, which had made no request"
+            };
+            let reply = Reply::Error { code: ErrorCode::Busy, message: message.to_string() };
+            let _ = send(&mut write, &format_reply(None, Mode::Text, &reply, session.format), config.write_timeout).await;
+            break "slot given to a newer connection";
         };
         let line = match read {
             Err(_) => {
@@ -188,6 +253,10 @@ async fn connection(stream: TcpStream, peer: SocketAddr, id: u64, shared: Arc<Sh
         let written = exchange::record(&shared, &outcome, sent).await;
         let reply =
             if !written && outcome.withhold_pose() { outcome.line(outcome.mode, session.format) } else { reply };
+        if session.authed && !established {
+            established = true;
+            establish(&shared, id);
+        }
         if !send(&mut write, &reply, config.write_timeout).await {
             break "client gone before its reply";
         }

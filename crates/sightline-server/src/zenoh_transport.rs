@@ -247,7 +247,7 @@ async fn answer(query: Query, locate_key: Arc<str>, shared: Arc<Shared>, _permit
     let parsed = bytes.as_ref().map_err(Clone::clone).and_then(|b| parse_request_limited(b, config.max_line));
     // One query is one session, already admitted: Zenoh's own access control guards the
     // network, not the token.
-    let mut session = Session { format: config.default_format, authed: true };
+    let mut session = Session { format: config.default_format, authed: true, peer: None };
     let mut outcome = exchange::answer(parsed, &mut session, &shared).await;
     let reply = outcome.line(Mode::Json, session.format);
     let request = match &bytes {

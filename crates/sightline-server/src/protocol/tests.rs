@@ -159,6 +159,7 @@ fn replies_format_as_documented() {
         clients: 2,
         requests: 10,
         locates: 3,
+        audit_errors: 1,
         format: PoseFormat::Abb,
         source_error: None,
     };
@@ -173,8 +174,8 @@ fn replies_format_as_documented() {
             Some(5),
             Reply::Status(status),
             PoseFormat::Abb,
-            "5 OK STATUS task=labware frame=3 frame_age_ms=12 frames=4 clients=2 requests=10 locates=3 format=abb \
-             source=replay_of_/data/scene_1",
+            "5 OK STATUS task=labware frame=3 frame_age_ms=12 frames=4 clients=2 requests=10 locates=3 audit_errors=1 \
+             format=abb source=replay_of_/data/scene_1",
         ),
         (
             Some(17),

@@ -10,7 +10,7 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
-use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+use tokio::io::{AsyncBufReadExt, AsyncReadExt, AsyncWriteExt, BufReader};
 use tokio::net::TcpStream;
 use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
 
@@ -197,4 +197,23 @@ impl Client {
         self.send_raw(format!("{request}\n").as_bytes()).await;
         self.line().await.unwrap_or_else(|| panic!("server closed instead of answering {request:?}"))
     }
+}
+
+/// GET `path` from the dashboard at `addr`: the response's headers and body.
+pub async fn http_get(addr: std::net::SocketAddr, path: &str) -> (String, Vec<u8>) {
+    http_get_as(addr, path, &addr.to_string()).await
+}
+
+/// GET `path` naming `host` as the `Host`: the response's headers and body.
+pub async fn http_get_as(addr: std::net::SocketAddr, path: &str, host: &str) -> (String, Vec<u8>) {
+    let mut stream = tokio::net::TcpStream::connect(addr).await.expect("connect");
+    let request = format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n");
+    stream.write_all(request.as_bytes()).await.expect("send");
+    let mut bytes = Vec::new();
+    tokio::time::timeout(Duration::from_secs(10), stream.read_to_end(&mut bytes))
+        .await
+        .expect("in time")
+        .expect("read");
+    let split = bytes.windows(4).position(|w| w == b"\r\n\r\n").expect("headers end");
+    (String::from_utf8_lossy(&bytes[..split]).into_owned(), bytes[split + 4..].to_vec())
 }

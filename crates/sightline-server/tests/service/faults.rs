@@ -1,5 +1,5 @@
-//! Never a stale pose: a failing source and a stalled one refuse to answer, with the cause,
-//! and a finished source's last frame is still answered.
+//! Never a stale pose: a failing source and a stalled one refuse to answer, with the cause
+//! (and the dashboard shows it in red), and a finished source's last frame is still answered.
 
 use crate::common::*;
 use sightline_scene::{FnSource, FrameSource, SourceError, SourcePoll, StillFrame};
@@ -90,5 +90,49 @@ async fn no_pose_leaves_without_its_audit_record() {
     assert!(reply.contains(r#""code":"AUDIT""#) && !reply.contains("targets"), "{reply}");
     // Replies without a pose still go out.
     assert_eq!(client.ask("3 PING").await, "3 OK PONG");
+    let status = client.ask("4 STATUS").await;
+    let errors: u64 = status
+        .split_once(" audit_errors=")
+        .and_then(|(_, rest)| rest.split(' ').next()?.parse().ok())
+        .unwrap_or_else(|| panic!("STATUS counts audit errors: {status}"));
+    assert!(errors >= 2, "{status}");
+    server.shutdown().await.expect("clean shutdown");
+}
+
+/// The dashboard's health, polled until `ok` is `want` (at most 5 s).
+async fn health_until(http: std::net::SocketAddr, want: bool) -> serde_json::Value {
+    let end = Instant::now() + Duration::from_secs(5);
+    loop {
+        let state: serde_json::Value = serde_json::from_slice(&http_get(http, "/api/state").await.1).expect("JSON");
+        if state["health"]["ok"] == want || Instant::now() > end {
+            return state["health"].clone();
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+}
+
+#[tokio::test]
+async fn the_dashboard_shows_why_no_pose_is_given() {
+    let source = FnSource::new("camera", Duration::from_millis(10), |i| {
+        if i < 2 { Ok(tiny_frame(i, true)) } else { Err("camera unplugged".to_string()) }
+    });
+    let server = start(config(), Box::new(source), FakeLocator::new(Duration::ZERO)).await;
+    let http = server.http_addr().expect("dashboard");
+    let health = health_until(http, false).await;
+    assert_eq!(health["code"], "SOURCE_FAILED", "{health}");
+    assert!(health["cause"].as_str().is_some_and(|c| c.contains("camera unplugged")), "{health}");
+    let page = String::from_utf8(http_get(http, "/").await.1).expect("the page is text");
+    assert!(page.contains(r#"<div id="health" role="alert">"#) && page.contains("#health.stale"), "a red banner");
+    server.shutdown().await.expect("clean shutdown");
+
+    let config = sightline_server::ServerConfig { max_frame_age: Some(Duration::from_millis(200)), ..config() };
+    let server =
+        start(config, Box::new(OneThenSilent(Some(tiny_frame(6, true)))), FakeLocator::new(Duration::ZERO)).await;
+    let http = server.http_addr().expect("dashboard");
+    let mut client = Client::connect(server.tcp_addr()).await;
+    wait_for_frame(&mut client).await;
+    let health = health_until(http, false).await;
+    assert_eq!(health["code"], "STALE_FRAME", "{health}");
+    assert!(health["cause"].as_str().is_some_and(|c| c.contains("frame 6") && c.contains("200 ms")), "{health}");
     server.shutdown().await.expect("clean shutdown");
 }

@@ -5,6 +5,7 @@ mod applications;
 mod browser;
 mod common;
 mod faults;
+mod limits;
 mod server;
 #[cfg(feature = "zenoh")]
 mod zenoh_transport;

@@ -6,7 +6,6 @@ use crate::common::*;
 use sightline_scene::StillFrame;
 use sightline_server::{ServerConfig, ServerError, bench_clients};
 use std::time::Duration;
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
 #[tokio::test]
 async fn every_text_request_kind_is_answered() {
@@ -289,11 +288,11 @@ async fn idle_clients_are_closed_and_limits_hold() {
 async fn a_token_guards_every_command() {
     let dir = tempfile::tempdir().expect("temp dir");
     let audit = dir.path().join("audit.jsonl");
-    let config = ServerConfig { token: Some("lab-42".into()), audit: Some(audit.clone()), ..config() };
+    let config = ServerConfig { token: Some("lab-42-long-enough".into()), audit: Some(audit.clone()), ..config() };
     let server = start(config, Box::new(NoFrames), FakeLocator::new(Duration::ZERO)).await;
     let mut c = Client::connect(server.tcp_addr()).await;
     assert!(c.ask("1 PING").await.starts_with("1 ERR AUTH_REQUIRED"));
-    assert_eq!(c.ask("2 AUTH lab-42").await, "2 OK AUTH");
+    assert_eq!(c.ask("2 AUTH lab-42-long-enough").await, "2 OK AUTH");
     assert_eq!(c.ask("3 PING").await, "3 OK PONG");
     let mut d = Client::connect(server.tcp_addr()).await;
     assert!(d.ask("1 AUTH guess").await.starts_with("1 ERR AUTH_FAILED"));
@@ -301,14 +300,14 @@ async fn a_token_guards_every_command() {
     server.shutdown().await.expect("clean shutdown");
     let log = std::fs::read_to_string(&audit).expect("audit file");
     assert!(log.contains(r#""request":"2 AUTH ***""#), "{log}");
-    assert!(!log.contains("lab-42") && !log.contains("guess"), "tokens stay out of the log: {log}");
+    assert!(!log.contains("lab-42-long-enough") && !log.contains("guess"), "tokens stay out of the log: {log}");
 }
 
 #[tokio::test]
 async fn a_malformed_auth_line_never_shows_the_token() {
     let dir = tempfile::tempdir().expect("temp dir");
     let audit = dir.path().join("audit.jsonl");
-    let token = "s3cret-42";
+    let token = "s3cret-42-s3cret-42";
     let config = ServerConfig { token: Some(token.into()), audit: Some(audit.clone()), http_port: Some(0), ..config() };
     let server = start(config, Box::new(NoFrames), FakeLocator::new(Duration::ZERO)).await;
     let mut c = Client::connect(server.tcp_addr()).await;
@@ -369,24 +368,6 @@ async fn the_audit_log_has_every_request_and_reply() {
     server.shutdown().await.expect("clean shutdown");
     let text = std::fs::read_to_string(&path).expect("audit file");
     assert!(text.lines().last().is_some_and(|l| l.contains("\"stop\"")), "{text}");
-}
-
-async fn http_get(addr: std::net::SocketAddr, path: &str) -> (String, Vec<u8>) {
-    http_get_as(addr, path, &addr.to_string()).await
-}
-
-/// GET `path` naming `host` as the `Host`: the response's headers and body.
-async fn http_get_as(addr: std::net::SocketAddr, path: &str, host: &str) -> (String, Vec<u8>) {
-    let mut stream = tokio::net::TcpStream::connect(addr).await.expect("connect");
-    let request = format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n");
-    stream.write_all(request.as_bytes()).await.expect("send");
-    let mut bytes = Vec::new();
-    tokio::time::timeout(Duration::from_secs(10), stream.read_to_end(&mut bytes))
-        .await
-        .expect("in time")
-        .expect("read");
-    let split = bytes.windows(4).position(|w| w == b"\r\n\r\n").expect("headers end");
-    (String::from_utf8_lossy(&bytes[..split]).into_owned(), bytes[split + 4..].to_vec())
 }
 
 /// DNS rebinding: a page under another name must not reach the dashboard from a browser on

@@ -62,9 +62,25 @@ pub struct Args {
     /// Append every request and reply to this JSON-lines file.
     #[arg(long)]
     audit: Option<PathBuf>,
-    /// Shared token: clients send `AUTH <token>` first.
+    /// Shared token, at least 16 characters: clients send `AUTH <token>` first.
     #[arg(long)]
     token: Option<String>,
+    /// Line-protocol connections at most (256 when omitted); a newer one takes the slot of the
+    /// oldest that has made no request (not authenticated, with --token).
+    #[arg(long)]
+    max_clients: Option<usize>,
+    /// Line-protocol connections from one address at most (16 when omitted), same rule.
+    #[arg(long)]
+    max_clients_per_peer: Option<usize>,
+    /// Dashboard connections at most (64 when omitted).
+    #[arg(long)]
+    max_http_connections: Option<usize>,
+    /// Time a dashboard request has to send its headers, milliseconds (10000 when omitted).
+    #[arg(long)]
+    http_header_timeout_ms: Option<u64>,
+    /// Dashboard event streams open at once at most (16 when omitted).
+    #[arg(long)]
+    max_event_streams: Option<usize>,
     /// Seconds between frames of the source.
     #[arg(long, default_value_t = 1.0)]
     period_s: f64,
@@ -192,6 +208,7 @@ pub fn run(args: Args) -> Result<()> {
     let grasp = locator.roles().grasp.unwrap_or_else(|| "KIND".to_string());
     let app = locator.name().to_string();
     let source = source(&args)?;
+    let defaults = ServerConfig::default();
     let server_config = ServerConfig {
         bind: args.bind,
         port: args.port,
@@ -200,9 +217,14 @@ pub fn run(args: Args) -> Result<()> {
         audit: args.audit.clone(),
         token: args.token.clone(),
         max_frame_age: args.max_frame_age_ms.map(Duration::from_millis),
+        max_clients: args.max_clients.unwrap_or(defaults.max_clients),
+        max_clients_per_peer: args.max_clients_per_peer.unwrap_or(defaults.max_clients_per_peer),
+        max_http_connections: args.max_http_connections.unwrap_or(defaults.max_http_connections),
+        http_header_timeout: args.http_header_timeout_ms.map_or(defaults.http_header_timeout, Duration::from_millis),
+        max_event_streams: args.max_event_streams.unwrap_or(defaults.max_event_streams),
         #[cfg(feature = "zenoh")]
         zenoh: zenoh_config(&args),
-        ..ServerConfig::default()
+        ..defaults
     };
     let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
     runtime.block_on(async move {
