@@ -129,8 +129,9 @@ pub struct ServerConfig {
     /// answered `ERR BUSY` and closed itself. So idle connections never lock a working client
     /// out: the slots of clients that made a request are kept.
     pub max_clients: usize,
-    /// Line-protocol connections from one IP address at most (default 16: a robot controller
-    /// opens one or a few), with the same rule for a connection beyond it.
+    /// Line-protocol connections from one IP address at most (default 128, half of the default
+    /// `max_clients`: no one address takes every slot, and a load test's 64 clients on loopback
+    /// fit), with the same rule for a connection beyond it.
     pub max_clients_per_peer: usize,
     /// Dashboard connections at most (default 64: a few browsers with their event streams and
     /// picture requests); one beyond it gets `503` and is closed at once, so half-open HTTP
@@ -171,7 +172,7 @@ impl Default for ServerConfig {
             max_frame_age: None,
             max_line: protocol::MAX_LINE,
             max_clients: 256,
-            max_clients_per_peer: 16,
+            max_clients_per_peer: 128,
             max_http_connections: 64,
             http_header_timeout: Duration::from_secs(10),
             max_event_streams: 16,

@@ -16,7 +16,7 @@ use tokio::net::TcpStream;
 
 #[tokio::test]
 async fn idle_connections_never_lock_out_a_working_client() {
-    // The default caps: 256 connections, 16 from one address.
+    // The default caps: 256 connections, 128 from one address.
     let server = start(config(), Box::new(NoFrames), FakeLocator::new(Duration::ZERO)).await;
     let addr = server.tcp_addr();
     let mut working = Client::connect(addr).await;
@@ -32,7 +32,7 @@ async fn idle_connections_never_lock_out_a_working_client() {
     assert!(notice.starts_with("ERR BUSY a newer connection took the slot"), "{notice}");
     assert_eq!(idle[0].line().await, None, "then closed");
     let status = fresh.ask("4 STATUS").await;
-    assert!(status.contains(" clients=16 "), "one address holds 16 slots at most: {status}");
+    assert!(status.contains(" clients=128 "), "one address holds 128 slots at most: {status}");
     #[cfg(target_os = "linux")]
     {
         // The robot on another address is not counted with them.

@@ -69,7 +69,7 @@ pub struct Args {
     /// oldest that has made no request (not authenticated, with --token).
     #[arg(long)]
     max_clients: Option<usize>,
-    /// Line-protocol connections from one address at most (16 when omitted), same rule.
+    /// Line-protocol connections from one address at most (128 when omitted), same rule.
     #[arg(long)]
     max_clients_per_peer: Option<usize>,
     /// Dashboard connections at most (64 when omitted).
