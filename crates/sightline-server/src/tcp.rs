@@ -213,7 +213,8 @@ async fn connection(
                 "a newer connection took the slot of this one, which had made no request"
             };
             let reply = Reply::Error { code: ErrorCode::Busy, message: message.to_string() };
-            let _ = send(&mut write, &format_reply(None, Mode::Text, &reply, session.format), config.write_timeout).await;
+            let _ =
+                send(&mut write, &format_reply(None, Mode::Text, &reply, session.format), config.write_timeout).await;
             break "slot given to a newer connection";
         };
         let line = match read {

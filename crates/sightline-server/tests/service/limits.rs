@@ -201,6 +201,11 @@ impl Lines {
         z ^ (z >> 31)
     }
 
+    /// True once in `n` draws.
+    fn one_in(&mut self, n: u64) -> bool {
+        self.next().is_multiple_of(n)
+    }
+
     fn pick<'a>(&mut self, items: &[&'a str]) -> &'a str {
         items[(self.next() % items.len() as u64) as usize]
     }
@@ -222,7 +227,7 @@ impl Lines {
     /// One request line (without its `\n`, and never holding one).
     fn line(&mut self) -> Vec<u8> {
         let token = self.token_shape();
-        if self.next() % 3 == 0 {
+        if self.one_in(3) {
             let json = [
                 format!(r#"{{"seq":1,"cmd":"auth","token":"{TOKEN}"}}"#),
                 format!(r#"{{"cmd":"auth","token":"{TOKEN}","x":1}}"#),
@@ -238,7 +243,7 @@ impl Lines {
         let words = ["AUTH", "auth", "Auth", "AUTH:", "PING", "LOCATE", "GRASP", "FORMAT", "1", "7", "99999999999"];
         let separators = [" ", "  ", "\t", "\u{1}", " \r"];
         let mut line = String::new();
-        if self.next() % 2 == 0 {
+        if self.one_in(2) {
             line.push_str(&format!("{} ", self.next() % 100));
         }
         let parts = 1 + self.next() % 4;
@@ -246,10 +251,10 @@ impl Lines {
             if i > 0 {
                 line.push_str(self.pick(&separators));
             }
-            if self.next() % 2 == 0 { line.push_str(&token) } else { line.push_str(self.pick(&words)) }
+            if self.one_in(2) { line.push_str(&token) } else { line.push_str(self.pick(&words)) }
         }
         let mut bytes = line.into_bytes();
-        if self.next() % 5 == 0 {
+        if self.one_in(5) {
             bytes.push(0x80 + (self.next() % 0x7f) as u8);
         }
         bytes
