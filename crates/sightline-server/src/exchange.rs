@@ -126,7 +126,7 @@ impl Outcome {
     /// The request as logged and shown: masked when it carried or may carry the token, or holds
     /// the server's `token` anywhere.
     pub fn shown_request(&self, bytes: &[u8], max: usize, token: Option<&str>) -> String {
-        let holds_token = token.is_some_and(|t| !t.is_empty() && bytes.windows(t.len()).any(|w| w == t.as_bytes()));
+        let holds_token = token.is_some_and(|t| shows_token(bytes, t));
         match self.seq {
             _ if !self.secret && !holds_token => show_bytes(bytes, max),
             Some(seq) => format!("{seq} AUTH ***"),
@@ -157,6 +157,12 @@ impl Outcome {
     }
 }
 
+/// True when `text` holds `token` in any letter case (the parser lower-cases kinds, so an
+/// application's error may quote the token lower-cased).
+fn shows_token(text: &[u8], token: &str) -> bool {
+    !token.is_empty() && text.windows(token.len()).any(|w| w.eq_ignore_ascii_case(token.as_bytes()))
+}
+
 /// Compares without stopping at the first difference.
 fn same_token(a: &str, b: &str) -> bool {
     a.len() == b.len() && a.bytes().zip(b.bytes()).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
@@ -171,7 +177,7 @@ pub(crate) async fn answer(
 ) -> Outcome {
     let mut outcome = respond(parsed, session, shared).await;
     if let Some(token) = shared.config.token.as_deref()
-        && outcome.line(outcome.mode, session.format).contains(token)
+        && shows_token(outcome.line(outcome.mode, session.format).as_bytes(), token)
     {
         let code = match &outcome.reply {
             Reply::Error { code, .. } => *code,
@@ -189,8 +195,11 @@ async fn respond(parsed: Result<crate::Request, ProtocolError>, session: &mut Se
         Ok(request) => request,
         Err(e) => {
             // A line that quotes the token in its error (the token alone on a line) is hidden too.
-            let e =
-                if config.token.as_deref().is_some_and(|t| e.message.contains(t)) { e.hiding_the_line() } else { e };
+            let e = if config.token.as_deref().is_some_and(|t| shows_token(e.message.as_bytes(), t)) {
+                e.hiding_the_line()
+            } else {
+                e
+            };
             return Outcome { secret: e.secret, ..Outcome::new(e.seq, e.mode, e.reply()) };
         }
     };

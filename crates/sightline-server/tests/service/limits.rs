@@ -145,6 +145,11 @@ async fn parallel_picture_requests_share_one_drawing() {
 
 const TOKEN: &str = "Qx7-fz9Lm2pR4vW8";
 
+/// True when `text` shows the token in any letter case.
+fn shows_token(text: &str) -> bool {
+    text.to_ascii_lowercase().contains(&TOKEN.to_ascii_lowercase())
+}
+
 /// Asks `line` on a connection of its own.
 async fn ask_once(addr: std::net::SocketAddr, line: &str) -> String {
     Client::connect(addr).await.ask(line).await
@@ -266,7 +271,8 @@ async fn fuzzed_auth_lines_never_show_the_token() {
     let dir = tempfile::tempdir().expect("temp dir");
     let audit = dir.path().join("audit.jsonl");
     let config = ServerConfig { token: Some(TOKEN.into()), audit: Some(audit.clone()), ..config() };
-    let server = start(config, Box::new(NoFrames), FakeLocator::new(Duration::ZERO)).await;
+    // A frame, so that located kinds reach the application (whose errors quote them).
+    let server = start(config, Box::new(StillFrame::new(tiny_frame(1, true))), FakeLocator::new(Duration::ZERO)).await;
     let addr = server.tcp_addr();
     // One client authenticated before any wrong token (no backoff yet), one that never is.
     let mut authed = Client::connect(addr).await;
@@ -281,7 +287,7 @@ async fn fuzzed_auth_lines_never_show_the_token() {
         anonymous.send_raw(&framed).await;
         match anonymous.line().await {
             Some(reply) => {
-                assert!(!reply.contains(TOKEN), "case {case} {shown:?}: {reply}");
+                assert!(!shows_token(&reply), "case {case} {shown:?}: {reply}");
                 if reply.contains("AUTH_FAILED") {
                     assert_eq!(anonymous.line().await, None, "a wrong token closes");
                     anonymous = Client::connect(addr).await;
@@ -295,13 +301,13 @@ async fn fuzzed_auth_lines_never_show_the_token() {
         if !auth {
             authed.send_raw(&framed).await;
             let reply = authed.line().await.unwrap_or_else(|| panic!("case {case} {shown:?} closed the client"));
-            assert!(!reply.contains(TOKEN), "case {case} {shown:?}, authenticated: {reply}");
+            assert!(!shows_token(&reply), "case {case} {shown:?}, authenticated: {reply}");
         }
     }
     let (_, state) = http_get(server.http_addr().expect("dashboard"), "/api/state").await;
-    assert!(!String::from_utf8_lossy(&state).contains(TOKEN), "the dashboard state shows the token");
+    assert!(!shows_token(&String::from_utf8_lossy(&state)), "the dashboard state shows the token");
     server.shutdown().await.expect("clean shutdown");
     let log = std::fs::read_to_string(&audit).expect("audit file");
     assert!(log.lines().count() > 200, "every exchange is logged");
-    assert!(!log.contains(TOKEN), "the audit log shows the token");
+    assert!(!shows_token(&log), "the audit log shows the token");
 }
