@@ -78,25 +78,22 @@ impl AuthFailures {
 /// Checks `token` from `peer` against the server's, with the backoff; the reply's error
 /// message when refused.
 fn check_token(shared: &Shared, peer: Option<IpAddr>, token: &str, expected: &str) -> Result<(), String> {
+    const WRONG: &str = "wrong token, closing";
+    let Some(peer) = peer else {
+        return if same_token(token, expected) { Ok(()) } else { Err(WRONG.to_string()) };
+    };
     let now = Instant::now();
-    let mut failures = peer.map(|_| shared.auth_failures.lock().unwrap_or_else(PoisonError::into_inner));
-    if let (Some(failures), Some(peer)) = (&failures, peer)
-        && let Some(wait) = failures.wait(peer, now)
-    {
+    let mut failures = shared.auth_failures.lock().unwrap_or_else(PoisonError::into_inner);
+    if let Some(wait) = failures.wait(peer, now) {
         return Err(format!("too many wrong tokens from {peer}: retry in {} ms, closing", wait.as_millis().max(1)));
     }
     if same_token(token, expected) {
-        if let (Some(failures), Some(peer)) = (&mut failures, peer) {
-            failures.right(peer);
-        }
+        failures.right(peer);
         return Ok(());
     }
-    match (&mut failures, peer) {
-        (Some(failures), Some(peer)) => match failures.wrong(peer, now) {
-            Some(delay) => Err(format!("wrong token: retry in {} ms, closing", delay.as_millis())),
-            None => Err("wrong token, closing".to_string()),
-        },
-        _ => Err("wrong token, closing".to_string()),
+    match failures.wrong(peer, now) {
+        Some(delay) => Err(format!("wrong token: retry in {} ms, closing", delay.as_millis())),
+        None => Err(WRONG.to_string()),
     }
 }
 
