@@ -3,7 +3,7 @@
 //! transports only frame bytes and send the reply.
 
 use crate::audit::{AuditRecord, Sent, show_bytes};
-use crate::protocol::{Command, ErrorCode, Located, Mode, ProtocolError, Reply, StatusInfo, Task, format_reply};
+use crate::protocol::{Command, ErrorCode, Located, Mode, ProtocolError, Reply, Seq, StatusInfo, Task, format_reply};
 use crate::{ServerConfig, Shared};
 use sightline_geometry::PoseFormat;
 use std::collections::HashMap;
@@ -99,7 +99,7 @@ fn check_token(shared: &Shared, peer: Option<IpAddr>, token: &str, expected: &st
 
 /// What answering one request produced.
 pub(crate) struct Outcome {
-    pub seq: Option<u32>,
+    pub seq: Option<Seq>,
     /// How the request was written.
     pub mode: Mode,
     pub reply: Reply,
@@ -111,7 +111,7 @@ pub(crate) struct Outcome {
 }
 
 impl Outcome {
-    fn new(seq: Option<u32>, mode: Mode, reply: Reply) -> Self {
+    fn new(seq: Option<Seq>, mode: Mode, reply: Reply) -> Self {
         Self { seq, mode, reply, close: false, frame_index: None, secret: false }
     }
 
@@ -273,7 +273,7 @@ pub(crate) async fn record(shared: &Shared, outcome: &Outcome, sent: Sent<'_>) -
     let mut record = AuditRecord::now("exchange");
     record.client = sent.client;
     record.peer = Some(sent.peer.to_string());
-    record.seq = outcome.seq;
+    record.seq = outcome.seq.map(|seq| seq.value());
     record.request = Some(sent.request.to_string());
     record.reply = Some(sent.reply.to_string());
     record.code = Some(outcome.reply.code());

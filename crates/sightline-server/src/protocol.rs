@@ -109,11 +109,53 @@ pub enum Command {
     },
 }
 
+/// A request's sequence number as the robot wrote it: its value, and the number of digits it was
+/// written with, so that the reply echoes `007` as `007`. JSON requests carry a number, echoed as
+/// one. Two are equal when their numbers are.
+#[derive(Debug, Clone, Copy)]
+pub struct Seq {
+    value: u32,
+    digits: u8,
+}
+
+impl Seq {
+    /// The number.
+    pub fn value(&self) -> u32 {
+        self.value
+    }
+}
+
+impl PartialEq for Seq {
+    fn eq(&self, other: &Self) -> bool {
+        self.value == other.value
+    }
+}
+
+impl Eq for Seq {}
+
+impl From<u32> for Seq {
+    fn from(value: u32) -> Self {
+        Self { value, digits: 0 }
+    }
+}
+
+impl fmt::Display for Seq {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{:0width$}", self.value, width = usize::from(self.digits))
+    }
+}
+
+impl Serialize for Seq {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_u32(self.value)
+    }
+}
+
 /// A parsed request line.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Request {
     /// Sequence number, echoed in the reply.
-    pub seq: Option<u32>,
+    pub seq: Option<Seq>,
     /// Text or JSON.
     pub mode: Mode,
     /// The command.
@@ -238,7 +280,7 @@ impl fmt::Display for ErrorCode {
 #[error("{code} {message}")]
 pub struct ProtocolError {
     /// The request's sequence number, when it could be read.
-    pub seq: Option<u32>,
+    pub seq: Option<Seq>,
     /// How to write the reply.
     pub mode: Mode,
     /// The code.
@@ -251,7 +293,7 @@ pub struct ProtocolError {
 }
 
 impl ProtocolError {
-    fn text(seq: Option<u32>, code: ErrorCode, message: impl Into<String>) -> Self {
+    fn text(seq: Option<Seq>, code: ErrorCode, message: impl Into<String>) -> Self {
         Self { seq, mode: Mode::Text, code, message: message.into(), secret: false }
     }
 
@@ -312,11 +354,13 @@ fn parse_line(line: &[u8], max_line: usize) -> Result<Request, ProtocolError> {
     let mut words = text.split_ascii_whitespace().peekable();
     let seq = match words.peek() {
         Some(word) if word.bytes().all(|b| b.is_ascii_digit()) => {
-            let seq = word.parse::<u32>().map_err(|_| {
+            let too_long = || {
                 ProtocolError::text(None, ErrorCode::BadSeq, format!("sequence number {word} exceeds {}", u32::MAX))
-            })?;
+            };
+            let value = word.parse::<u32>().map_err(|_| too_long())?;
+            let digits = u8::try_from(word.len()).map_err(|_| too_long())?;
             words.next();
-            Some(seq)
+            Some(Seq { value, digits })
         }
         _ => None,
     };
@@ -434,11 +478,12 @@ fn parse_json(text: &str) -> Result<Request, ProtocolError> {
             let seq = serde_json::from_str::<serde_json::Value>(text)
                 .ok()
                 .and_then(|v| v.get("seq").and_then(serde_json::Value::as_u64))
-                .and_then(|s| u32::try_from(s).ok());
+                .and_then(|s| u32::try_from(s).ok())
+                .map(Seq::from);
             return Err(json_err(seq, ErrorCode::BadJson, e.to_string()));
         }
     };
-    let seq = request.seq;
+    let seq = request.seq.map(Seq::from);
     let err = |code, message: String| json_err(seq, code, message);
     let kind = request.kind.as_deref().map(parse_kind).transpose().map_err(|(c, m)| err(c, m))?;
     let cmd = request.cmd.to_ascii_lowercase();
@@ -562,14 +607,14 @@ impl Reply {
 pub const COMMANDS: [&str; 9] = ["PING", "STATUS", "FORMAT", "AUTH", "LOCATE", "GRASP", "PLACE", "HELP", "QUIT"];
 
 /// Formats `reply` as one line (without the `\n`). `format` encodes poses.
-pub fn format_reply(seq: Option<u32>, mode: Mode, reply: &Reply, format: PoseFormat) -> String {
+pub fn format_reply(seq: Option<Seq>, mode: Mode, reply: &Reply, format: PoseFormat) -> String {
     match mode {
         Mode::Text => format_text(seq, reply, format),
         Mode::Json => format_json(seq, reply, format),
     }
 }
 
-fn format_text(seq: Option<u32>, reply: &Reply, format: PoseFormat) -> String {
+fn format_text(seq: Option<Seq>, reply: &Reply, format: PoseFormat) -> String {
     let mut out = String::with_capacity(128);
     if let Some(seq) = seq {
         let _ = write!(out, "{seq} ");
@@ -707,7 +752,7 @@ struct JsonTarget<'a> {
     approach_encoded: Option<Vec<f64>>,
 }
 
-fn format_json(seq: Option<u32>, reply: &Reply, format: PoseFormat) -> String {
+fn format_json(seq: Option<Seq>, reply: &Reply, format: PoseFormat) -> String {
     use serde_json::{Value, json};
     let mut value = match reply {
         Reply::Error { code, message } => json!({ "ok": false, "code": code, "message": message }),

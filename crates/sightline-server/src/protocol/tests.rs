@@ -38,7 +38,7 @@ fn every_request_kind_parses() {
     ];
     for (line, seq, command) in table {
         let request = ok(line);
-        assert_eq!(request, Request { seq, mode: Mode::Text, command }, "{line:?}");
+        assert_eq!(request, Request { seq: seq.map(Seq::from), mode: Mode::Text, command }, "{line:?}");
     }
 }
 
@@ -63,7 +63,7 @@ fn json_requests_parse() {
         (r#"{"cmd":"place","id":3}"#, None, Command::Locate { task: Task::Place, target: one(None, 3), next: false }),
     ];
     for (line, seq, command) in table {
-        assert_eq!(ok(line), Request { seq, mode: Mode::Json, command }, "{line:?}");
+        assert_eq!(ok(line), Request { seq: seq.map(Seq::from), mode: Mode::Json, command }, "{line:?}");
     }
 }
 
@@ -110,7 +110,7 @@ fn malformed_lines_have_their_codes() {
         match parse_request(line) {
             Ok(request) => panic!("{:?} parsed as {request:?}", String::from_utf8_lossy(line)),
             Err(e) => {
-                assert_eq!((e.seq, e.code), (seq, code), "{:?}: {e}", String::from_utf8_lossy(line));
+                assert_eq!((e.seq, e.code), (seq.map(Seq::from), code), "{:?}: {e}", String::from_utf8_lossy(line));
                 let reply = format_reply(e.seq, e.mode, &e.reply(), PoseFormat::Abb);
                 assert!(reply.is_ascii() && !reply.contains('\n'), "{reply:?}");
                 assert!(reply.len() < 400, "reply too long: {reply:?}");
@@ -206,14 +206,14 @@ fn replies_format_as_documented() {
         (None, Reply::Error { code: ErrorCode::Empty, message: String::new() }, PoseFormat::Abb, "ERR EMPTY"),
     ];
     for (seq, reply, format, expected) in table {
-        assert_eq!(format_reply(seq, Mode::Text, &reply, format), expected);
+        assert_eq!(format_reply(seq.map(Seq::from), Mode::Text, &reply, format), expected);
     }
 }
 
 #[test]
 fn json_replies_carry_seq_pose_and_stay_ascii() {
     let pose = RigidTransform::from_translation(Vector3::new(0.5, 0.0, 0.25));
-    let line = format_reply(Some(17), Mode::Json, &located(Some(pose)), PoseFormat::Ros);
+    let line = format_reply(Some(Seq::from(17)), Mode::Json, &located(Some(pose)), PoseFormat::Ros);
     assert!(line.is_ascii() && !line.contains('\n'), "{line}");
     let value: serde_json::Value = serde_json::from_str(&line).expect("reply is JSON");
     assert_eq!(value["seq"], 17);
@@ -258,8 +258,18 @@ proptest::proptest! {
     #[test]
     fn sequence_numbers_round_trip(seq in proptest::num::u32::ANY, id in proptest::num::u32::ANY) {
         let request = parse_request(format!("{seq} LOCATE labware {id}").as_bytes());
-        proptest::prop_assert_eq!(request.map(|r| (r.seq, r.command)), Ok((Some(seq), Command::Locate {
+        proptest::prop_assert_eq!(request.map(|r| (r.seq, r.command)), Ok((Some(Seq::from(seq)), Command::Locate {
             task: Task::Locate, target: Target::One { kind: Some("labware".into()), id }, next: false
         })));
     }
+}
+
+#[test]
+fn a_sequence_number_is_echoed_as_written() {
+    for (line, echoed) in [("007 PING", "007 OK PONG"), ("0 PING", "0 OK PONG"), ("42 PING", "42 OK PONG")] {
+        let request = parse_request(line.as_bytes()).unwrap();
+        assert_eq!(format_reply(request.seq, request.mode, &Reply::Pong, PoseFormat::Abb), echoed);
+    }
+    let error = parse_request(b"0042 FROB").unwrap_err();
+    assert!(format_reply(error.seq, error.mode, &error.reply(), PoseFormat::Abb).starts_with("0042 ERR"));
 }
