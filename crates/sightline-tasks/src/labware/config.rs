@@ -94,6 +94,29 @@ impl Default for RectifyConfig {
     }
 }
 
+/// Where marks can lie, i.e. what the detection image is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Surface {
+    /// The planes given in [`LabwareConfig::rectify`] (a fixed cell): their top view.
+    #[default]
+    Config,
+    /// The colour image itself, whole or [`LabwareConfig::roi_band_px`] (the paper's band):
+    /// the only mode for a 2D camera or a plain photo.
+    None,
+}
+
+impl Surface {
+    /// Parses `config` or `none` (the command line's `--surface`).
+    pub fn parse(text: &str) -> Option<Self> {
+        match text.to_ascii_lowercase().as_str() {
+            "config" => Some(Self::Config),
+            "none" | "image" => Some(Self::None),
+            _ => None,
+        }
+    }
+}
+
 /// Acceptance gates: a homography becomes a detection only if it passes all of them. They are
 /// what keeps false positives at zero; each rejection says which number failed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -206,9 +229,13 @@ pub struct LabwareConfig {
     /// No crop steps here: the region of interest is [`LabwareConfig::rectify`] or
     /// [`LabwareConfig::roi_band_px`].
     pub preprocess: PreprocessChain,
-    /// Top view of the bench (default). `None` works on the colour image itself.
+    /// Where marks can lie: `config` (the top view of [`LabwareConfig::rectify`]) or `none`
+    /// (the colour image; TOML `surface = "none"`).
+    pub surface: Surface,
+    /// Top view of the bench (default), used when `surface` is `config`. `None` works on the
+    /// colour image itself.
     pub rectify: Option<RectifyConfig>,
-    /// Without `rectify`: the paper's Y-band crop `[first_row, rows]` of the colour image
+    /// Without a top view: the paper's Y-band crop `[first_row, rows]` of the colour image
     /// (Fig. 8); `None` uses the whole image.
     pub roi_band_px: Option<[u32; 2]>,
     /// ORB on the detection image.
@@ -241,6 +268,7 @@ impl Default for LabwareConfig {
     fn default() -> Self {
         Self {
             preprocess: PreprocessChain::default(),
+            surface: Surface::Config,
             rectify: Some(RectifyConfig::default()),
             roi_band_px: None,
             // Many features, little spreading: the marks are the high-contrast texture of the
@@ -270,6 +298,15 @@ impl Default for LabwareConfig {
 }
 
 impl LabwareConfig {
+    /// The top view the detection image is, if any: [`LabwareConfig::rectify`] unless the
+    /// surface is `none`.
+    pub fn top_view(&self) -> Option<&RectifyConfig> {
+        match self.surface {
+            Surface::Config => self.rectify.as_ref(),
+            Surface::None => None,
+        }
+    }
+
     /// Checks ranges and the chain; the message names the field.
     pub fn validate(&self) -> Result<(), String> {
         check_photometric(&self.preprocess)?;

@@ -50,7 +50,9 @@ mod rejection;
 mod verify;
 
 pub use catalog::{Catalog, CatalogError, MarkClass, TaughtMark, teach_mark};
-pub use config::{DepthConfig, GateConfig, LabwareConfig, RectifyConfig, TeachConfig, TopViewStrip, paper_chain};
+pub use config::{
+    DepthConfig, GateConfig, LabwareConfig, RectifyConfig, Surface, TeachConfig, TopViewStrip, paper_chain,
+};
 pub use draw::annotate;
 pub use rejection::Rejection;
 
@@ -157,7 +159,7 @@ impl LabwareLocator {
         }
         let bound = config.max_rotation_deg.map(|deg| sightline_vision::matching::KeypointBound {
             max_rotation_rad: deg.to_radians() as f32,
-            same_level: config.rectify.is_some(),
+            same_level: config.top_view().is_some(),
         });
         let references = ReferencePool::new(catalog.marks(), bound)
             .map_err(|e| TaskError::BadInput { source_name: "labware config".into(), message: e.to_string() })?;
@@ -264,7 +266,7 @@ impl LabwareLocator {
                 frame.rig.color.width, frame.rig.color.height
             )));
         }
-        if let Some(r) = &self.config.rectify {
+        if let Some(r) = self.config.top_view() {
             let view = {
                 let mut cache = self.top_view.lock().map_err(|_| bad("top-view cache poisoned".into()))?;
                 match cache.as_ref() {
@@ -293,6 +295,28 @@ impl LabwareLocator {
             None => Ok((WorkImage::Rgb(frame.color.clone()), DetectionSpace::Crop { offset: (0, 0) })),
         }
     }
+}
+
+/// What the feature detector saw, for the reason of a mark not found: an empty detection image
+/// (one grey level: a top view on planes out of view is black) or the keypoints it gave.
+fn what_the_detector_saw(gray: &image::GrayImage, space: &DetectionSpace, keypoints: usize) -> String {
+    let (width, height) = gray.dimensions();
+    let source = match space {
+        DetectionSpace::TopView(_) => "top view",
+        DetectionSpace::Crop { .. } => "colour image",
+    };
+    let first = gray.as_raw().first().copied();
+    if gray.as_raw().iter().all(|&v| Some(v) == first) {
+        let why = match space {
+            DetectionSpace::TopView(_) => "no plane of the top view is in view (set `surface` or `rectify`)",
+            DetectionSpace::Crop { .. } => "the colour image has no texture",
+        };
+        return format!(
+            "the detection image ({source}, {width}x{height}) is empty, every pixel {}: {why}",
+            first.unwrap_or(0)
+        );
+    }
+    format!("the detector saw {keypoints} keypoints in the {width}x{height} detection image ({source})")
 }
 
 fn join_ids(ids: &[u32]) -> String {
@@ -336,6 +360,7 @@ impl Locator for LabwareLocator {
             Err(e) => (Features::default(), Some(e.to_string())),
         };
         timings.push(("features".to_string(), ms(t)));
+        let seen = what_the_detector_saw(&gray, &space, features.len());
         let t = Instant::now();
         let pool = self.catalog.marks();
         let mut searches: Vec<MarkSearch> = match &feature_error {
@@ -344,7 +369,7 @@ impl Locator for LabwareLocator {
                 &self.references,
                 &features,
                 &self.config,
-                self.config.rectify.is_some(),
+                self.config.top_view().is_some(),
                 &is_asked,
             ),
             Some(message) => marks
@@ -450,7 +475,7 @@ impl Locator for LabwareLocator {
                 kind: mark.kind.as_str().to_string(),
                 state: "not_found".to_string(),
                 actionable: false,
-                reason: format!("{} not found: {rejection}", mark.label()),
+                reason: format!("{} not found: {rejection}; {seen}", mark.label()),
                 score: 0.0,
                 polygon_px: Vec::new(),
                 centre_px: None,

@@ -2,9 +2,11 @@
 
 use crate::dataset::SceneInput;
 use anyhow::{Context, Result, bail};
+use sightline_geometry::{PinholeCamera, RigidTransform};
 use sightline_marks::MarkKind;
+use sightline_scene::{CameraRig, Frame};
 use sightline_sim::CellKind;
-use sightline_tasks::labware::{Catalog, LabwareConfig, LabwareLocator, MarkClass, annotate, default_catalog};
+use sightline_tasks::labware::{Catalog, LabwareConfig, LabwareLocator, MarkClass, Surface, annotate, default_catalog};
 use sightline_tasks::{Locator, Report, TargetQuery};
 use std::path::{Path, PathBuf};
 
@@ -50,6 +52,23 @@ enum TeachWhat {
         #[arg(long)]
         config: Option<PathBuf>,
         /// Replace the mark if the catalog has it already (refused otherwise).
+        #[arg(long)]
+        replace: bool,
+    },
+    /// Teach every image of a folder (PNG or JPEG), one mark each. Kind, id and printed size come
+    /// from `marks.csv` in the folder (`file,kind,id,width_mm,height_mm`, header first) or, for
+    /// a file it does not list, from the file name: `KIND_ID_WxHmm.png`, e.g.
+    /// `labware_3_60x40mm.png`.
+    Marks {
+        /// Folder of mark images.
+        dir: PathBuf,
+        /// Catalog folder (created or extended).
+        #[arg(long)]
+        out: PathBuf,
+        /// Labware config (TOML) whose preprocessing the marks are taught with.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Replace marks the catalog has already (refused otherwise).
         #[arg(long)]
         replace: bool,
     },
@@ -105,29 +124,137 @@ fn parse_mark_kind(text: &str) -> Result<MarkKind> {
     })
 }
 
+/// One mark to teach: its image, kind, id and printed size.
+struct MarkFile {
+    image: PathBuf,
+    class: MarkClass,
+    id: u32,
+    size_mm: [f64; 2],
+}
+
+/// A row of a folder's `marks.csv`.
+#[derive(serde::Deserialize)]
+struct MarkRow {
+    file: String,
+    kind: String,
+    id: u32,
+    width_mm: f64,
+    height_mm: f64,
+}
+
+fn parse_class(text: &str) -> Result<MarkClass> {
+    MarkClass::parse(text).with_context(|| format!("kind {text:?}: expected labware or holder"))
+}
+
+/// The marks of a folder: `marks.csv` first, then the file names of the images it does not list.
+fn mark_files(dir: &Path) -> Result<Vec<MarkFile>> {
+    let csv_path = dir.join("marks.csv");
+    let mut marks = Vec::new();
+    if csv_path.is_file() {
+        let mut reader = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_path(&csv_path)
+            .with_context(|| format!("reading {}", csv_path.display()))?;
+        for (n, row) in reader.deserialize::<MarkRow>().enumerate() {
+            let at = || format!("{} row {}", csv_path.display(), n + 1);
+            let row = row.with_context(|| format!("{}: expected file,kind,id,width_mm,height_mm", at()))?;
+            let size_mm = parse_size_mm(&format!("{}x{}", row.width_mm, row.height_mm)).with_context(at)?;
+            let class = parse_class(&row.kind).with_context(at)?;
+            marks.push(MarkFile { image: dir.join(&row.file), class, id: row.id, size_mm });
+        }
+    }
+    let mut images: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading folder {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension()
+                .and_then(|e| e.to_str())
+                .is_some_and(|e| ["png", "jpg", "jpeg"].contains(&e.to_ascii_lowercase().as_str()))
+        })
+        .filter(|p| !marks.iter().any(|m| &m.image == p))
+        .collect();
+    images.sort();
+    for image in images {
+        let stem = image.file_stem().and_then(|s| s.to_str()).unwrap_or_default();
+        let parts: Vec<&str> = stem.splitn(3, '_').collect();
+        let [kind, id, size] = parts[..] else {
+            bail!(
+                "{}: not in marks.csv and its name is not KIND_ID_WxHmm (e.g. labware_3_60x40mm.png)",
+                image.display()
+            );
+        };
+        let id = id.parse().with_context(|| format!("{}: id {id:?} is not a number", image.display()))?;
+        let size_mm = parse_size_mm(size.trim_end_matches("mm")).with_context(|| image.display().to_string())?;
+        marks.push(MarkFile {
+            class: parse_class(kind).with_context(|| image.display().to_string())?,
+            image,
+            id,
+            size_mm,
+        });
+    }
+    if marks.is_empty() {
+        bail!("{}: no mark images (PNG or JPEG) and no marks.csv", dir.display());
+    }
+    Ok(marks)
+}
+
+/// Teaches one mark into `catalog` and says so, warning with the numbers when the design has too
+/// few keypoints to be found reliably (fewer than the gates' inliers twice over: a mark seen
+/// smaller, blurred or half hidden keeps a fraction of them).
+fn teach_one(catalog: &mut Catalog, mark: &MarkFile, config: &LabwareConfig, replace: bool, out: &Path) -> Result<()> {
+    let (class, id) = (mark.class, mark.id);
+    if catalog.get(class, id).is_some() && !replace {
+        bail!("{}: the catalog has {class} {id} already; give --replace to teach it anew", out.display());
+    }
+    let reference = sightline_scene::read_rgb(&mark.image)?;
+    let taught = catalog
+        .teach(class, id, &reference, mark.size_mm, &config.preprocess, &config.teach)
+        .with_context(|| format!("teaching {}", mark.image.display()))?;
+    println!(
+        "taught {} ({:.0}×{:.0} mm, {} keypoints) from {}",
+        taught.label(),
+        mark.size_mm[0],
+        mark.size_mm[1],
+        taught.keypoints.len(),
+        mark.image.display()
+    );
+    let reliable = 2 * config.gates.min_inliers * 4;
+    if taught.keypoints.len() < reliable {
+        eprintln!(
+            "warning: {} has {} stable keypoints at {} px/mm; at least {reliable} (4 × 2 × gates.min_inliers {}) \
+             are needed to find it reliably: give it more texture or print it larger",
+            taught.label(),
+            taught.keypoints.len(),
+            config.teach.px_per_mm,
+            config.gates.min_inliers
+        );
+    }
+    Ok(())
+}
+
+fn open_catalog(out: &Path) -> Result<Catalog> {
+    Ok(if out.join("catalog.json").is_file() { Catalog::load(out)? } else { Catalog::new() })
+}
+
 pub fn teach(args: TeachArgs) -> Result<()> {
     match args.what {
         TeachWhat::Mark { id, kind, image, size_mm, out, config, replace } => {
             let config = load_config(config.as_deref())?;
-            let class =
-                MarkClass::parse(&kind).with_context(|| format!("--kind {kind:?}: expected labware or holder"))?;
-            let size_mm = parse_size_mm(&size_mm)?;
-            let reference = sightline_scene::read_rgb(&image)?;
-            let mut catalog = if out.join("catalog.json").is_file() { Catalog::load(&out)? } else { Catalog::new() };
-            if catalog.get(class, id).is_some() && !replace {
-                bail!("{}: the catalog has {class} {id} already; give --replace to teach it anew", out.display());
-            }
-            catalog.teach(class, id, &reference, size_mm, &config.preprocess, &config.teach)?;
+            let mark = MarkFile { image, class: parse_class(&kind)?, id, size_mm: parse_size_mm(&size_mm)? };
+            let mut catalog = open_catalog(&out)?;
+            teach_one(&mut catalog, &mark, &config, replace, &out)?;
             catalog.save(&out)?;
-            let mark = catalog.get(class, id).context("taught mark vanished")?;
-            println!(
-                "taught {} ({:.0}×{:.0} mm) into {}; the catalog holds {} marks",
-                mark.label(),
-                size_mm[0],
-                size_mm[1],
-                out.display(),
-                catalog.len()
-            );
+            println!("the catalog {} holds {} marks", out.display(), catalog.len());
+        }
+        TeachWhat::Marks { dir, out, config, replace } => {
+            let config = load_config(config.as_deref())?;
+            let marks = mark_files(&dir)?;
+            let mut catalog = open_catalog(&out)?;
+            for mark in &marks {
+                teach_one(&mut catalog, mark, &config, replace, &out)?;
+            }
+            catalog.save(&out)?;
+            println!("taught {} marks; the catalog {} holds {}", marks.len(), out.display(), catalog.len());
         }
         TeachWhat::Defaults { out, red_white, config } => {
             let config = load_config(config.as_deref())?;
@@ -169,29 +296,75 @@ pub struct LocateArgs {
     /// Labware config (TOML).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Annotated picture.
-    #[arg(long, default_value = "locate.png")]
-    picture: PathBuf,
+    /// Where marks can lie: `config` (the config's top-view planes) or `none` (the colour
+    /// image itself). Default: the config's; `none` for a plain photo.
+    #[arg(long)]
+    surface: Option<String>,
+    /// Annotated picture (none written without it).
+    #[arg(long)]
+    picture: Option<PathBuf>,
     /// Also write the detection image after preprocessing (what the feature detector sees).
     #[arg(long)]
     detection_image: Option<PathBuf>,
 }
 
+/// A plain photo as a frame: no depth, a camera of the photo's size (its focal length, unknown,
+/// is never used on the colour image itself) at the base origin.
+fn photo_frame(path: &Path) -> Result<Frame> {
+    let color = sightline_scene::read_rgb(path)?;
+    let (width, height) = color.dimensions();
+    let focal = f64::from(width.max(height));
+    let camera = PinholeCamera::new(width, height, focal, focal, f64::from(width) / 2.0, f64::from(height) / 2.0);
+    Ok(Frame {
+        index: 0,
+        timestamp_s: 0.0,
+        color,
+        depth: None,
+        rig: CameraRig { color: camera, depth: None, color_from_depth: RigidTransform::identity() },
+        base_from_camera: RigidTransform::identity(),
+    })
+}
+
 pub fn locate(args: LocateArgs) -> Result<()> {
-    let config = load_config(args.config.as_deref())?;
+    let mut config = load_config(args.config.as_deref())?;
+    let photo = args.input.scene.is_file();
+    match args
+        .surface
+        .as_deref()
+        .map(|s| Surface::parse(s).with_context(|| format!("--surface {s:?}: expected config or none")))
+        .transpose()?
+    {
+        Some(Surface::Config) if photo => {
+            bail!(
+                "--surface config: {} is a plain photo, without the camera pose a top view needs",
+                args.input.scene.display()
+            )
+        }
+        Some(surface) => config.surface = surface,
+        None if photo => config.surface = Surface::None,
+        None => {}
+    }
     let query = TargetQuery::parse(&args.target).map_err(|e| anyhow::anyhow!("--target: {e}"))?;
     let catalog = load_catalog(args.catalog.as_deref(), &config)?;
     let locator = LabwareLocator::new(catalog, config)?;
-    let dataset = args.input.open()?;
-    let frame = dataset.frame(args.frame)?;
+    let frame = if photo {
+        if args.frame != 0 {
+            bail!("--frame {}: {} is a single photo", args.frame, args.input.scene.display());
+        }
+        photo_frame(&args.input.scene)?
+    } else {
+        args.input.open()?.frame(args.frame)?
+    };
     let report = locator.locate_frame(&frame, &query)?;
-    annotate(&frame, &report).save(&args.picture).with_context(|| format!("writing {}", args.picture.display()))?;
+    if let Some(path) = &args.picture {
+        annotate(&frame, &report).save(path).with_context(|| format!("writing {}", path.display()))?;
+        eprintln!("picture: {}", path.display());
+    }
     if let Some(path) = &args.detection_image {
         locator.preprocessed_view(&frame)?.save(path).with_context(|| format!("writing {}", path.display()))?;
         eprintln!("detection image: {}", path.display());
     }
     println!("{}", serde_json::to_string_pretty(&report)?);
-    eprintln!("picture: {}", args.picture.display());
     Ok(())
 }
 
