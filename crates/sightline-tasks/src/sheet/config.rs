@@ -93,6 +93,10 @@ pub struct SheetConfig {
     pub reference_x: [f64; 3],
     /// Below this fraction of the circle inside the image a part is `not_visible`.
     pub min_visible_fraction: f64,
+    /// Farthest the layout may lie from the cut-outs seen open ([`super::holes`]), metres;
+    /// `None` = one depth pixel's footprint at the camera's range to the layout's centre
+    /// (`range / f`, ≈ 3 mm at 1.7 m for the Kinect v1).
+    pub layout_tolerance_m: Option<f64>,
 }
 
 impl Default for SheetConfig {
@@ -125,6 +129,7 @@ impl Default for SheetConfig {
             approach_distance_m: 0.10,
             reference_x: [1.0, 0.0, 0.0],
             min_visible_fraction: 0.5,
+            layout_tolerance_m: None,
         }
     }
 }
@@ -210,6 +215,9 @@ impl SheetConfig {
                 "second_look_frames = {} (expected frames = {} ..= {})",
                 self.second_look_frames, self.frames, MAX_MEDIAN_FRAMES
             )));
+        }
+        if self.layout_tolerance_m.is_some_and(|t| !(t.is_finite() && t > 0.0)) {
+            return Err(bad(format!("layout_tolerance_m = {:?} (expected finite and > 0)", self.layout_tolerance_m)));
         }
         if Vector3::from(self.reference_x).norm() < 1e-9 {
             return Err(bad("reference_x has zero length".into()));

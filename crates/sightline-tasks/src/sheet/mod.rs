@@ -22,6 +22,7 @@
 pub mod analyzer;
 pub mod config;
 pub mod footprint;
+pub mod holes;
 pub mod landing;
 pub mod layout;
 pub mod plane;
@@ -60,7 +61,10 @@ pub struct SheetReport {
     pub wants_second_look: bool,
     /// Per part, in layout order.
     pub parts: Vec<PartResult>,
-    /// Milliseconds per stage (`median`, `roi`, `parts`, `total`).
+    /// What the report checked beyond the parts: the layout against the open cut-outs
+    /// ([`holes::check_layout`]).
+    pub notes: Vec<String>,
+    /// Milliseconds per stage (`median`, `roi` with the layout check, `parts`, `total`).
     pub timings_ms: Vec<(String, f64)>,
     /// The median-filtered, ROI-cropped depth the parts were measured on.
     #[serde(skip)]
@@ -268,6 +272,7 @@ pub fn analyze_with(analyzer: &SheetAnalyzer, window: &FrameWindow<'_>) -> Resul
     let t_median = start.elapsed().as_secs_f64() * 1000.0;
     let mut cloud = empty_cloud();
     analyzer.crop(&median, &mut cloud)?;
+    let notes = vec![holes::check_layout(analyzer, &cloud)?];
     let t_roi = start.elapsed().as_secs_f64() * 1000.0;
     let parts = analyzer.analyze_cloud(&cloud, mean.as_ref().map(|depth| FrameMean { depth, frames: n_mean }))?;
     let wants_second_look = config.wants_second_look(&parts, n_mean);
@@ -279,6 +284,7 @@ pub fn analyze_with(analyzer: &SheetAnalyzer, window: &FrameWindow<'_>) -> Resul
         mean_frames: n_mean,
         wants_second_look,
         parts,
+        notes,
         timings_ms: vec![
             ("median".into(), t_median),
             ("roi".into(), t_roi - t_median),
