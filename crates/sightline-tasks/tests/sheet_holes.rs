@@ -54,7 +54,7 @@ fn a_shifted_layout_is_an_error_stating_the_offset() {
 
 #[test]
 fn with_every_part_in_place_the_note_says_the_check_cannot_judge() {
-    let (frames, layout) = sheet(&vec!["aligned"; 12].join(","));
+    let (frames, layout) = sheet(&["aligned"; 12].join(","));
     let window = FrameWindow::from_slice(&frames).unwrap();
     let report = analyze_sheet(&window, &shifted(&layout, 0.05, 0.0), &SheetConfig::default()).expect("no error");
     assert!(report.notes[0].starts_with("layout not checked against the cut-outs"), "{}", report.notes[0]);
