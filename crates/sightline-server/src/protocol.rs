@@ -354,9 +354,8 @@ fn parse_line(line: &[u8], max_line: usize) -> Result<Request, ProtocolError> {
     let mut words = text.split_ascii_whitespace().peekable();
     let seq = match words.peek() {
         Some(word) if word.bytes().all(|b| b.is_ascii_digit()) => {
-            let too_long = || {
-                ProtocolError::text(None, ErrorCode::BadSeq, format!("sequence number {word} exceeds {}", u32::MAX))
-            };
+            let too_long =
+                || ProtocolError::text(None, ErrorCode::BadSeq, format!("sequence number {word} exceeds {}", u32::MAX));
             let value = word.parse::<u32>().map_err(|_| too_long())?;
             let digits = u8::try_from(word.len()).map_err(|_| too_long())?;
             words.next();
