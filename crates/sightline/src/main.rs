@@ -40,7 +40,7 @@ enum Command {
     /// Run a paper's experiment on simulated cells and print it beside the paper's figures.
     Eval(commands::eval::Args),
     /// Serve robots: TCP line protocol, JSON lines, audit log and live web dashboard.
-    Serve(commands::serve::Args),
+    Serve(Box<commands::serve::Args>),
     /// Time the hot paths on this machine.
     Bench(commands::bench::Args),
 }
@@ -64,7 +64,7 @@ fn main() {
         Command::Sheet(args) => commands::sheet::run(args),
         Command::Demo(args) => commands::labware::demo(args),
         Command::Eval(args) => commands::eval::run(args),
-        Command::Serve(args) => commands::serve::run(args),
+        Command::Serve(args) => commands::serve::run(*args),
         Command::Teach(args) => commands::labware::teach(args),
         Command::Locate(args) => commands::labware::locate(args),
     };
