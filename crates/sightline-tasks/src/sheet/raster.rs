@@ -225,13 +225,16 @@ pub(super) fn pole_of_inaccessibility(polygon: &[[f64; 2]]) -> Option<([f64; 2],
     let inside = cells_at_least(polygon, &grid, 0.0);
     let index = |i: usize, j: usize| j * grid.cols + i;
     // The outside cells next to an inside one bound the distance of every inside cell.
+    // Every cell of the grid counts, its first row and column too: the outline's cells may reach
+    // the one-cell border on any side.
+    let is_inside = |i: usize, j: usize| i < grid.cols && j < grid.rows && inside[index(i, j)];
     let mut border = Vec::new();
-    for j in 1..grid.rows - 1 {
-        for i in 1..grid.cols - 1 {
-            let near_inside = inside[index(i - 1, j)]
-                || inside[index(i + 1, j)]
-                || inside[index(i, j - 1)]
-                || inside[index(i, j + 1)];
+    for j in 0..grid.rows {
+        for i in 0..grid.cols {
+            let near_inside = (i > 0 && is_inside(i - 1, j))
+                || is_inside(i + 1, j)
+                || (j > 0 && is_inside(i, j - 1))
+                || is_inside(i, j + 1);
             if !inside[index(i, j)] && near_inside {
                 border.push((i as f64, j as f64));
             }
