@@ -37,7 +37,6 @@ use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Duration;
 use tokio::sync::broadcast::error::RecvError;
 use tokio::sync::{OnceCell, OwnedSemaphorePermit, Semaphore};
-use tokio::task::JoinSet;
 
 const PAGE: &str = include_str!("dashboard.html");
 /// Exchanges kept for a page that opens late.
@@ -195,26 +194,11 @@ pub(crate) async fn serve(listener: tokio::net::TcpListener, shared: Arc<Shared>
     let mut http = hyper::server::conn::http1::Builder::new();
     http.timer(TokioTimer::new()).header_read_timeout(config.http_header_timeout);
     let slots = Arc::new(Semaphore::new(config.max_http_connections));
-    let mut shutdown = shared.shutdown.clone();
-    let mut connections = JoinSet::new();
-    loop {
-        let accepted = tokio::select! {
-            _ = shutdown.wait_for(|&stop| stop) => break,
-            accepted = listener.accept() => accepted,
-        };
-        while connections.try_join_next().is_some() {}
-        let stream = match accepted {
-            Ok((stream, _)) => stream,
-            // Out of file descriptors and the like: wait instead of spinning.
-            Err(_) => {
-                tokio::time::sleep(Duration::from_millis(50)).await;
-                continue;
-            }
-        };
+    crate::tcp::accept_until_shutdown(listener, &shared, |stream, _, connections| {
         let Ok(slot) = slots.clone().try_acquire_owned() else {
             // A full socket buffer on a fresh connection is not worth waiting for.
             let _ = stream.try_write(FULL);
-            continue;
+            return;
         };
         let connection = http.serve_connection(TokioIo::new(stream), TowerToHyperService::new(app.clone()));
         let mut stop = shared.shutdown.clone();
@@ -229,9 +213,8 @@ pub(crate) async fn serve(listener: tokio::net::TcpListener, shared: Arc<Shared>
             connection.as_mut().graceful_shutdown();
             let _ = connection.await;
         });
-    }
-    drop(listener);
-    while connections.join_next().await.is_some() {}
+    })
+    .await;
     Ok(())
 }
 

@@ -75,6 +75,25 @@ impl<R: AsyncRead + Unpin> LineReader<R> {
 }
 
 pub(crate) async fn accept_loop(listener: tokio::net::TcpListener, shared: Arc<Shared>) {
+    accept_until_shutdown(listener, &shared, |stream, peer, connections| {
+        let id = shared.next_client.fetch_add(1, Ordering::Relaxed);
+        // Admitted here, in the order of arrival, so that a newer connection never takes the
+        // slot of one accepted before it had a chance to run.
+        let admitted = admit(&shared, id, peer);
+        connections.spawn(connection(stream, peer, id, admitted, shared.clone()));
+    })
+    .await;
+}
+
+/// The accept loop of both listeners (robot port and dashboard): accepts until the server shuts
+/// down, hands each connection to `serve` (which spawns it on the set), reaps finished ones as
+/// it goes, waits instead of spinning when `accept` fails (out of file descriptors and the like),
+/// and returns once every connection has ended.
+pub(crate) async fn accept_until_shutdown(
+    listener: tokio::net::TcpListener,
+    shared: &Shared,
+    mut serve: impl FnMut(TcpStream, SocketAddr, &mut JoinSet<()>),
+) {
     let mut shutdown = shared.shutdown.clone();
     let mut connections = JoinSet::new();
     loop {
@@ -84,14 +103,7 @@ pub(crate) async fn accept_loop(listener: tokio::net::TcpListener, shared: Arc<S
         };
         while connections.try_join_next().is_some() {}
         match accepted {
-            Ok((stream, peer)) => {
-                let id = shared.next_client.fetch_add(1, Ordering::Relaxed);
-                // Admitted here, in the order of arrival, so that a newer connection never
-                // takes the slot of one accepted before it had a chance to run.
-                let admitted = admit(&shared, id, peer);
-                connections.spawn(connection(stream, peer, id, admitted, shared.clone()));
-            }
-            // Out of file descriptors and the like: wait instead of spinning.
+            Ok((stream, peer)) => serve(stream, peer, &mut connections),
             Err(_) => tokio::time::sleep(Duration::from_millis(50)).await,
         }
     }
